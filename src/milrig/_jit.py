@@ -1,0 +1,29 @@
+"""One source, two speeds.
+
+Every per-sample kernel in milrig is written once, in the numba subset, and decorated with
+:func:`kernel`. With the JIT on (the default) it is compiled by ``numba.njit(cache=True)``
+(no fastmath); with ``MILRIG_JIT=0`` in the environment the very same Python functions run
+uncompiled - the readable path, handy under a debugger. A test runs a scenario both ways and
+asserts they agree.
+
+The switch is read once, at import, so a process is either compiled or not throughout.
+"""
+
+from __future__ import annotations
+
+import os
+
+JIT_ENABLED: bool = os.environ.get("MILRIG_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
+
+if JIT_ENABLED:
+    from numba import njit as _njit
+
+    def kernel(fn):
+        """Compile ``fn`` with numba (nopython, on-disk cache, IEEE semantics)."""
+        return _njit(cache=True, fastmath=False, nogil=True)(fn)
+
+else:
+
+    def kernel(fn):
+        """JIT disabled: return ``fn`` unchanged (the readable path)."""
+        return fn

@@ -1,0 +1,94 @@
+"""The ``milrig`` command line: parse -> config -> function -> write. No logic lives here."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from . import config as config_mod
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="milrig: force-controlled MIL test rig with friction compensation.")
+err = Console(stderr=True)
+
+ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="TOML config file.")]
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", "-s", help="Override one key: section.key=value (repeatable).")]
+
+# runs shorter than this many samples finish before a progress bar would be useful
+PROGRESS_MIN_SAMPLES = 200_000
+
+
+def fail(message: str, code: int = 2) -> None:
+    err.print(f"milrig: error: {message}", highlight=False, markup=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def _load(config: Path | None, sets: list[str] | None):
+    try:
+        return config_mod.load(config, sets or ())
+    except config_mod.ConfigError as exc:
+        fail(str(exc))
+
+
+@app.command()
+def run(config: ConfigOpt = None, set_: SetOpt = None,
+        json_: Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object.")] = False,
+        out: Annotated[Path | None, typer.Option("--out", help="Write trace (Parquet) and figures here.")] = None,
+        ) -> None:
+    """One run of the rig: metrics, and optionally the trace and figures."""
+    from .sim import build
+    from .sim.run import simulate
+
+    cfg = _load(config, set_)
+    n = build.n_samples(cfg)
+    if n >= PROGRESS_MIN_SAMPLES and sys.stderr.isatty():
+        with Progress(TextColumn("simulating"), BarColumn(), TimeRemainingColumn(),
+                      console=err, transient=True) as bar:
+            task = bar.add_task("run", total=n)
+            result = simulate(cfg, chunk=20_000, progress=lambda k, _n: bar.update(task, completed=k))
+    else:
+        result = simulate(cfg)
+    m = result.metrics()
+    m["wall_s"] = result.wall_s
+    if out is not None:
+        from .io import figures, trace
+
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            fail(f"{out}: cannot create output folder ({exc.strerror})")
+        trace.write(out / "trace.parquet", result)
+        (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        (out / "config.toml").write_text(config_mod.to_toml(cfg))
+        figures.run_figures(result, out)
+    if json_:
+        print(json.dumps(m))
+    else:
+        for k, v in m.items():
+            print(f"{k:>16}: {v}")
+
+
+@app.command("config")
+def config_cmd(config: ConfigOpt = None, set_: SetOpt = None,
+               doc: Annotated[bool, typer.Option("--doc", help="Print the key reference (Markdown).")] = False,
+               ) -> None:
+    """Print the effective configuration as TOML (or the key reference with --doc)."""
+    if doc:
+        print(config_mod.markdown_table())
+        return
+    print(config_mod.to_toml(_load(config, set_)), end="")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

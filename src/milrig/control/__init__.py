@@ -1,0 +1,1 @@
+"""The rig's real-time controller: motion estimation, force controller, friction compensator."""

@@ -1,0 +1,104 @@
+"""Motion estimation from the stroke position sensor (paper section 5.1).
+
+Symbols -> names
+    p[k]   measured stroke position (m)
+    v      velocity estimate (m/s): a filtered derivative
+    a_pred acceleration by forward prediction: polynomial extrapolation of recent velocity,
+           differentiated (short lag, noisy)                                      (a) of SPEC 4.1
+    a_lpf  acceleration by a low-pass filtered derivative of v (longer lag, clean) (b) of SPEC 4.1
+
+Difference equations (T the control period):
+
+    v_raw[k] = (p[k] - p[k-1]) / T,          v[k] = H_v(v_raw)[k]
+    a_raw[k] = (v[k] - v[k-1]) / T,          a_lpf[k] = H_a(a_raw)[k]
+    a_pred[k] = sum_{j=0}^{M-1} w_j v[k-j]
+
+H_v, H_a are second-order Butterworth low-pass sections (designed with scipy.signal.butter,
+run here as a direct-form-II-transposed biquad with explicit state). The weights w_j are the
+least-squares fit of a polynomial of order q to the last M velocity samples, differentiated
+and evaluated ``ahead`` samples in the future (computed once by :func:`prediction_weights`).
+The first sample primes the derivative (no start-up kick).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy import signal
+
+from .._jit import kernel
+
+
+class Biquad(NamedTuple):
+    b0: float
+    b1: float
+    b2: float
+    a1: float
+    a2: float
+
+
+def butter_lowpass(cutoff_hz: float, rate_hz: float) -> Biquad:
+    """Second-order Butterworth low-pass section (scipy.signal.butter)."""
+    sos = signal.butter(2, cutoff_hz, btype="low", fs=rate_hz, output="sos")[0]
+    return Biquad(float(sos[0]), float(sos[1]), float(sos[2]), float(sos[4]), float(sos[5]))
+
+
+@kernel
+def biquad_step(c, z1, z2, x):
+    """One sample of a DF-II-T biquad: returns ``(y, z1', z2')`` (same as scipy's sosfilt)."""
+    y = c.b0 * x + z1
+    return y, c.b1 * x - c.a1 * y + z2, c.b2 * x - c.a2 * y
+
+
+def prediction_weights(window: int, order: int, ahead: float, period: float) -> np.ndarray:
+    """FIR weights w_j (j = 0 newest) giving d/dt of the LS polynomial fit at t = +ahead*T."""
+    t = -np.arange(window) * period
+    vander = np.vander(t, order + 1, increasing=True)          # columns t^0 .. t^q
+    pinv = np.linalg.pinv(vander)                               # coefficients = pinv @ v
+    te = ahead * period
+    dbasis = np.array([n * te ** (n - 1) if n > 0 else 0.0 for n in range(order + 1)])
+    return dbasis @ pinv
+
+
+class EstimatorParams(NamedTuple):
+    period: float
+    vel: Biquad
+    acc: Biquad
+    weights: np.ndarray
+
+
+class EstimatorState(NamedTuple):
+    primed: int
+    p_prev: float
+    v_prev: float
+    vz1: float
+    vz2: float
+    az1: float
+    az2: float
+    buf: np.ndarray  # last M velocities, ring buffer (updated in place)
+    head: int
+
+
+def initial_state(p: EstimatorParams) -> EstimatorState:
+    return EstimatorState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(p.weights.size), 0)
+
+
+@kernel
+def step(p, s, pos):
+    """Advance with a new position sample. Returns ``(state, v, a_pred, a_lpf)``."""
+    if s.primed == 0:
+        p_prev = pos
+    else:
+        p_prev = s.p_prev
+    v_raw = (pos - p_prev) / p.period
+    v, vz1, vz2 = biquad_step(p.vel, s.vz1, s.vz2, v_raw)
+    a_raw = (v - s.v_prev) / p.period
+    a_lpf, az1, az2 = biquad_step(p.acc, s.az1, s.az2, a_raw)
+    m = s.buf.size
+    head = (s.head + 1) % m
+    s.buf[head] = v
+    a_pred = 0.0
+    for j in range(m):
+        a_pred += p.weights[j] * s.buf[(head - j) % m]
+    return EstimatorState(1, pos, v, vz1, vz2, az1, az2, s.buf, head), v, a_pred, a_lpf

@@ -1,0 +1,1 @@
+"""The physical rig: linear motor with its amplifier, true friction, sensors, hydraulic actuator."""

@@ -1,0 +1,109 @@
+"""True friction of the linear motor's moving rod (unknown to the compensator).
+
+Paper: eq. (4) (Coulomb) and Fig. 9 (static models); LuGre is the default dynamic model.
+
+Symbols -> names
+    F_c  -> ``fc``        Coulomb level (N)
+    F_s  -> ``fs``        static (break-away) level of the Stribeck curve (N)
+    v_s  -> ``vs``        Stribeck velocity (m/s)
+    sigma_2 -> ``viscous`` viscous coefficient (N s/m)
+    sigma_0 -> ``sigma0`` bristle stiffness (N/m)
+    sigma_1 -> ``sigma1`` bristle damping (N s/m)
+    z    -> ``FrictionState.z``  mean bristle deflection (m)
+
+The friction force returned, ``F_f``, is the force that *resists* the rod's motion: positive
+when the velocity v is positive. The rod then delivers ``F_motor - F_f - m_rod * a`` to the
+load cell.
+
+Static models (v is the rod velocity):
+    coulomb          F_f = F_c sgn(v)                                   (sgn(0) = 0)
+    coulomb-viscous  F_f = F_c sgn(v) + sigma_2 v
+    stribeck         F_f = g(v) sgn(v) + sigma_2 v,  g(v) = F_c + (F_s - F_c) exp(-(v/v_s)^2)
+
+LuGre (Canudas de Wit et al., 1995):
+    dz/dt = v - sigma_0 |v| z / g(v)
+    F_f   = sigma_0 z + sigma_1 dz/dt + sigma_2 v
+
+The bristle equation is stiff (sigma_0 |v| / g can reach 1e5 1/s). It is integrated *exactly*
+over a substep h with v frozen: with alpha = sigma_0 |v| / g(v) and z_ss = v / alpha,
+
+    z[n+1] = z_ss + (z[n] - z_ss) exp(-alpha h)           (alpha > 0)
+    z[n+1] = z[n] + v h                                  (alpha = 0, i.e. v = 0)
+
+which is unconditionally stable and cannot chatter: z moves monotonically toward z_ss and never
+overshoots it. dz/dt in the damping term is the substep average (z[n+1] - z[n]) / h.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .._jit import kernel
+
+COULOMB = 0
+COULOMB_VISCOUS = 1
+STRIBECK = 2
+LUGRE = 3
+
+MODEL_CODES = {"coulomb": COULOMB, "coulomb-viscous": COULOMB_VISCOUS, "stribeck": STRIBECK,
+               "lugre": LUGRE}
+
+
+class FrictionParams(NamedTuple):
+    model: int
+    fc: float
+    fs: float
+    vs: float
+    viscous: float
+    sigma0: float
+    sigma1: float
+
+
+class FrictionState(NamedTuple):
+    z: float
+
+
+def initial_state() -> FrictionState:
+    return FrictionState(0.0)
+
+
+@kernel
+def stribeck_level(p, v):
+    """g(v): the Stribeck curve, F_c at high speed rising to F_s at rest."""
+    r = v / p.vs
+    return p.fc + (p.fs - p.fc) * math.exp(-r * r)
+
+
+@kernel
+def _sgn(v):
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return 0.0
+
+
+@kernel
+def step(p, s, v, h):
+    """Advance the friction state over a substep of length ``h`` at rod velocity ``v``.
+
+    Returns ``(new_state, F_f)`` with F_f the force resisting motion (N).
+    """
+    if p.model == COULOMB:
+        return s, p.fc * _sgn(v)
+    if p.model == COULOMB_VISCOUS:
+        return s, p.fc * _sgn(v) + p.viscous * v
+    if p.model == STRIBECK:
+        return s, stribeck_level(p, v) * _sgn(v) + p.viscous * v
+    # LuGre, exact exponential update with v frozen over the substep
+    g = stribeck_level(p, v)
+    alpha = p.sigma0 * abs(v) / g
+    if alpha > 0.0:
+        z_ss = v / alpha
+        z_new = z_ss + (s.z - z_ss) * math.exp(-alpha * h)
+    else:
+        z_new = s.z + v * h
+    zdot = (z_new - s.z) / h
+    force = p.sigma0 * z_new + p.sigma1 * zdot + p.viscous * v
+    return FrictionState(z_new), force

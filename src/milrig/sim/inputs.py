@@ -1,0 +1,98 @@
+"""Exogenous inputs of a run, made once from the config and the seed.
+
+* road x_g, v_g (ISO 8608 sum of sines, :mod:`milrig.models.road`);
+* prescribed stroke demand for the ``sine``, ``constant`` (the emulated system's suspension
+  motion under the road, paper Fig. 7/8) and ``still`` scenarios;
+* sensor noise: load cell white or first-order coloured (AR(1) with the configured rms),
+  position sensor white;
+* the initial condition: the emulated system's periodic steady state at t = 0 (linear part,
+  closed form), so the run does not start with a free transient.
+
+Random streams are independent children of ``SeedSequence(sim.seed)``: road phases, load-cell
+noise, position noise - changing one noise level does not change the road.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy import signal
+
+from .._jit import kernel
+from ..models import road, structure, suspension
+from . import build, rig
+
+
+class InitialCondition(NamedTuple):
+    x_s: float
+    v_s: float
+    r: float
+    v_r: float
+
+
+def road_params(cfg) -> road.RoadParams:
+    r = cfg.road
+    return road.RoadParams(r.road_class, r.speed_kmh, r.f_min, r.f_max, r.period, r.waviness)
+
+
+def steady_state(cfg, seed_seq: np.random.SeedSequence) -> tuple[float, float]:
+    """x_s(0), v_s(0) of the linear emulated system's periodic response to the road."""
+    f, amp, phase = road.lines(road_params(cfg), np.random.default_rng(seed_seq))
+    m, k, c = cfg.model.mass, cfg.model.stiffness, cfg.model.damping
+    w = 2.0 * np.pi * f
+    h = (k + 1j * w * c) / (k - m * w * w + 1j * w * c)
+    resp = amp * h * np.exp(1j * phase)  # x_s = Im(sum resp e^{jwt})
+    return float(np.sum(resp).imag), float(np.sum(1j * w * resp).imag)
+
+
+@kernel
+def emulate(sp, tp, xg, vg, x0, v0):
+    """The emulated system alone (eq. (1)): suspension displacement x*_s - x_g per sample."""
+    out = np.empty(xg.size)
+    st = structure.StructureState(x0, v0)
+    for k in range(xg.size):
+        out[k] = st.x - xg[k]
+        st = structure.step(tp, st, suspension.force(sp, st.x - xg[k], st.v - vg[k]))
+    return out
+
+
+def load_cell_noise(rng: np.random.Generator, n: int, rms: float, corner_hz: float,
+                    rate: float) -> np.ndarray:
+    w = rng.standard_normal(n) * rms
+    if corner_hz <= 0.0 or rms == 0.0:
+        return w
+    a = math.exp(-2.0 * math.pi * corner_hz / rate)
+    g = math.sqrt(1.0 - a * a)
+    zi = np.array([a * rng.standard_normal() * rms])  # start in the stationary distribution
+    y, _ = signal.lfilter([g], [1.0, -a], w, zi=zi)
+    return y
+
+
+def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
+    n = build.n_samples(cfg)
+    rate = cfg.sim.rate
+    t = np.arange(n) / rate
+    ss_road, ss_force, ss_pos = np.random.SeedSequence(cfg.sim.seed).spawn(3)
+    kind = cfg.scenario.kind
+    zeros = np.zeros(n)
+    xg, vg, r_pre = zeros, zeros, zeros
+    ic = InitialCondition(0.0, 0.0, 0.0, 0.0)
+    if kind in ("road", "constant"):
+        xg, vg = road.profile(road_params(cfg), t, np.random.default_rng(ss_road))
+        x0, v0 = steady_state(cfg, ss_road)
+        ic = InitialCondition(x0, v0, x0 - xg[0], v0 - vg[0])
+        if kind == "constant":
+            p = build.rig_params(cfg)
+            r_pre = emulate(p.susp, p.struct, xg, vg, x0, v0)
+    elif kind == "sine":
+        w = 2.0 * math.pi * cfg.scenario.frequency
+        r_pre = cfg.scenario.amplitude * np.sin(w * t)
+        ic = InitialCondition(0.0, 0.0, 0.0, cfg.scenario.amplitude * w)
+    se = cfg.sensors
+    n_force = load_cell_noise(np.random.default_rng(ss_force), n, se.force_noise,
+                              se.force_noise_bandwidth, rate)
+    n_pos = np.random.default_rng(ss_pos).standard_normal(n) * se.position_noise
+    inp = rig.Inputs(xg, vg, r_pre, n_force, n_pos, np.zeros(n, np.int64))
+    return inp, ic

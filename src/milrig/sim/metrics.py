@@ -1,0 +1,101 @@
+"""Run metrics (SPEC 5) and ground-truth detection quality.
+
+* ``rms_e1``, ``rms_e2``, ``rms_total = rms_e1 + rms_e2`` over t >= warmup (paper: after the
+  first second, when the compensator starts);
+* true reversals: sign changes of the simulated stroke velocity (zeros skipped), at the time
+  interpolated linearly between samples; ``reversals`` counts those at t >= warmup;
+* ``spike_peak``: median over those reversals of max |e2| within +-50 ms;
+* detection matching: a trigger (a change of the compensator's friction direction) is *true*
+  when it asks for the new direction of a true reversal and lies within
+  [t_r - 30 ms, t_r + 50 ms]; triggers are matched in time order to the nearest unmatched
+  reversal. Unmatched triggers are ``false_triggers``, unmatched reversals ``missed``;
+  ``trigger_lag_ms`` is the median of t_trigger - t_r over true triggers.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+SPIKE_HALF_WIDTH = 0.05
+MATCH_BEFORE = 0.03
+MATCH_AFTER = 0.05
+
+
+class Reversals(NamedTuple):
+    t: np.ndarray          # times (s)
+    direction: np.ndarray  # new direction of motion (+1 / -1)
+
+
+def reversals(t: np.ndarray, v: np.ndarray) -> Reversals:
+    nz = np.flatnonzero(v != 0.0)
+    if nz.size < 2:
+        return Reversals(np.empty(0), np.empty(0, np.int64))
+    s = np.sign(v[nz])
+    idx = np.flatnonzero(s[1:] != s[:-1])
+    i0, i1 = nz[idx], nz[idx + 1]
+    frac = v[i0] / (v[i0] - v[i1])
+    tr = t[i0] + frac * (t[i1] - t[i0])
+    return Reversals(tr, s[idx + 1].astype(np.int64))
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def spike_peak(t: np.ndarray, e2: np.ndarray, rev_t: np.ndarray) -> float:
+    if rev_t.size == 0:
+        return 0.0
+    rate = 1.0 / (t[1] - t[0])
+    half = int(round(SPIKE_HALF_WIDTH * rate))
+    centers = np.searchsorted(t, rev_t)
+    peaks = [np.max(np.abs(e2[max(c - half, 0): c + half + 1])) for c in centers]
+    return float(np.median(peaks))
+
+
+def match_triggers(trig_t: np.ndarray, trig_dir: np.ndarray, rev: Reversals):
+    """Returns (matched reversal index per trigger or -1, lags of matched triggers)."""
+    used = np.zeros(rev.t.size, bool)
+    match = np.full(trig_t.size, -1)
+    for i, (tt, d) in enumerate(zip(trig_t, trig_dir, strict=True)):
+        lo = np.searchsorted(rev.t, tt - MATCH_AFTER)
+        hi = np.searchsorted(rev.t, tt + MATCH_BEFORE, side="right")
+        best, best_dt = -1, np.inf
+        for j in range(lo, hi):
+            if not used[j] and rev.direction[j] == d and abs(tt - rev.t[j]) < best_dt:
+                best, best_dt = j, abs(tt - rev.t[j])
+        if best >= 0:
+            used[best] = True
+            match[i] = best
+    lags = trig_t[match >= 0] - rev.t[match[match >= 0]]
+    return match, lags
+
+
+def compute(t: np.ndarray, trace, warmup: float) -> dict:
+    """All SPEC 5 metrics of a trace (see the module docstring)."""
+    keep = t >= warmup
+    e1 = trace.e1[keep]
+    e2 = trace.e2[keep]
+    rev_all = reversals(t, trace.velocity_true)
+    inside = (rev_all.t >= warmup) & (rev_all.t <= t[-1] - SPIKE_HALF_WIDTH)
+    rev = Reversals(rev_all.t[inside], rev_all.direction[inside])
+    ti = np.flatnonzero((trace.trigger != 0) & keep)
+    trig_t, trig_dir = t[ti], trace.trigger[ti].astype(np.int64)
+    match, lags = match_triggers(trig_t, trig_dir, rev)
+    r1, r2 = rms(e1), rms(e2)
+    true_trig = int(np.sum(match >= 0))
+    return {
+        "rms_e1": r1,
+        "rms_e2": r2,
+        "rms_total": r1 + r2,
+        "spike_peak": spike_peak(t, trace.e2, rev.t),
+        "e2_p999": float(np.percentile(np.abs(e2), 99.9)) if e2.size else float("nan"),
+        "reversals": int(rev.t.size),
+        "triggers": int(ti.size),
+        "true_triggers": true_trig,
+        "false_triggers": int(ti.size - true_trig),
+        "missed": int(rev.t.size - true_trig),
+        "trigger_lag_ms": float(np.median(lags) * 1e3) if lags.size else None,
+        "faults": int(np.sum(trace.fault[keep] != 0)),
+    }

@@ -1,0 +1,217 @@
+"""The whole rig as one per-sample transition (paper Figs 3-5), compiled as one loop.
+
+Per control sample k (t_k = k T), in this order:
+
+1. sensors at t_k:      x[k] = load cell(F_load(t_k)),  p[k] = position sensor(y(t_k))
+2. numerical models:    road scenario
+                            z[k]  = suspension(x_s[k] - x_g[k], v_s[k] - v_g[k])     (command)
+                                  = suspension(p[k], v_hat[k])                      (measured)
+                            z*[k] = suspension(x*_s[k] - x_g[k], v*_s[k] - v_g[k])  (emulated)
+                            r[k]  = x_s[k] - x_g[k]          stroke demand to the actuator
+                            x_s[k+1] <- structure(x[k]),  x*_s[k+1] <- structure(z*[k])
+                        prescribed scenarios: z[k] = z*[k] = scenario.force, r[k] given
+                        e1[k] = z*[k] - z[k]
+3. compensator:         u_c[k] = compensator(e2[k] = z[k] - x[k], p[k])
+4. force controller:    u[k] = K_ff z + PI(e2) + u_c
+5. transfer:            u[k] reaches the amplifier after ``ctrl_delay`` samples, r[k] the
+                        actuator after ``act_delay`` samples; both held over the sample (ZOH)
+6. plant:               ``substeps`` substeps of h = T / substeps: actuator (exact), friction
+                        (exact LuGre), motor current loop;  F_load = F_m - F_f - m_rod a
+
+State lives entirely in :class:`RigState`; :func:`run_chunk` maps (params, state, inputs) to
+(state, trace). Ring buffers inside the state are updated in place, so callers pass a copy
+(:func:`milrig.sim.run.simulate` does).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import kernel
+from ..control import compensator, estimation, force_controller
+from ..models import structure, suspension
+from ..plant import actuator, friction, motor, sensors
+
+ROAD = 0
+SINE = 1
+CONSTANT = 2
+STILL = 3
+SCENARIO_CODES = {"road": ROAD, "sine": SINE, "constant": CONSTANT, "still": STILL}
+
+COMMAND = 0
+MEASURED = 1
+
+
+class RigParams(NamedTuple):
+    scenario: int
+    feedback: int
+    period: float
+    substeps: int
+    h: float
+    z_const: float
+    k_start: int
+    rod_mass: float
+    ctrl_delay: int
+    act_delay: int
+    susp: suspension.SuspensionParams
+    struct: structure.StructureParams
+    motor: motor.MotorParams
+    fric: friction.FrictionParams
+    act: actuator.ActuatorParams
+    sens: sensors.SensorParams
+    est: estimation.EstimatorParams
+    ctrl: force_controller.ForceControllerParams
+    comp: compensator.CompensatorParams
+
+
+class RigState(NamedTuple):
+    struct: structure.StructureState
+    emu: structure.StructureState
+    motor: motor.MotorState
+    fric: friction.FrictionState
+    act: actuator.ActuatorState
+    est: estimation.EstimatorState
+    ctrl: force_controller.ForceControllerState
+    comp: compensator.CompensatorState
+    u_line: np.ndarray
+    r_line: np.ndarray
+    r_prev: float
+    f_load: float
+    f_fric: float
+
+
+class Inputs(NamedTuple):
+    """Per-sample exogenous signals (all length n)."""
+    xg: np.ndarray        # road displacement (m)
+    vg: np.ndarray        # road velocity (m/s)
+    r_pre: np.ndarray     # prescribed stroke demand (m), non-road scenarios
+    n_force: np.ndarray   # load-cell noise (N)
+    n_pos: np.ndarray     # position-sensor noise (m)
+    oracle: np.ndarray    # oracle trigger: new friction direction (-1/0/+1), int64
+
+
+class Trace(NamedTuple):
+    """Per-sample outputs (all length n), written by the loop."""
+    road: np.ndarray
+    x_s: np.ndarray
+    stroke: np.ndarray
+    z_star: np.ndarray
+    z: np.ndarray
+    x: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    velocity: np.ndarray
+    velocity_true: np.ndarray
+    accel_pred: np.ndarray
+    accel_lpf: np.ndarray
+    u: np.ndarray
+    u_comp: np.ndarray
+    current: np.ndarray
+    friction: np.ndarray
+    window: np.ndarray
+    detect: np.ndarray
+    trigger: np.ndarray
+    fault: np.ndarray
+
+
+FLOAT_COLUMNS = ("road", "x_s", "stroke", "z_star", "z", "x", "e1", "e2", "velocity",
+                 "velocity_true", "accel_pred", "accel_lpf", "u", "u_comp", "current", "friction")
+INT_COLUMNS = ("window", "detect", "trigger", "fault")
+
+
+def empty_trace(n: int) -> Trace:
+    cols = {c: np.empty(n) for c in FLOAT_COLUMNS}
+    cols.update({c: np.empty(n, np.int8) for c in INT_COLUMNS})
+    return Trace(**cols)
+
+
+@kernel
+def plant_substeps(p, s_act, s_fric, s_mot, u_app, r_app, r_prev):
+    """Integrate the continuous plant over one control sample. Returns the new states and the
+    load-cell force and friction at the end of the sample."""
+    f_load = 0.0
+    f_f = 0.0
+    for n in range(p.substeps):
+        y0 = s_act.y
+        s_act, acc = actuator.step(p.act, s_act, r_app, r_prev, (n + 1) / p.substeps, p.h)
+        vel = (s_act.y - y0) / p.h
+        s_fric, f_f = friction.step(p.fric, s_fric, vel, p.h)
+        s_mot, f_m = motor.step(p.motor, s_mot, u_app, vel)
+        f_load = f_m - f_f - p.rod_mass * acc
+    return s_act, s_fric, s_mot, f_load, f_f
+
+
+@kernel
+def run_chunk(p, s, inp, tr, k0):
+    """Advance the rig over ``len(inp.xg)`` samples starting at global sample ``k0``.
+
+    Writes the trace in place and returns the new state.
+    """
+    n = inp.xg.size
+    lu = s.u_line.size
+    lr = s.r_line.size
+    st_struct, st_emu, st_mot, st_fric, st_act = s.struct, s.emu, s.motor, s.fric, s.act
+    st_est, st_ctrl, st_comp = s.est, s.ctrl, s.comp
+    r_prev, f_load, f_fric = s.r_prev, s.f_load, s.f_fric
+    for j in range(n):
+        k = k0 + j
+        # 1. sensors
+        x_meas = sensors.load_cell(p.sens, f_load, inp.n_force[j])
+        p_meas = sensors.position_sensor(p.sens, st_act.y, inp.n_pos[j])
+        st_est, v_hat, _ap, _al = estimation.step(p.est, st_est, p_meas)
+        # 2. numerical models
+        if p.scenario == ROAD:
+            xg = inp.xg[j]
+            vg = inp.vg[j]
+            if p.feedback == COMMAND:
+                z = suspension.force(p.susp, st_struct.x - xg, st_struct.v - vg)
+            else:
+                z = suspension.force(p.susp, p_meas, v_hat)
+            z_star = suspension.force(p.susp, st_emu.x - xg, st_emu.v - vg)
+            r = st_struct.x - xg
+            tr.x_s[j] = st_struct.x
+            st_struct = structure.step(p.struct, st_struct, x_meas)
+            st_emu = structure.step(p.struct, st_emu, z_star)
+        else:
+            z = p.z_const
+            z_star = z
+            r = inp.r_pre[j]
+            tr.x_s[j] = 0.0
+        # 3. compensator
+        st_comp, dg = compensator.step(p.comp, st_comp, z - x_meas, p_meas, inp.oracle[j],
+                                       k >= p.k_start)
+        # 4. force controller
+        st_ctrl, u, e2 = force_controller.step(p.ctrl, st_ctrl, z, x_meas, dg.u)
+        # record the sample (plant values at t_k)
+        tr.road[j] = inp.xg[j]
+        tr.stroke[j] = st_act.y
+        tr.velocity_true[j] = st_act.yd
+        tr.z_star[j] = z_star
+        tr.z[j] = z
+        tr.x[j] = x_meas
+        tr.e1[j] = z_star - z
+        tr.e2[j] = e2
+        tr.velocity[j] = dg.v
+        tr.accel_pred[j] = dg.a_pred
+        tr.accel_lpf[j] = dg.a_lpf
+        tr.u[j] = u
+        tr.u_comp[j] = dg.u
+        tr.current[j] = st_mot.i
+        tr.friction[j] = f_fric
+        tr.window[j] = dg.window
+        tr.detect[j] = dg.detect
+        tr.trigger[j] = dg.trigger
+        tr.fault[j] = dg.fault
+        # 5. transfer delays (ring buffers indexed by the global sample)
+        s.u_line[k % lu] = u
+        s.r_line[k % lr] = r
+        u_app = s.u_line[(k - p.ctrl_delay) % lu]
+        r_app = s.r_line[(k - p.act_delay) % lr]
+        # 6. continuous plant over [t_k, t_k+1)
+        st_act, st_fric, st_mot, f_load, f_fric = plant_substeps(
+            p, st_act, st_fric, st_mot, u_app, r_app, r_prev)
+        r_prev = r_app
+    return RigState(st_struct, st_emu, st_mot, st_fric, st_act, st_est, st_ctrl, st_comp,
+                    s.u_line, s.r_line, r_prev, f_load, f_fric)
