@@ -21,6 +21,10 @@ ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="TOML con
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", help="Override one key: section.key=value (repeatable).")]
 
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object.")]
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Write trace (Parquet) and figures here.")]
+DocOpt = Annotated[bool, typer.Option("--doc", help="Print the key reference (Markdown).")]
+
 # runs shorter than this many samples finish before a progress bar would be useful
 PROGRESS_MIN_SAMPLES = 200_000
 
@@ -38,10 +42,8 @@ def _load(config: Path | None, sets: list[str] | None):
 
 
 @app.command()
-def run(config: ConfigOpt = None, set_: SetOpt = None,
-        json_: Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object.")] = False,
-        out: Annotated[Path | None, typer.Option("--out", help="Write trace (Parquet) and figures here.")] = None,
-        ) -> None:
+def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
+        out: OutOpt = None) -> None:
     """One run of the rig: metrics, and optionally the trace and figures."""
     from .sim import build
     from .sim.run import simulate
@@ -64,9 +66,12 @@ def run(config: ConfigOpt = None, set_: SetOpt = None,
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             fail(f"{out}: cannot create output folder ({exc.strerror})")
-        trace.write(out / "trace.parquet", result)
-        (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
-        (out / "config.toml").write_text(config_mod.to_toml(cfg))
+        try:
+            trace.write(out / "trace.parquet", result)
+            (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+            (out / "config.toml").write_text(config_mod.to_toml(cfg))
+        except (trace.TraceError, OSError) as exc:
+            fail(str(exc))
         figures.run_figures(result, out)
     if json_:
         print(json.dumps(m))
@@ -76,9 +81,7 @@ def run(config: ConfigOpt = None, set_: SetOpt = None,
 
 
 @app.command("config")
-def config_cmd(config: ConfigOpt = None, set_: SetOpt = None,
-               doc: Annotated[bool, typer.Option("--doc", help="Print the key reference (Markdown).")] = False,
-               ) -> None:
+def config_cmd(config: ConfigOpt = None, set_: SetOpt = None, doc: DocOpt = False) -> None:
     """Print the effective configuration as TOML (or the key reference with --doc)."""
     if doc:
         print(config_mod.markdown_table())

@@ -7,7 +7,8 @@
 * ``spike_peak``: median over those reversals of max |e2| within +-50 ms;
 * detection matching: a trigger (a change of the compensator's friction direction) is *true*
   when it asks for the new direction of a true reversal and lies within
-  [t_r - 30 ms, t_r + 50 ms]; triggers are matched in time order to the nearest unmatched
+  [t_r - 10 ms, t_r + 30 ms] (paper Fig. 10: a step 15 ms early or late does not help; a
+  spike lasts about 20 ms); triggers are matched in time order to the nearest unmatched
   reversal. Unmatched triggers are ``false_triggers``, unmatched reversals ``missed``;
   ``trigger_lag_ms`` is the median of t_trigger - t_r over true triggers.
 """
@@ -19,8 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 SPIKE_HALF_WIDTH = 0.05
-MATCH_BEFORE = 0.03
-MATCH_AFTER = 0.05
+MATCH_BEFORE = 0.01
+MATCH_AFTER = 0.03
 
 
 class Reversals(NamedTuple):
