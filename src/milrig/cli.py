@@ -46,7 +46,7 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
         out: OutOpt = None) -> None:
     """One run of the rig: metrics, and optionally the trace and figures."""
     from .sim import build
-    from .sim.run import simulate
+    from .sim.run import simulate, uncompensated
 
     cfg = _load(config, set_)
     n = build.n_samples(cfg)
@@ -72,7 +72,8 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
             (out / "config.toml").write_text(config_mod.to_toml(cfg))
         except (trace.TraceError, OSError) as exc:
             fail(str(exc))
-        figures.run_figures(result, out)
+        baseline = uncompensated(cfg) if cfg.compensator.kind != "none" else None
+        figures.run_figures(result, out, baseline=baseline)
     if json_:
         print(json.dumps(m))
     else:

@@ -100,3 +100,8 @@ def simulate(cfg, chunk: int | None = None,
     wall = time.perf_counter() - t0
     t = np.arange(inp.xg.size) / cfg.sim.rate
     return Result(cfg, t, tr, s, wall)
+
+
+def uncompensated(cfg) -> Result:
+    """The same run with ``compensator.kind = "none"``: the baseline of a compensated run."""
+    return simulate(config_mod.replace(cfg, compensator__kind="none"))

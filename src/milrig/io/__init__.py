@@ -1,0 +1,1 @@
+"""Files of a run: the trace as Parquet (:mod:`.trace`) and the figures as PNG (:mod:`.figures`)."""

@@ -1,0 +1,103 @@
+"""Run traces as Parquet files: one column per signal, the run's config in the metadata.
+
+Columns are ``t`` (s) followed by every :class:`milrig.sim.rig.Trace` column, in SI units;
+floats are float64, the flags ``window``, ``detect``, ``trigger`` and ``fault`` int8. The schema
+metadata holds the run's config as TOML text (``milrig.config``, every key written out, so
+``config.build(config.flatten_toml(tomllib.loads(text)))`` rebuilds it) and the milrig version
+(``milrig.version``).
+
+Reading a file that is missing, not Parquet, or lacks a required column raises
+:class:`TraceError`, a user error whose message is one line naming the file.
+"""
+
+from __future__ import annotations
+
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .. import config as config_mod
+from ..sim import rig
+
+# columns every trace file must have (SPEC)
+REQUIRED_COLUMNS = ("t", "road", "z_star", "z", "x", "e1", "e2", "velocity", "u_comp",
+                    "trigger")
+CONFIG_KEY = b"milrig.config"
+VERSION_KEY = b"milrig.version"
+
+
+class TraceError(ValueError):
+    """A trace file that cannot be used; the message names the file."""
+
+
+def version() -> str:
+    try:
+        return metadata.version("milrig")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _dtype(name: str) -> np.dtype:
+    return np.dtype(np.int8) if name in rig.INT_COLUMNS else np.dtype(np.float64)
+
+
+def write(path: str | Path, result) -> Path:
+    """Write ``result.columns()`` to a Parquet file at ``path``, with the config and version."""
+    p = Path(path)
+    cols = result.columns()
+    table = pa.table(
+        {name: np.asarray(values, dtype=_dtype(name)) for name, values in cols.items()},
+        metadata={CONFIG_KEY: config_mod.to_toml(result.cfg).encode(),
+                  VERSION_KEY: version().encode()},
+    )
+    try:
+        pq.write_table(table, p, compression="zstd")
+    except OSError as exc:
+        raise TraceError(f"{p}: cannot write trace ({_one_line(exc)})") from None
+    return p
+
+
+def read(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> dict[str, np.ndarray]:
+    """All columns of a trace file as ``{name: array}``, checking that ``required`` are there."""
+    p = Path(path)
+    table = _guarded(p, lambda: pq.read_table(p))
+    missing = [c for c in required if c not in table.column_names]
+    if missing:
+        names = ", ".join(repr(c) for c in missing)
+        raise TraceError(f"{p}: missing column{'s' if len(missing) > 1 else ''} {names}")
+    for c in required:
+        kind = table.schema.field(c).type
+        if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
+            raise TraceError(f"{p}: column {c!r} is not numeric ({kind})")
+    # copies, so the arrays are writable and independent of Arrow's buffers
+    return {name: np.array(table.column(name).to_numpy()) for name in table.column_names}
+
+
+def read_config_text(path: str | Path) -> str | None:
+    """The config TOML stored in a trace file, or None if it has none."""
+    p = Path(path)
+    meta = _guarded(p, lambda: pq.read_schema(p)).metadata or {}
+    text = meta.get(CONFIG_KEY)
+    return None if text is None else text.decode("utf-8")
+
+
+def _guarded(p: Path, read_fn):
+    """Run ``read_fn`` on trace file ``p``, turning I/O and format errors into TraceError."""
+    if p.is_dir():
+        raise TraceError(f"{p}: is a directory, not a trace file")
+    try:
+        return read_fn()
+    except FileNotFoundError:
+        raise TraceError(f"{p}: no such file") from None
+    except pa.ArrowException as exc:
+        raise TraceError(f"{p}: not a readable Parquet file ({_one_line(exc)})") from None
+    except OSError as exc:
+        raise TraceError(f"{p}: cannot read trace ({_one_line(exc)})") from None
+
+
+def _one_line(exc: Exception) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
