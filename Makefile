@@ -12,7 +12,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/milrig run --out out/ --json
+	$(BIN)/milrig run --out out/none --json
+	$(BIN)/milrig run --out out/two-step --json --set compensator.kind=complete --set compensator.steps=2
 
 test: $(STAMP)
 	$(BIN)/ruff check .

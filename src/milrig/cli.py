@@ -81,6 +81,29 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
             print(f"{k:>16}: {v}")
 
 
+@app.command()
+def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
+              out: OutOpt = None,
+              sensitivity: Annotated[bool, typer.Option(
+                  "--sensitivity", help="Also sweep the noise spectrum and the current loop.")] = False,
+              ) -> None:
+    """The rig's no-compensation signatures beside the paper's (docs/calibration.md)."""
+    from .experiments import calibration
+
+    cfg = _load(config, set_)
+    sig = calibration.signatures(cfg)
+    report = {"paper": calibration.PAPER, "measured": sig["measured"]}
+    if sensitivity:
+        report["sensitivity"] = calibration.standard_sweeps(cfg)
+    if out is not None:
+        calibration.figures(sig, out)
+        (out / "calibration.json").write_text(json.dumps(report, indent=2) + "\n")
+    if json_:
+        print(json.dumps(report))
+    else:
+        print(json.dumps(report, indent=2))
+
+
 @app.command("config")
 def config_cmd(config: ConfigOpt = None, set_: SetOpt = None, doc: DocOpt = False) -> None:
     """Print the effective configuration as TOML (or the key reference with --doc)."""
