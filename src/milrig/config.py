@@ -242,9 +242,9 @@ def _coerce(key: Key, value: Any) -> Any:
         raise ConfigError(f"{key.path}: {value!r} is not one of {allowed}")
     if key.lo is not None and (value < key.lo or (key.lo_open and value == key.lo)):
         op = ">" if key.lo_open else ">="
-        raise ConfigError(f"{key.path}: must be {op} {key.lo:g} {key.unit}, got {value!r}")
+        raise ConfigError(f"{key.path}: must be {op} {key.lo:.12g} {key.unit}, got {value!r}")
     if key.hi is not None and value > key.hi:
-        raise ConfigError(f"{key.path}: must be <= {key.hi:g} {key.unit}, got {value!r}")
+        raise ConfigError(f"{key.path}: must be <= {key.hi:.12g} {key.unit}, got {value!r}")
     return value
 
 
@@ -337,6 +337,8 @@ def load(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] 
             text = p.read_text(encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"{p}: cannot read config ({exc.strerror or exc})") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML (not UTF-8 text: byte {exc.start})") from None
         try:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
