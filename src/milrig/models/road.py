@@ -53,3 +53,28 @@ def profile(p: RoadParams, t: np.ndarray, seed: int) -> tuple[np.ndarray, np.nda
     w = 2.0 * np.pi * f
     arg = np.outer(t, w) + phase
     return np.sin(arg) @ amp, np.cos(arg) @ (amp * w)
+
+
+def sampled(p: RoadParams, n: int, rate: float, seed) -> tuple[np.ndarray, np.ndarray]:
+    """x_g and its velocity at t_k = k / rate, k = 0..n-1: the same signal as :func:`profile`.
+
+    When a period holds a whole number of samples M = P * rate, the lines i / P sit on the FFT
+    grid of length M, so one period is an inverse real FFT of the line spectrum (exact to
+    rounding, O(M log M)) and the run tiles it. Otherwise every sine is evaluated directly.
+    """
+    m = p.period * rate
+    mi = int(round(m))
+    if abs(m - mi) > 1e-9 * max(m, 1.0) or mi < 2:
+        return profile(p, np.arange(n) / rate, seed)
+    f, amp, phase = lines(p, seed)
+    idx = np.rint(f * p.period).astype(np.int64)
+    ok = idx < (mi + 1) // 2  # strictly below the period's Nyquist line (f_max < rate / 2)
+    spec = np.zeros(mi // 2 + 1, complex)
+    # sum_i A sin(w t + phi) = Im sum_i A e^{j phi} e^{j w t};  irfft(X)[k] = (1/M) sum Re(...)
+    spec[idx[ok]] = -1j * amp[ok] * np.exp(1j * phase[ok]) * (mi / 2.0)
+    spec_v = spec.copy()
+    spec_v[idx[ok]] *= 1j * 2.0 * np.pi * f[ok]
+    x1 = np.fft.irfft(spec, mi)
+    v1 = np.fft.irfft(spec_v, mi)
+    reps = -(-n // mi)
+    return np.tile(x1, reps)[:n], np.tile(v1, reps)[:n]

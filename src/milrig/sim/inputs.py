@@ -80,7 +80,7 @@ def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
     xg, vg, r_pre = zeros, zeros, zeros
     ic = InitialCondition(0.0, 0.0, 0.0, 0.0)
     if kind in ("road", "constant"):
-        xg, vg = road.profile(road_params(cfg), t, np.random.default_rng(ss_road))
+        xg, vg = road.sampled(road_params(cfg), n, rate, np.random.default_rng(ss_road))
         x0, v0 = steady_state(cfg, ss_road)
         ic = InitialCondition(x0, v0, x0 - xg[0], v0 - vg[0])
         if kind == "constant":
