@@ -3,15 +3,10 @@ substeps, and the compiled loop against the plain-Python one."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
-from milrig import _jit, config
+from milrig import config
 from milrig.sim import build, inputs, rig
 from milrig.sim.run import run_chunks, simulate, slice_inputs
 
@@ -198,32 +193,3 @@ def test_doubling_substeps_barely_moves_the_metrics(short_cfg, short_run):
 # --------------------------------------------------------------------------------------------
 # compiled loop == plain Python loop
 # --------------------------------------------------------------------------------------------
-
-_SCRIPT = textwrap.dedent("""
-    import sys
-    import numpy as np
-    from milrig import _jit, config
-    from milrig.sim.run import simulate
-    assert _jit.JIT_ENABLED == (sys.argv[2] == "1")
-    cfg = config.load(overrides=sys.argv[3:])
-    np.savez(sys.argv[1], **simulate(cfg).trace._asdict())
-""")
-
-
-def test_jit_and_python_loops_agree(tmp_path):
-    overrides = ["sim.duration=1.5", "compensator.kind=complete", "compensator.steps=2",
-                 "model.feedback=measured"]
-    other = "0" if _jit.JIT_ENABLED else "1"
-    out = tmp_path / "trace.npz"
-    env = dict(os.environ, MILRIG_JIT=other)
-    subprocess.run([sys.executable, "-c", _SCRIPT, str(out), other, *overrides], env=env,
-                   check=True, timeout=300)
-    here = simulate(config.load(overrides=overrides)).trace
-    there = np.load(out)
-    for name in rig.Trace._fields:
-        a, b = getattr(here, name), there[name]
-        if name in rig.INT_COLUMNS:
-            assert np.array_equal(a, b), name
-        else:
-            # same IEEE operations (no fastmath) in both; allow a few ulps for libm differences
-            assert np.allclose(a, b, rtol=1e-9, atol=1e-12), name

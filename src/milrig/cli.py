@@ -104,6 +104,33 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
         print(json.dumps(report, indent=2))
 
 
+@app.command()
+def reproduce(what: Annotated[str, typer.Argument(
+                  help="table1, table2, fig10, sine, twostep or all.")] = "all",
+              config: ConfigOpt = None, set_: SetOpt = None,
+              out: Annotated[Path, typer.Option("--out", help="Report folder.")] = Path("out"),
+              workers: Annotated[int | None, typer.Option(
+                  "--workers", min=1, help="Parallel runs (default: all cores).")] = None,
+              ) -> None:
+    """The paper's experiments side by side with the paper: report.md/.html, results.json."""
+    from .experiments import paper, report
+
+    if what != "all" and what not in paper.WHAT:
+        fail(f"reproduce: unknown experiment {what!r} (expected all, {', '.join(paper.WHAT)})")
+    cfg = _load(config, set_)
+    chosen = paper.WHAT if what == "all" else (what,)
+    with Progress(TextColumn("reproducing"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeRemainingColumn(), console=err, transient=True,
+                  disable=not sys.stderr.isatty()) as bar:
+        task = bar.add_task("reproduce", total=None)
+        payload = report.reproduce(chosen, cfg, out, workers=workers,
+                                   progress=lambda k, n: bar.update(task, completed=k, total=n))
+    for c in payload["claims"]:
+        mark = {True: "holds", False: "DOES NOT HOLD", None: "not run"}[c["holds"]]
+        print(f"{mark:>14}  {c['paper']}: {c['ours']}")
+    print(f"report: {out / 'report.md'}  ({payload['meta']['wall_s']:.1f} s)")
+
+
 @app.command("config")
 def config_cmd(config: ConfigOpt = None, set_: SetOpt = None, doc: DocOpt = False) -> None:
     """Print the effective configuration as TOML (or the key reference with --doc)."""

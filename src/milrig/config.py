@@ -167,6 +167,9 @@ SCHEMA: tuple[Key, ...] = (
       0.0, 10.0),
     K("compensator", "step2_threshold", float, 4.0, "N",
       "two-step: |e2| level whose downward crossing fires step 2 (paper section 7)", 0.0, 1e4),
+    K("compensator", "step2_delay", float, 0.0, "s",
+      "two-step: 0 = step 2 by step2_threshold; > 0 = step 2 this long after step 1 (Fig. 18)",
+      0.0, 1.0),
     K("compensator", "envelope", list, [0.0, 0.2, 0.2, 0.2, 0.2], "N/sample",
       "gradient envelope G_T(1..N) of Rule 2 (paper Fig. 11)"),
     K("compensator", "spike_sign", int, -1, "-",
@@ -195,9 +198,17 @@ SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(k.section for k in SCHEMA))
 _BY_PATH = {k.path: k for k in SCHEMA}
 
 
+def _public(cls):
+    """Give a generated dataclass a real home in this module, so configs pickle."""
+    cls.__module__ = __name__
+    globals()[cls.__name__] = cls
+    return cls
+
+
 def _section_class(section: str):
     keys = [k for k in SCHEMA if k.section == section]
-    return make_dataclass(section.capitalize(), [(_attr(k.name), Any) for k in keys], frozen=True)
+    return _public(make_dataclass(section.capitalize() + "Section",
+                                  [(_attr(k.name), Any) for k in keys], frozen=True))
 
 
 def _attr(name: str) -> str:
@@ -205,7 +216,7 @@ def _attr(name: str) -> str:
 
 
 _CLASSES = {s: _section_class(s) for s in SECTIONS}
-Config = make_dataclass("Config", [(s, Any) for s in SECTIONS], frozen=True)
+Config = _public(make_dataclass("Config", [(s, Any) for s in SECTIONS], frozen=True))
 
 
 def _coerce(key: Key, value: Any) -> Any:
@@ -280,6 +291,8 @@ def _check_consistency(c) -> None:
         raise ConfigError("friction.static: must be >= friction.coulomb")
     if c.compensator.steps == 2 and c.compensator.step1 < c.compensator.step:
         raise ConfigError("compensator.step1: must be >= compensator.step in two-step mode")
+    if c.compensator.step2_delay > c.compensator.buffer:
+        raise ConfigError("compensator.step2_delay: must not exceed compensator.buffer")
     if c.compensator.step / 2.0 > c.compensator.limit:
         raise ConfigError("compensator.limit: must be at least compensator.step / 2")
     if c.compensator.predict_order >= c.compensator.predict_window:
@@ -344,6 +357,15 @@ def load(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] 
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{p}: not valid TOML ({exc})") from None
         values.update(flatten_toml(doc, str(p)))
+    for text in overrides:
+        k, v = _parse_override(text)
+        values[k] = v
+    return build(values)
+
+
+def apply_overrides(cfg, overrides: list[str] | tuple[str, ...]) -> Any:
+    """``cfg`` with ``section.key=value`` overrides applied (validated like ``--set``)."""
+    values = to_flat(cfg)
     for text in overrides:
         k, v = _parse_override(text)
         values[k] = v

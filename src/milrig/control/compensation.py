@@ -19,8 +19,9 @@ changes nothing). On a trigger with change D = n - s_hat (|D| = 2 for a flip, 1 
 
 so the net change is always the Coulomb step and the force integrator's equilibrium is kept.
 ``phase`` is the two-step mode's state: 0 idle, 1 waiting for |FE| to reach F_2, 2 waiting for
-it to fall back below F_2. ``apply = 0`` keeps every decision but outputs u_c = 0
-(detection-only tests, paper Figs 12-13).
+it to fall back below F_2. With ``step2_delay`` = D > 0 samples, step 2 instead fires exactly
+D samples after step 1 (the timing study of paper Fig. 18). ``apply = 0`` keeps every decision
+but outputs u_c = 0 (detection-only tests, paper Figs 12-13).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ class CompensationParams(NamedTuple):
     buffer: int
     limit: float
     apply: int
+    step2_delay: int = 0  # > 0: step 2 fires this many samples after step 1 (paper Fig. 18)
 
 
 class CompensationState(NamedTuple):
@@ -69,6 +71,9 @@ def step(p, s, want, fe):
             phase = 2 if abs(fe) >= p.step2_threshold else 1
         age = 0
         triggered = want
+    elif p.step2_delay > 0:
+        if phase != 0 and age >= p.step2_delay:
+            phase, extra = 0, 0.0
     elif phase == 1:
         if abs(fe) >= p.step2_threshold:
             phase = 2

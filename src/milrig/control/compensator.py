@@ -148,10 +148,12 @@ def replay(params: CompensatorParams, fe: np.ndarray, pos: np.ndarray,
 
     ``state`` (optional) continues from a previous chunk; it is not modified.
     """
-    fe = np.ascontiguousarray(fe, dtype=np.float64)
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    fe = np.ascontiguousarray(fe, dtype=np.float64).ravel()
+    pos = np.ascontiguousarray(pos, dtype=np.float64).ravel()
     n = fe.size
-    ow = np.zeros(n, np.int64) if oracle_want is None else np.asarray(oracle_want, np.int64)
+    ow = np.zeros(n, np.int64) if oracle_want is None else np.ascontiguousarray(oracle_want, np.int64)
+    if pos.size != n or ow.size != n:
+        raise ValueError(f"replay: e2 has {n} samples, position {pos.size}, oracle {ow.size}")
     s = initial_state(params) if state is None else _copy_state(state)
     u = np.empty(n)
     w = np.empty(n, np.int8)

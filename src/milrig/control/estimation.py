@@ -17,7 +17,8 @@ H_v, H_a are second-order Butterworth low-pass sections (designed with scipy.sig
 run here as a direct-form-II-transposed biquad with explicit state). The weights w_j are the
 least-squares fit of a polynomial of order q to the last M velocity samples, differentiated
 and evaluated ``ahead`` samples in the future (computed once by :func:`prediction_weights`).
-The first sample primes the derivative (no start-up kick).
+The first sample (and the first after a fault) only primes the derivative: v_raw holds the last
+velocity estimate instead (0 at start-up), so there is no kick.
 """
 
 from __future__ import annotations
@@ -87,11 +88,10 @@ def initial_state(p: EstimatorParams) -> EstimatorState:
 @kernel
 def step(p, s, pos):
     """Advance with a new position sample. Returns ``(state, v, a_pred, a_lpf)``."""
-    if s.primed == 0:
-        p_prev = pos
+    if s.primed == 0:  # no previous position: hold the last velocity (0 at start)
+        v_raw = s.v_prev
     else:
-        p_prev = s.p_prev
-    v_raw = (pos - p_prev) / p.period
+        v_raw = (pos - s.p_prev) / p.period
     v, vz1, vz2 = biquad_step(p.vel, s.vz1, s.vz2, v_raw)
     a_raw = (v - s.v_prev) / p.period
     a_lpf, az1, az2 = biquad_step(p.acc, s.az1, s.az2, a_raw)
