@@ -12,8 +12,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/milrig run --out out/none --json
-	$(BIN)/milrig run --out out/two-step --json --set compensator.kind=complete --set compensator.steps=2
+	$(BIN)/milrig reproduce all --out out/
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -94,7 +94,7 @@ def step2_timing(variants: Mapping[str, Cols], path: str | Path, t_rev: float, k
 
 def table1_bars(rows: list[dict], path: str | Path) -> Path:
     """Total RMS error per Table 1 row, ours beside the paper's."""
-    labels = [r["algorithm"] + ("" if r["force_threshold"] is None else f"\nF_T {r['force_threshold']:g}")
+    labels = [r["algorithm"] + ("" if r["force_threshold"] is None else f" {r['force_threshold']:g} N")
               for r in rows]
     ours = [r["rms_total"] for r in rows]
     paper = [r["paper"]["rms_total"] for r in rows]
@@ -104,7 +104,8 @@ def table1_bars(rows: list[dict], path: str | Path) -> Path:
         ax.bar(x - 0.2, paper, 0.4, color="0.6", label="paper (Table 1)")
         ax.bar(x + 0.2, ours, 0.4, color="C0", label="milrig")
         ax.axhline(rows[0]["rms_total"], color="C0", ls=":", lw=1, label="milrig, no compensation")
-        ax.set_xticks(x, labels, fontsize="small")
+        ax.set_xticks(x, labels, fontsize="small", rotation=40, ha="right",
+                      rotation_mode="anchor")
         ax.set_ylabel("RMS(e1) + RMS(e2) (N)")
         ax.set_title("Table 1: total RMS error by algorithm and force threshold")
         ax.grid(axis="y", alpha=0.4)
