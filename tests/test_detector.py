@@ -19,7 +19,7 @@ N = ENV.size
 
 
 def params(mode=detector.COMPLETE, spike_sign=-1.0, threshold=F_T, envelope=ENV):
-    return detector.DetectorParams(mode, float(threshold), np.asarray(envelope, float),
+    return detector.DetectorParams(mode, float(threshold), tuple(float(g) for g in envelope),
                                    float(spike_sign))
 
 
@@ -57,8 +57,8 @@ def test_config_defaults_build_a_detector():
     p = compensator_params(config.load(overrides=["compensator.kind=complete"])).det
     assert p.mode == detector.COMPLETE
     assert p.spike_sign == -1.0
-    assert p.envelope.size >= 1
-    assert detector.initial_state(p).hist.size == p.envelope.size + 1
+    assert len(p.envelope) >= 1
+    assert len(detector.initial_state(p).hist) == len(p.envelope) + 1
 
 
 # --- complete mode ------------------------------------------------------------------------------

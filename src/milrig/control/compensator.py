@@ -81,9 +81,8 @@ def step(p, s, fe, pos, oracle_want, enabled):
             and abs(pos) <= p.pos_max)
     if not sane:
         e = s.est
-        est = estimation.EstimatorState(0, e.p_prev, e.v_prev, e.vz1, e.vz2, e.az1, e.az2,
-                                        e.buf, e.head)
-        det = detector.DetectorState(s.det.hist, s.det.head, 0)
+        est = estimation.EstimatorState(0, e.p_prev, e.v_prev, e.vz1, e.vz2, e.az1, e.az2, e.buf)
+        det = detector.reset(s.det)
         st = CompensatorState(est, window.WindowState(0, 0), det, s.comp, s.v, s.a_pred, s.a_lpf)
         return st, Diagnostics(s.comp.u, 0, 0, 0, 1, s.v, s.a_pred, s.a_lpf)
     est, v, a_pred, a_lpf = estimation.step(p.est, s.est, pos)
@@ -112,17 +111,11 @@ def run(p, s, fe, pos, oracle_want, enabled_from, out_u, out_window, out_trigger
     return s
 
 
-def _copy_state(s: CompensatorState) -> CompensatorState:
-    return CompensatorState(s.est._replace(buf=s.est.buf.copy()), s.win,
-                            s.det._replace(hist=s.det.hist.copy()), s.comp, s.v, s.a_pred,
-                            s.a_lpf)
-
-
 class Compensator:
     """Streaming shell: ``u_c = comp.step(e2, position)`` once per control sample.
 
     The shell owns the state and nothing else; all logic is in the kernel :func:`step`.
-    Per call it allocates nothing but the returned tuple. ``diagnostics`` holds the last
+    Per call it allocates nothing but the returned state tuple. ``diagnostics`` holds the last
     sample's window, detection, trigger and fault flags.
     """
 
@@ -146,7 +139,7 @@ def replay(params: CompensatorParams, fe: np.ndarray, pos: np.ndarray,
            state: CompensatorState | None = None):
     """Run the compensator over whole arrays; returns ``(final_state, u, window, trigger, fault)``.
 
-    ``state`` (optional) continues from a previous chunk; it is not modified.
+    ``state`` (optional) continues from a previous chunk (states are immutable values).
     """
     fe = np.ascontiguousarray(fe, dtype=np.float64).ravel()
     pos = np.ascontiguousarray(pos, dtype=np.float64).ravel()
@@ -154,7 +147,7 @@ def replay(params: CompensatorParams, fe: np.ndarray, pos: np.ndarray,
     ow = np.zeros(n, np.int64) if oracle_want is None else np.ascontiguousarray(oracle_want, np.int64)
     if pos.size != n or ow.size != n:
         raise ValueError(f"replay: e2 has {n} samples, position {pos.size}, oracle {ow.size}")
-    s = initial_state(params) if state is None else _copy_state(state)
+    s = initial_state(params) if state is None else state
     u = np.empty(n)
     w = np.empty(n, np.int8)
     t = np.empty(n, np.int8)

@@ -16,15 +16,13 @@ Modes (Table 1):
     PROFILE_ONLY    no window: d = sgn(s FE(i)); threshold and envelope as above
     THRESHOLD_ONLY  no window, no envelope: d = sgn(s FE(i)) whenever |FE(i)| >= F_T
 
-The last N+1 errors are kept in a ring buffer (updated in place); ``filled`` counts valid
-entries so that no envelope is judged on history that does not exist (start-up, after a fault).
+The last N+1 errors are a tuple, newest first; ``filled`` counts valid entries so that no
+envelope is judged on history that does not exist (start-up, after a fault).
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
-
-import numpy as np
 
 from .._jit import kernel
 
@@ -36,31 +34,29 @@ THRESHOLD_ONLY = 2
 class DetectorParams(NamedTuple):
     mode: int
     threshold: float
-    envelope: np.ndarray
+    envelope: tuple  # G_T(1..N)
     spike_sign: float
 
 
 class DetectorState(NamedTuple):
-    hist: np.ndarray  # last N+1 force errors, ring buffer
-    head: int
+    hist: tuple  # FE(i), FE(i-1), ..., FE(i-N): newest first
     filled: int
 
 
 def initial_state(p: DetectorParams) -> DetectorState:
-    return DetectorState(np.zeros(p.envelope.size + 1), 0, 0)
-
-
-def reset(s: DetectorState) -> DetectorState:
-    return DetectorState(s.hist, s.head, 0)
+    return DetectorState((0.0,) * (len(p.envelope) + 1), 0)
 
 
 @kernel
-def _envelope_holds(p, s, d):
-    m = s.hist.size
-    for n in range(1, p.envelope.size + 1):
-        newer = s.hist[(s.head - n + 1) % m]
-        older = s.hist[(s.head - n) % m]
-        if d * p.spike_sign * (newer - older) < p.envelope[n - 1]:
+def reset(s):
+    """Forget the history (after a fault): the envelope needs N+1 fresh samples again."""
+    return DetectorState(s.hist, 0)
+
+
+@kernel
+def _envelope_holds(p, hist, d):
+    for n in range(1, len(p.envelope) + 1):
+        if d * p.spike_sign * (hist[n - 1] - hist[n]) < p.envelope[n - 1]:
             return False
     return True
 
@@ -68,11 +64,10 @@ def _envelope_holds(p, s, d):
 @kernel
 def step(p, s, fe, window):
     """Push FE(i); returns ``(state, d)`` with d the detected crossing direction or 0."""
-    m = s.hist.size
-    head = (s.head + 1) % m
-    s.hist[head] = fe
+    hist = (fe,) + s.hist[:-1]
+    m = len(hist)
     filled = s.filled + 1 if s.filled < m else m
-    st = DetectorState(s.hist, head, filled)
+    st = DetectorState(hist, filled)
     if p.mode == COMPLETE:
         d = window
     else:
@@ -82,6 +77,6 @@ def step(p, s, fe, window):
         return st, 0
     if p.mode == THRESHOLD_ONLY:
         return st, d
-    if filled < m or not _envelope_holds(p, st, d):
+    if filled < m or not _envelope_holds(p, hist, d):
         return st, 0
     return st, d

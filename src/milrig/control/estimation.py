@@ -17,6 +17,8 @@ H_v, H_a are second-order Butterworth low-pass sections (designed with scipy.sig
 run here as a direct-form-II-transposed biquad with explicit state). The weights w_j are the
 least-squares fit of a polynomial of order q to the last M velocity samples, differentiated
 and evaluated ``ahead`` samples in the future (computed once by :func:`prediction_weights`).
+The last M velocities are a tuple, newest first: state stays an immutable value, and the
+compiler keeps it in registers.
 The first sample (and the first after a fault) only primes the derivative: v_raw holds the last
 velocity estimate instead (0 at start-up), so there is no kick.
 """
@@ -52,21 +54,21 @@ def biquad_step(c, z1, z2, x):
     return y, c.b1 * x - c.a1 * y + z2, c.b2 * x - c.a2 * y
 
 
-def prediction_weights(window: int, order: int, ahead: float, period: float) -> np.ndarray:
+def prediction_weights(window: int, order: int, ahead: float, period: float) -> tuple:
     """FIR weights w_j (j = 0 newest) giving d/dt of the LS polynomial fit at t = +ahead*T."""
     t = -np.arange(window) * period
     vander = np.vander(t, order + 1, increasing=True)          # columns t^0 .. t^q
     pinv = np.linalg.pinv(vander)                               # coefficients = pinv @ v
     te = ahead * period
     dbasis = np.array([n * te ** (n - 1) if n > 0 else 0.0 for n in range(order + 1)])
-    return dbasis @ pinv
+    return tuple(float(w) for w in dbasis @ pinv)
 
 
 class EstimatorParams(NamedTuple):
     period: float
     vel: Biquad
     acc: Biquad
-    weights: np.ndarray
+    weights: tuple  # w_0 (newest) .. w_{M-1}
 
 
 class EstimatorState(NamedTuple):
@@ -77,12 +79,11 @@ class EstimatorState(NamedTuple):
     vz2: float
     az1: float
     az2: float
-    buf: np.ndarray  # last M velocities, ring buffer (updated in place)
-    head: int
+    buf: tuple  # the last M velocity estimates, newest first
 
 
 def initial_state(p: EstimatorParams) -> EstimatorState:
-    return EstimatorState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(p.weights.size), 0)
+    return EstimatorState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * len(p.weights))
 
 
 @kernel
@@ -95,10 +96,8 @@ def step(p, s, pos):
     v, vz1, vz2 = biquad_step(p.vel, s.vz1, s.vz2, v_raw)
     a_raw = (v - s.v_prev) / p.period
     a_lpf, az1, az2 = biquad_step(p.acc, s.az1, s.az2, a_raw)
-    m = s.buf.size
-    head = (s.head + 1) % m
-    s.buf[head] = v
+    buf = (v,) + s.buf[:-1]
     a_pred = 0.0
-    for j in range(m):
-        a_pred += p.weights[j] * s.buf[(head - j) % m]
-    return EstimatorState(1, pos, v, vz1, vz2, az1, az2, s.buf, head), v, a_pred, a_lpf
+    for j in range(len(buf)):
+        a_pred += p.weights[j] * buf[j]
+    return EstimatorState(1, pos, v, vz1, vz2, az1, az2, buf), v, a_pred, a_lpf

@@ -9,15 +9,14 @@ Symbols -> names
     z = P - k delta - F_d(delta_dot)
 
 with F_d(v) = c v (linear) or linear interpolation in a table (v_j, F_j) - an asymmetric or
-otherwise nonlinear damper plugs in the same way (clamped at the table's ends). P is the spring
+otherwise nonlinear damper plugs in the same way (held constant beyond the table's ends, like
+``numpy.interp``). The table is a pair of tuples, so the parameters hold no arrays. P is the spring
 preload m g when gravity is on, so that the sprung mass rests at delta = 0.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
-
-import numpy as np
 
 from .._jit import kernel
 
@@ -27,14 +26,25 @@ class SuspensionParams(NamedTuple):
     damping: float
     preload: float
     use_table: int
-    table_v: np.ndarray
-    table_f: np.ndarray
+    table_v: tuple  # strictly increasing velocities (m/s)
+    table_f: tuple  # damper forces at table_v (N)
+
+
+@kernel
+def interp(x, xs, ys):
+    """Piecewise-linear interpolation in a small table, constant beyond its ends."""
+    if x <= xs[0]:
+        return ys[0]
+    for j in range(1, len(xs)):
+        if x <= xs[j]:
+            return ys[j - 1] + (ys[j] - ys[j - 1]) * (x - xs[j - 1]) / (xs[j] - xs[j - 1])
+    return ys[len(ys) - 1]
 
 
 @kernel
 def damper_force(p, delta_dot):
     if p.use_table == 1:
-        return np.interp(delta_dot, p.table_v, p.table_f)
+        return interp(delta_dot, p.table_v, p.table_f)
     return p.damping * delta_dot
 
 

@@ -46,8 +46,8 @@ def suspension_params(cfg) -> suspension.SuspensionParams:
     preload = m.mass * GRAVITY if m.gravity else 0.0
     return suspension.SuspensionParams(
         m.stiffness, m.damping, preload, int(use_table),
-        np.asarray(m.damper_velocity if use_table else (0.0, 1.0), float),
-        np.asarray(m.damper_force if use_table else (0.0, m.damping), float))
+        tuple(float(v) for v in (m.damper_velocity if use_table else (0.0, 1.0))),
+        tuple(float(f) for f in (m.damper_force if use_table else (0.0, m.damping))))
 
 
 def estimator_params(cut_v: float, cut_a: float, window_n: int, order: int, ahead: float,
@@ -68,7 +68,7 @@ def compensator_params(cfg) -> compensator.CompensatorParams:
         est=estimator_params(c.velocity_cutoff, c.accel_cutoff, c.predict_window,
                              c.predict_order, c.predict_ahead, rate),
         win=window.WindowParams(c.horizon, c.extension),
-        det=detector.DetectorParams(mode, c.force_threshold, np.asarray(c.envelope, float),
+        det=detector.DetectorParams(mode, c.force_threshold, tuple(float(g) for g in c.envelope),
                                     float(c.spike_sign)),
         comp=compensation.CompensationParams(
             c.steps, c.step, c.step1, c.step2_threshold, int(round(c.buffer * rate)), c.limit,
@@ -116,5 +116,5 @@ def initial_state(p: rig.RigParams, x_s0: float = 0.0, v_s0: float = 0.0,
         struct=s0, emu=s0, motor=motor.initial_state(), fric=friction.initial_state(),
         act=actuator.ActuatorState(r0, v_r0), est=estimation.initial_state(p.est),
         ctrl=force_controller.initial_state(), comp=compensator.initial_state(p.comp),
-        u_line=np.zeros(p.ctrl_delay + 1), r_line=np.full(p.act_delay + 1, r0),
+        u_line=(0.0,) * (p.ctrl_delay + 1), r_line=(float(r0),) * (p.act_delay + 1),
         r_prev=r0, f_load=0.0, f_fric=0.0)

@@ -18,9 +18,8 @@ Per control sample k (t_k = k T), in this order:
 6. plant:               ``substeps`` substeps of h = T / substeps: actuator (exact), friction
                         (exact LuGre), motor current loop;  F_load = F_m - F_f - m_rod a
 
-State lives entirely in :class:`RigState`; :func:`run_chunk` maps (params, state, inputs) to
-(state, trace). Ring buffers inside the state are updated in place, so callers pass a copy
-(:func:`milrig.sim.run.simulate` does).
+State lives entirely in :class:`RigState`, an immutable value (the transfer delay lines are
+tuples, newest first); :func:`run_chunk` maps (params, state, inputs) to (state, trace).
 """
 
 from __future__ import annotations
@@ -75,8 +74,8 @@ class RigState(NamedTuple):
     est: estimation.EstimatorState
     ctrl: force_controller.ForceControllerState
     comp: compensator.CompensatorState
-    u_line: np.ndarray
-    r_line: np.ndarray
+    u_line: tuple  # commands u[k], u[k-1], ..., u[k-ctrl_delay]
+    r_line: tuple  # stroke demands r[k], ..., r[k-act_delay]
     r_prev: float
     f_load: float
     f_fric: float
@@ -128,18 +127,18 @@ def empty_trace(n: int) -> Trace:
 
 
 @kernel
-def plant_substeps(p, s_act, s_fric, s_mot, u_app, r_app, r_prev):
+def plant_substeps(pa, pf, pm, substeps, h, rod_mass, s_act, s_fric, s_mot, u_app, r_app, r_prev):
     """Integrate the continuous plant over one control sample. Returns the new states and the
     load-cell force and friction at the end of the sample."""
     f_load = 0.0
     f_f = 0.0
-    for n in range(p.substeps):
+    for n in range(substeps):
         y0 = s_act.y
-        s_act, acc = actuator.step(p.act, s_act, r_app, r_prev, (n + 1) / p.substeps, p.h)
-        vel = (s_act.y - y0) / p.h
-        s_fric, f_f = friction.step(p.fric, s_fric, vel, p.h)
-        s_mot, f_m = motor.step(p.motor, s_mot, u_app, vel)
-        f_load = f_m - f_f - p.rod_mass * acc
+        s_act, acc = actuator.step(pa, s_act, r_app, r_prev, (n + 1) / substeps, h)
+        vel = (s_act.y - y0) / h
+        s_fric, f_f = friction.step(pf, s_fric, vel, h)
+        s_mot, f_m = motor.step(pm, s_mot, u_app, vel)
+        f_load = f_m - f_f - rod_mass * acc
     return s_act, s_fric, s_mot, f_load, f_f
 
 
@@ -150,8 +149,7 @@ def run_chunk(p, s, inp, tr, k0):
     Writes the trace in place and returns the new state.
     """
     n = inp.xg.size
-    lu = s.u_line.size
-    lr = s.r_line.size
+    u_line, r_line = s.u_line, s.r_line
     st_struct, st_emu, st_mot, st_fric, st_act = s.struct, s.emu, s.motor, s.fric, s.act
     st_est, st_ctrl, st_comp = s.est, s.ctrl, s.comp
     r_prev, f_load, f_fric = s.r_prev, s.f_load, s.f_fric
@@ -204,14 +202,15 @@ def run_chunk(p, s, inp, tr, k0):
         tr.detect[j] = dg.detect
         tr.trigger[j] = dg.trigger
         tr.fault[j] = dg.fault
-        # 5. transfer delays (ring buffers indexed by the global sample)
-        s.u_line[k % lu] = u
-        s.r_line[k % lr] = r
-        u_app = s.u_line[(k - p.ctrl_delay) % lu]
-        r_app = s.r_line[(k - p.act_delay) % lr]
+        # 5. transfer delays
+        u_line = (u,) + u_line[:-1]
+        r_line = (r,) + r_line[:-1]
+        u_app = u_line[p.ctrl_delay]
+        r_app = r_line[p.act_delay]
         # 6. continuous plant over [t_k, t_k+1)
         st_act, st_fric, st_mot, f_load, f_fric = plant_substeps(
-            p, st_act, st_fric, st_mot, u_app, r_app, r_prev)
+            p.act, p.fric, p.motor, p.substeps, p.h, p.rod_mass, st_act, st_fric, st_mot, u_app,
+            r_app, r_prev)
         r_prev = r_app
     return RigState(st_struct, st_emu, st_mot, st_fric, st_act, st_est, st_ctrl, st_comp,
-                    s.u_line, s.r_line, r_prev, f_load, f_fric)
+                    u_line, r_line, r_prev, f_load, f_fric)

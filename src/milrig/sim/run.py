@@ -34,15 +34,6 @@ class Result:
         return {"t": self.t, **self.trace._asdict()}
 
 
-def copy_state(s: rig.RigState) -> rig.RigState:
-    """A deep copy of the arrays inside a state, so a run never mutates its caller's state."""
-    c = s.comp
-    comp = c._replace(est=c.est._replace(buf=c.est.buf.copy()),
-                      det=c.det._replace(hist=c.det.hist.copy()))
-    return s._replace(est=s.est._replace(buf=s.est.buf.copy()), comp=comp,
-                      u_line=s.u_line.copy(), r_line=s.r_line.copy())
-
-
 def slice_inputs(inp: rig.Inputs, k0: int, k1: int) -> rig.Inputs:
     return rig.Inputs(*(a[k0:k1] for a in inp))
 
@@ -57,7 +48,6 @@ def run_chunks(p: rig.RigParams, s: rig.RigState, inp: rig.Inputs, k0: int = 0,
     """Pure transition over a block of inputs: ``(state, inputs) -> (state', trace)``."""
     n = inp.xg.size
     tr = rig.empty_trace(n)
-    s = copy_state(s)
     step = n if chunk is None else max(int(chunk), 1)
     for a in range(0, n, step):
         b = min(a + step, n)
