@@ -27,3 +27,22 @@ else:
     def kernel(fn):
         """JIT disabled: return ``fn`` unchanged (the readable path)."""
         return fn
+
+
+def entry_point(fn, *example_args):
+    """The compiled specialisation of kernel ``fn`` for the types of ``example_args``.
+
+    Calling it skips numba's per-call type dispatch, which for nested NamedTuple arguments costs
+    far more than the kernel itself; a streaming shell that calls one kernel with arguments of
+    fixed types, sample after sample, uses this. With the JIT off it is ``fn`` itself.
+    """
+    if not JIT_ENABLED:
+        return fn
+    from numba import typeof
+
+    sig = tuple(typeof(a) for a in example_args)
+    try:
+        fn.compile(sig)
+        return fn.overloads[sig].entry_point
+    except (AttributeError, KeyError, TypeError):  # a numba without this API: dispatch as usual
+        return fn

@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import entry_point, kernel
 from . import compensation, detector, estimation, window
 
 NONE = 0
@@ -121,16 +121,17 @@ class Compensator:
 
     def __init__(self, params: CompensatorParams, enabled: bool = True):
         self.params = params
-        self.enabled = enabled
+        self.enabled = bool(enabled)
         self.reset()
+        self._step = entry_point(step, params, self.state, 0.0, 0.0, 0, True)
 
     def reset(self) -> None:
         self.state = initial_state(self.params)
         self.diagnostics = Diagnostics(0.0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
 
     def step(self, e2: float, position: float, oracle: int = 0) -> float:
-        self.state, self.diagnostics = step(self.params, self.state, float(e2), float(position),
-                                            int(oracle), self.enabled)
+        self.state, self.diagnostics = self._step(self.params, self.state, float(e2),
+                                                  float(position), int(oracle), self.enabled)
         return self.diagnostics.u
 
 
