@@ -25,7 +25,8 @@ LuGre (Canudas de Wit et al., 1995):
     F_f   = sigma_0 z + sigma_1 dz/dt + sigma_2 v
 
 The bristle equation is stiff (sigma_0 |v| / g can reach 1e5 1/s). It is integrated *exactly*
-over a substep h with v frozen: with alpha = sigma_0 |v| / g(v) and z_ss = v / alpha,
+over a substep h with v frozen: with alpha = sigma_0 |v| / g(v) and z_ss = v / alpha
+(= sgn(v) g(v) / sigma_0, the steady deflection),
 
     z[n+1] = z_ss + (z[n] - z_ss) exp(-alpha h)           (alpha > 0)
     z[n+1] = z[n] + v h                                  (alpha = 0, i.e. v = 0)
@@ -100,7 +101,7 @@ def step(p, s, v, h):
     g = stribeck_level(p, v)
     alpha = p.sigma0 * abs(v) / g
     if alpha > 0.0:
-        z_ss = v / alpha
+        z_ss = g / p.sigma0 if v > 0.0 else -g / p.sigma0
         z_new = z_ss + (s.z - z_ss) * math.exp(-alpha * h)
     else:
         z_new = s.z + v * h

@@ -132,10 +132,11 @@ def plant_substeps(pa, pf, pm, substeps, h, rod_mass, s_act, s_fric, s_mot, u_ap
     load-cell force and friction at the end of the sample."""
     f_load = 0.0
     f_f = 0.0
+    inv_h = 1.0 / h
     for n in range(substeps):
         y0 = s_act.y
         s_act, acc = actuator.step(pa, s_act, r_app, r_prev, (n + 1) / substeps, h)
-        vel = (s_act.y - y0) / h
+        vel = (s_act.y - y0) * inv_h
         s_fric, f_f = friction.step(pf, s_fric, vel, h)
         s_mot, f_m = motor.step(pm, s_mot, u_app, vel)
         f_load = f_m - f_f - rod_mass * acc
