@@ -72,7 +72,7 @@ def compensator_params(cfg) -> compensator.CompensatorParams:
                                     float(c.spike_sign)),
         comp=compensation.CompensationParams(
             c.steps, c.step, c.step1, c.step2_threshold, int(round(c.buffer * rate)), c.limit,
-            int(c.apply), int(round(c.step2_delay * rate))),
+            int(c.apply), max(1, int(round(c.step2_delay * rate))) if c.step2_delay > 0 else 0),
         fe_max=1e5, pos_max=10.0)
 
 

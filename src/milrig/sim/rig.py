@@ -96,6 +96,7 @@ class Trace(NamedTuple):
     road: np.ndarray
     x_s: np.ndarray
     stroke: np.ndarray
+    position: np.ndarray  # measured stroke position p (m): what a recorded log holds
     z_star: np.ndarray
     z: np.ndarray
     x: np.ndarray
@@ -115,7 +116,7 @@ class Trace(NamedTuple):
     fault: np.ndarray
 
 
-FLOAT_COLUMNS = ("road", "x_s", "stroke", "z_star", "z", "x", "e1", "e2", "velocity",
+FLOAT_COLUMNS = ("road", "x_s", "stroke", "position", "z_star", "z", "x", "e1", "e2", "velocity",
                  "velocity_true", "accel_pred", "accel_lpf", "u", "u_comp", "current", "friction")
 INT_COLUMNS = ("window", "detect", "trigger", "fault")
 
@@ -186,6 +187,7 @@ def run_chunk(p, s, inp, tr, k0):
         # record the sample (plant values at t_k)
         tr.road[j] = inp.xg[j]
         tr.stroke[j] = st_act.y
+        tr.position[j] = p_meas
         tr.velocity_true[j] = st_act.yd
         tr.z_star[j] = z_star
         tr.z[j] = z

@@ -1,0 +1,108 @@
+"""Many runs at once (``milrig.sim.batch.run_many``): the result of each config is that of its single
+run, in the order of the configs, whatever the number of workers; custom jobs; progress."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from milrig import config
+from milrig.sim.batch import metrics_of, run_many
+from milrig.sim.run import simulate
+
+DURATION = 3.0  # s: short runs (warm-up 1 s), enough for a few reversals
+LONG = 30.0     # s: one longer run, first in the list
+
+
+def _without_wall(m: dict) -> dict:
+    return {k: v for k, v in m.items() if k != "wall_s"}
+
+
+def tagged_rms(cfg) -> tuple:
+    """A custom module-level job: which config it ran, one of its metrics and where it ran."""
+    m = simulate(cfg).metrics()
+    return cfg.sim.seed, cfg.compensator.kind, m["rms_e2"], m["triggers"], os.getpid()
+
+
+@pytest.fixture(scope="module")
+def cfgs():
+    base = config.replace(config.load(), sim__duration=DURATION)
+    # different seeds and algorithms, so that every result is different and order matters; the
+    # first run is the longest, so with two workers the others complete before it
+    cfgs = [config.replace(base, sim__seed=seed, compensator__kind=kind, compensator__steps=steps)
+            for seed, kind, steps in ((3, "none", 1), (0, "complete", 2), (1, "complete", 1),
+                                      (2, "none", 1), (0, "none", 1))]
+    cfgs[0] = config.replace(cfgs[0], sim__duration=LONG)
+    return cfgs
+
+
+@pytest.fixture(scope="module")
+def singles(cfgs):
+    return [simulate(c).metrics() for c in cfgs]
+
+
+@pytest.fixture(scope="module")
+def serial(cfgs):
+    return run_many(cfgs, workers=1)
+
+
+@pytest.fixture(scope="module")
+def parallel(cfgs):
+    return run_many(cfgs, workers=2)
+
+
+def test_configs_give_different_results(singles):
+    # otherwise the order checks below could not fail
+    values = [m["rms_e2"] for m in singles]
+    assert len(set(values)) == len(values), values
+
+
+def test_default_job_is_metrics_plus_wall_time(serial, parallel, singles):
+    for res in (serial, parallel):
+        assert len(res) == len(singles)
+        for m, single in zip(res, singles, strict=True):
+            assert set(m) == set(single) | {"wall_s"}
+            assert isinstance(m["wall_s"], float) and m["wall_s"] >= 0.0
+
+
+@pytest.mark.parametrize("which", ["serial", "parallel"])
+def test_each_result_equals_its_single_run_in_config_order(which, serial, parallel, singles):
+    res = {"serial": serial, "parallel": parallel}[which]
+    for i, (m, single) in enumerate(zip(res, singles, strict=True)):
+        assert _without_wall(m) == single, f"result {i} of run_many(workers={which}) differs"
+
+
+def test_one_and_two_workers_agree(serial, parallel):
+    assert [_without_wall(m) for m in serial] == [_without_wall(m) for m in parallel]
+
+
+def test_metrics_of_is_the_single_run(cfgs, singles):
+    assert _without_wall(metrics_of(cfgs[1])) == singles[1]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_custom_module_level_job(cfgs, singles, workers):
+    res = run_many(cfgs, fn=tagged_rms, workers=workers)
+    assert [r[:4] for r in res] == [(c.sim.seed, c.compensator.kind, m["rms_e2"], m["triggers"])
+                                    for c, m in zip(cfgs, singles, strict=True)]
+    pids = {r[4] for r in res}
+    if workers == 1:
+        assert pids == {os.getpid()}      # one worker: runs in this process
+    else:
+        assert os.getpid() not in pids    # more: in worker processes
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_counts_to_total(cfgs, workers):
+    calls = []
+    run_many(cfgs, fn=tagged_rms, workers=workers, progress=lambda done, total: calls.append((done, total)))
+    n = len(cfgs)
+    assert calls == [(k, n) for k in range(1, n + 1)]
+    assert calls[-1] == (n, n)
+
+
+def test_no_configs():
+    calls = []
+    assert run_many([], workers=2, progress=lambda d, t: calls.append((d, t))) == []
+    assert calls == []
