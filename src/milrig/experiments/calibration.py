@@ -105,57 +105,16 @@ def signatures(cfg) -> dict:
 
 def figures(sig: dict, out_dir: str | Path) -> list[Path]:
     """The calibration figures: aligned spikes, and the no-motion error."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..io import paper_figures
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     road, still = sig["runs"]["road"], sig["runs"]["still"]
-    paths = []
     lag, spikes = aligned_spikes(road)
-    fig, ax = plt.subplots(figsize=(9, 5))
-    try:
-        ms = lag * 1e3
-        for row in spikes[:: max(len(spikes) // 60, 1)]:
-            ax.plot(ms, row, color="0.75", lw=0.6)
-        q25, q50, q75 = np.percentile(spikes, [25, 50, 75], axis=0)
-        ax.fill_between(ms, q25, q75, color="C0", alpha=0.3, label="25-75 % of reversals")
-        ax.plot(ms, q50, color="C0", lw=2, label="median")
-        ax.axhline(4.0, color="C3", ls="--", lw=1, label="F_T = 4 N")
-        ax.axhline(20.0, color="k", ls=":", lw=1, label="paper: ~20 N peak")
-        ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_xlabel("time after the true velocity reversal (ms)")
-        ax.set_ylabel("force error e2, spike made positive (N)")
-        ax.set_title(f"Friction spikes of the default rig, no compensation ({len(spikes)} reversals)")
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        paths.append(out / "calibration_spikes.png")
-        fig.savefig(paths[-1], dpi=150)
-    finally:
-        plt.close(fig)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 1]})
-    try:
-        keep = still.t >= still.cfg.sim.warmup
-        a1.plot(still.t[keep], still.trace.e2[keep], lw=0.5, color="C0")
-        for y in (-6.0, 6.0):
-            a1.axhline(y, color="C3", ls="--", lw=1)
-            a2.axhline(y, color="C3", ls="--", lw=1)
-        a1.set_xlabel("time (s)")
-        a1.set_ylabel("force error e2 (N)")
-        a1.set_title("No motion: e2 (paper: within +-6 N)")
-        a2.hist(still.trace.e2[keep], bins=np.arange(-8.0, 8.01, 0.25), orientation="horizontal", color="C0")
-        a2.set_xlabel("samples")
-        for a in (a1, a2):
-            a.grid(alpha=0.3)
-        fig.tight_layout()
-        paths.append(out / "calibration_still.png")
-        fig.savefig(paths[-1], dpi=150)
-    finally:
-        plt.close(fig)
-    return paths
+    keep = still.t >= still.cfg.sim.warmup
+    return [paper_figures.calibration_spikes(lag, spikes, out / "calibration_spikes.png"),
+            paper_figures.no_motion(still.t[keep], still.trace.e2[keep],
+                                    out / "calibration_still.png")]
 
 
 def sensitivity(cfg, changes: list[dict]) -> list[dict]:

@@ -213,15 +213,24 @@ def zoom_range(cols: Cols, around_trigger_index: int = 0,
 # --- helpers ----------------------------------------------------------------------------------
 
 @contextmanager
-def _figure(path: str | Path, rows: int, height: float) -> Iterator:
-    """A figure of ``rows`` stacked axes sharing x; saved to ``path`` and always closed."""
-    fig, axes = plt.subplots(rows, 1, sharex=True, squeeze=False, figsize=(WIDTH, height))
+def saving(path: str | Path, **subplots) -> Iterator:
+    """``plt.subplots(**subplots)``, yielded as ``(fig, axes)``; saved to ``path`` when the block
+    ends without error, and closed in any case."""
+    fig, axes = plt.subplots(**subplots)
     try:
-        yield tuple(axes[:, 0])
+        yield fig, axes
         fig.tight_layout()
         fig.savefig(path, dpi=DPI)
     finally:
         plt.close(fig)
+
+
+@contextmanager
+def _figure(path: str | Path, rows: int, height: float) -> Iterator:
+    """A figure of ``rows`` stacked axes sharing x; saved to ``path`` and always closed."""
+    with saving(path, nrows=rows, ncols=1, sharex=True, squeeze=False,
+                figsize=(WIDTH, height)) as (_fig, axes):
+        yield tuple(axes[:, 0])
 
 
 def _within(t: np.ndarray, lo: float, hi: float) -> np.ndarray:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sim import metrics
-from .figures import DPI, WIDTH, _figure, _finish, _mark_reversals, _within, plt
+from .figures import WIDTH, _figure, _finish, _mark_reversals, _within, saving
 
 Cols = Mapping[str, np.ndarray]
 
@@ -99,8 +99,7 @@ def table1_bars(rows: list[dict], path: str | Path) -> Path:
     ours = [r["rms_total"] for r in rows]
     paper = [r["paper"]["rms_total"] for r in rows]
     x = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(WIDTH * 1.3, 4.8))
-    try:
+    with saving(path, figsize=(WIDTH * 1.3, 4.8)) as (_fig, ax):
         ax.bar(x - 0.2, paper, 0.4, color="0.6", label="paper (Table 1)")
         ax.bar(x + 0.2, ours, 0.4, color="C0", label="milrig")
         ax.axhline(rows[0]["rms_total"], color="C0", ls=":", lw=1, label="milrig, no compensation")
@@ -110,8 +109,42 @@ def table1_bars(rows: list[dict], path: str | Path) -> Path:
         ax.set_title("Table 1: total RMS error by algorithm and force threshold")
         ax.grid(axis="y", alpha=0.4)
         ax.legend()
-        fig.tight_layout()
-        fig.savefig(path, dpi=DPI)
-    finally:
-        plt.close(fig)
+    return Path(path)
+
+
+def calibration_spikes(lag: np.ndarray, spikes: np.ndarray, path: str | Path) -> Path:
+    """e2 around every true reversal, signed positive: median, interquartile band, samples."""
+    with saving(path, figsize=(9, 5)) as (_fig, ax):
+        ms = lag * 1e3
+        for row in spikes[:: max(len(spikes) // 60, 1)]:
+            ax.plot(ms, row, color="0.75", lw=0.6)
+        q25, q50, q75 = np.percentile(spikes, [25, 50, 75], axis=0)
+        ax.fill_between(ms, q25, q75, color="C0", alpha=0.3, label="25-75 % of reversals")
+        ax.plot(ms, q50, color="C0", lw=2, label="median")
+        ax.axhline(4.0, color="C3", ls="--", lw=1, label="F_T = 4 N")
+        ax.axhline(20.0, color="k", ls=":", lw=1, label="paper: ~20 N peak")
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("time after the true velocity reversal (ms)")
+        ax.set_ylabel("force error e2, spike made positive (N)")
+        ax.set_title(f"Friction spikes of the default rig, no compensation ({len(spikes)} reversals)")
+        ax.legend(loc="upper right")
+        ax.grid(alpha=0.3)
+    return Path(path)
+
+
+def no_motion(t: np.ndarray, e2: np.ndarray, path: str | Path, bound: float = 6.0) -> Path:
+    """The no-motion force error over time and its histogram, with the paper's +-6 N band."""
+    with saving(path, nrows=1, ncols=2, figsize=(11, 4),
+                gridspec_kw={"width_ratios": [3, 1]}) as (_fig, (a1, a2)):
+        a1.plot(t, e2, lw=0.5, color="C0")
+        for y in (-bound, bound):
+            a1.axhline(y, color="C3", ls="--", lw=1)
+            a2.axhline(y, color="C3", ls="--", lw=1)
+        a1.set_xlabel("time (s)")
+        a1.set_ylabel("force error e2 (N)")
+        a1.set_title(f"No motion: e2 (paper: within +-{bound:g} N)")
+        a2.hist(e2, bins=np.arange(-8.0, 8.01, 0.25), orientation="horizontal", color="C0")
+        a2.set_xlabel("samples")
+        for a in (a1, a2):
+            a.grid(alpha=0.3)
     return Path(path)
