@@ -34,6 +34,14 @@ def fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def _out_dir(path: Path) -> Path:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fail(f"{path}: cannot create output folder ({exc.strerror or exc})")
+    return path
+
+
 def _load(config: Path | None, sets: list[str] | None):
     try:
         return config_mod.load(config, sets or ())
@@ -62,10 +70,7 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
     if out is not None:
         from .io import figures, trace
 
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            fail(f"{out}: cannot create output folder ({exc.strerror})")
+        _out_dir(out)
         try:
             trace.write(out / "trace.parquet", result)
             (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
@@ -96,12 +101,17 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
     if sensitivity:
         report["sensitivity"] = calibration.standard_sweeps(cfg)
     if out is not None:
-        calibration.figures(sig, out)
+        calibration.figures(sig, _out_dir(out))
         (out / "calibration.json").write_text(json.dumps(report, indent=2) + "\n")
     if json_:
         print(json.dumps(report))
-    else:
-        print(json.dumps(report, indent=2))
+        return
+    m = sig["measured"]
+    for key, paper_value in calibration.PAPER.items():
+        print(f"{key:>12}: {m[key]:8.3f}   paper {paper_value:g}")
+    for row in m["sine"]:
+        print(f"{'sine':>12}: {row['freq_hz']:g} Hz detected {100 * row['detected_fraction']:.1f} % "
+              f"of {row['reversals']}, {row['false_triggers']} false")
 
 
 @app.command()
@@ -118,6 +128,7 @@ def reproduce(what: Annotated[str, typer.Argument(
     if what != "all" and what not in paper.WHAT:
         fail(f"reproduce: unknown experiment {what!r} (expected all, {', '.join(paper.WHAT)})")
     cfg = _load(config, set_)
+    _out_dir(out)
     chosen = paper.WHAT if what == "all" else (what,)
     with Progress(TextColumn("reproducing"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeRemainingColumn(), console=err, transient=True,

@@ -28,7 +28,7 @@ from .. import config as config_mod
 from ..sim import metrics
 from ..sim.run import Result, simulate
 
-PAPER = {"rms_e2": 3.955, "rms_e1": 0.281, "spike_peak": 20.0, "spike_ms": 20.0,
+PAPER = {"rms_e2": 3.955, "rms_e1": 0.281, "spike_peak": 20.0, "duration_ms": 20.0,
          "t_4n_ms": 4.0, "still_p999": 6.0}
 SPIKE_SPAN = (-0.02, 0.06)  # s around each reversal used for the spike shape
 SINE_TESTS = ((1.0, 0.02), (5.0, 0.001))  # (Hz, m): paper Figs 12 and 13

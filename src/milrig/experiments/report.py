@@ -299,14 +299,8 @@ def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | N
     names = [n for n in FIGURES if any(n in FIGURES_FOR[w] for w in what)]
     n_runs = sum(len(paper.jobs(w)) for w in what)
     total = n_runs + len(names)
-    done_runs = [0]
-
-    def step(k, _n):
-        done_runs[0] = k
-        if progress is not None:
-            progress(k, total)
-
-    results = paper.run(what, base, workers=workers, progress=step)
+    results = paper.run(what, base, workers=workers,
+                        progress=None if progress is None else (lambda k, _n: progress(k, total)))
     fig_paths = run_many([(n, base, str(out)) for n in names], fn=_draw, workers=workers,
                          progress=None if progress is None else
                          (lambda k, _n: progress(n_runs + k, total)))
