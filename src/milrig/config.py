@@ -80,9 +80,9 @@ SCHEMA: tuple[Key, ...] = (
       "Fig. 4/5); measured: the hydraulic actuator's measured position does (Fig. 3)",
       choices=("command", "measured")),
     K("model", "gravity", bool, False, "-", "include m g, with the spring preloaded to hold it"),
-    K("model", "damper_velocity", list, [], "m/s",
+    K("model", "damper_velocity", list, (), "m/s",
       "tabulated damper: velocities (strictly increasing); empty = linear damper c"),
-    K("model", "damper_force", list, [], "N", "tabulated damper: forces at damper_velocity"),
+    K("model", "damper_force", list, (), "N", "tabulated damper: forces at damper_velocity"),
     # --- linear motor -----------------------------------------------------------------------
     K("motor", "ideal", bool, False, "-", "ideal motor: force = K_f G_a u, no dynamics, no limits"),
     K("motor", "force_constant", float, 37.0, "N/A", "K_f (ServoTube 38 family datasheet, SPEC 2)",
@@ -170,7 +170,7 @@ SCHEMA: tuple[Key, ...] = (
     K("compensator", "step2_delay", float, 0.0, "s",
       "two-step: 0 = step 2 by step2_threshold; > 0 = step 2 this long after step 1 (Fig. 18)",
       0.0, 1.0),
-    K("compensator", "envelope", list, [0.0, 0.2, 0.2, 0.2, 0.2], "N/sample",
+    K("compensator", "envelope", list, (0.0, 0.2, 0.2, 0.2, 0.2), "N/sample",
       "gradient envelope G_T(1..N) of Rule 2 (paper Fig. 11)"),
     K("compensator", "spike_sign", int, -1, "-",
       "sign of e2 produced by a positive-to-negative reversal (docs/compensator.md)",
@@ -242,7 +242,7 @@ def _coerce(key: Key, value: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{key.path}: expected a string, got {value!r}")
     elif t is list:
-        if not isinstance(value, list) or not all(
+        if not isinstance(value, list | tuple) or not all(
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
             for v in value
         ):

@@ -160,14 +160,14 @@ def run_chunk(p, s, inp, tr, k0):
         # 1. sensors
         x_meas = sensors.load_cell(p.sens, f_load, inp.n_force[j])
         p_meas = sensors.position_sensor(p.sens, st_act.y, inp.n_pos[j])
-        st_est, v_hat, _ap, _al = estimation.step(p.est, st_est, p_meas)
         # 2. numerical models
         if p.scenario == ROAD:
             xg = inp.xg[j]
             vg = inp.vg[j]
             if p.feedback == COMMAND:
                 z = suspension.force(p.susp, st_struct.x - xg, st_struct.v - vg)
-            else:
+            else:  # the model's own velocity estimate from the measured stroke
+                st_est, v_hat, _ap, _al = estimation.step(p.est, st_est, p_meas)
                 z = suspension.force(p.susp, p_meas, v_hat)
             z_star = suspension.force(p.susp, st_emu.x - xg, st_emu.v - vg)
             r = st_struct.x - xg
