@@ -18,7 +18,8 @@ def test_every_schema_key_is_documented_with_unit_and_default():
     text = (REPO / "docs" / "config.md").read_text()
     for key in config.SCHEMA:
         line = next(ln for ln in text.splitlines() if ln.startswith(f"| `{key.path}` |"))
-        cells = [c.strip() for c in line.strip("|").split("|")]
+        cells = [c.strip() for c in line.replace("\\|", "").strip("|").split("|")]
+        assert len(cells) == 5, f"{key.path}: the row has {len(cells)} cells"
         assert cells[1], f"{key.path}: no unit"
         assert cells[2].startswith("`"), f"{key.path}: no default"
         assert cells[4], f"{key.path}: no meaning"

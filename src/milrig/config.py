@@ -435,6 +435,7 @@ def markdown_table() -> str:
                 allowed = f"{lo}, {hi}"
             else:
                 allowed = ""
-            out.append(f"| `{k.path}` | {k.unit} | `{_fmt(k.default)}` | {allowed} | {k.doc} |")
+            doc = k.doc.replace("|", "\\|")  # a literal bar would split the table cell
+            out.append(f"| `{k.path}` | {k.unit} | `{_fmt(k.default)}` | {allowed} | {doc} |")
         out.append("")
     return "\n".join(out)
