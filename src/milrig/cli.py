@@ -142,6 +142,49 @@ def reproduce(what: Annotated[str, typer.Argument(
     print(f"report: {out / 'report.md'}  ({payload['meta']['wall_s']:.1f} s)")
 
 
+@app.command()
+def replay(log: Annotated[Path, typer.Argument(help="Recorded log: a milrig trace (.parquet) or a CSV.")],
+           config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
+           out: Annotated[Path | None, typer.Option(
+               "--out", help="Write replay.parquet and a figure here.")] = None,
+           e2_column: Annotated[str, typer.Option("--e2-column", help="Force error column (N).")] = "e2",
+           position_column: Annotated[str, typer.Option(
+               "--position-column", help="Measured stroke position column (m).")] = "position",
+           ) -> None:
+    """Run the compensator over a recorded log (same kernel as in the loop)."""
+    import tomllib
+
+    from .experiments.replay import ReplayError, replay_log
+    from .io import figures, trace
+
+    try:
+        cols = trace.read(log, required=(e2_column, position_column))
+        embedded = trace.read_config_text(log) if config is None else None
+    except trace.TraceError as exc:
+        fail(str(exc))
+    if embedded is not None:  # a milrig trace: start from the config it was recorded with
+        try:
+            base = config_mod.build(config_mod.flatten_toml(tomllib.loads(embedded), str(log)))
+            cfg = config_mod.apply_overrides(base, set_ or ())
+        except (config_mod.ConfigError, tomllib.TOMLDecodeError) as exc:
+            fail(str(exc))
+    else:
+        cfg = _load(config, set_)
+    try:
+        result = replay_log(cols, cfg, e2=e2_column, position=position_column)
+    except ReplayError as exc:
+        fail(f"{log}: {exc}")
+    if out is not None:
+        _out_dir(out)
+        trace.write_columns(out / "replay.parquet", result.columns, cfg)
+        figures.compensation(None, {**cols, **result.columns}, out / "replay.png")
+    if json_:
+        print(json.dumps(result.summary))
+    else:
+        for k, v in result.summary.items():
+            print(f"{k:>28}: {v}")
+
+
 @app.command("config")
 def config_cmd(config: ConfigOpt = None, set_: SetOpt = None, doc: DocOpt = False) -> None:
     """Print the effective configuration as TOML (or the key reference with --doc)."""

@@ -6,7 +6,8 @@ metadata holds the run's config as TOML text (``milrig.config``, every key writt
 ``config.build(config.flatten_toml(tomllib.loads(text)))`` rebuilds it) and the milrig version
 (``milrig.version``).
 
-Reading a file that is missing, not Parquet, or lacks a required column raises
+:func:`read` also takes a CSV file (``.csv``, a header row of column names), the usual form of
+a real rig's log. Reading a file that is missing, unreadable, or lacks a required column raises
 :class:`TraceError`, a user error whose message is one line naming the file.
 """
 
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.csv as pcsv
 import pyarrow.parquet as pq
 
 from .. import config as config_mod
@@ -46,11 +48,15 @@ def _dtype(name: str) -> np.dtype:
 
 def write(path: str | Path, result) -> Path:
     """Write ``result.columns()`` to a Parquet file at ``path``, with the config and version."""
+    return write_columns(path, result.columns(), result.cfg)
+
+
+def write_columns(path: str | Path, cols: dict, cfg) -> Path:
+    """Write ``{name: array}`` columns to a Parquet file, with ``cfg`` and the version."""
     p = Path(path)
-    cols = result.columns()
     table = pa.table(
         {name: np.asarray(values, dtype=_dtype(name)) for name, values in cols.items()},
-        metadata={CONFIG_KEY: config_mod.to_toml(result.cfg).encode(),
+        metadata={CONFIG_KEY: config_mod.to_toml(cfg).encode(),
                   VERSION_KEY: version().encode()},
     )
     try:
@@ -63,7 +69,10 @@ def write(path: str | Path, result) -> Path:
 def read(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> dict[str, np.ndarray]:
     """All columns of a trace file as ``{name: array}``, checking that ``required`` are there."""
     p = Path(path)
-    table = _guarded(p, lambda: pq.read_table(p))
+    if p.suffix.lower() == ".csv":
+        table = _guarded(p, lambda: pcsv.read_csv(p), "CSV")
+    else:
+        table = _guarded(p, lambda: pq.read_table(p))
     missing = [c for c in required if c not in table.column_names]
     if missing:
         names = ", ".join(repr(c) for c in missing)
@@ -77,14 +86,16 @@ def read(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> dict
 
 
 def read_config_text(path: str | Path) -> str | None:
-    """The config TOML stored in a trace file, or None if it has none."""
+    """The config TOML stored in a trace file, or None if it has none (or is a CSV log)."""
     p = Path(path)
+    if p.suffix.lower() == ".csv":
+        return None
     meta = _guarded(p, lambda: pq.read_schema(p)).metadata or {}
     text = meta.get(CONFIG_KEY)
     return None if text is None else text.decode("utf-8")
 
 
-def _guarded(p: Path, read_fn):
+def _guarded(p: Path, read_fn, kind: str = "Parquet"):
     """Run ``read_fn`` on trace file ``p``, turning I/O and format errors into TraceError."""
     if p.is_dir():
         raise TraceError(f"{p}: is a directory, not a trace file")
@@ -93,7 +104,7 @@ def _guarded(p: Path, read_fn):
     except FileNotFoundError:
         raise TraceError(f"{p}: no such file") from None
     except pa.ArrowException as exc:
-        raise TraceError(f"{p}: not a readable Parquet file ({_one_line(exc)})") from None
+        raise TraceError(f"{p}: not a readable {kind} file ({_one_line(exc)})") from None
     except OSError as exc:
         raise TraceError(f"{p}: cannot read trace ({_one_line(exc)})") from None
 

@@ -73,30 +73,36 @@ def match_triggers(trig_t: np.ndarray, trig_dir: np.ndarray, rev: Reversals):
     return match, lags
 
 
+def counted_reversals(t: np.ndarray, velocity_true: np.ndarray, warmup: float) -> Reversals:
+    """The true reversals that count: after warmup, with the full +-50 ms spike window inside."""
+    rev = reversals(t, velocity_true)
+    inside = (rev.t >= warmup) & (rev.t <= t[-1] - SPIKE_HALF_WIDTH)
+    return Reversals(rev.t[inside], rev.direction[inside])
+
+
+def detection(t: np.ndarray, trigger: np.ndarray, rev: Reversals, warmup: float) -> dict:
+    """Triggers after warmup scored against the true reversals ``rev`` (module docstring)."""
+    ti = np.flatnonzero((trigger != 0) & (t >= warmup))
+    match, lags = match_triggers(t[ti], trigger[ti].astype(np.int64), rev)
+    true_trig = int(np.sum(match >= 0))
+    return {"reversals": int(rev.t.size), "triggers": int(ti.size), "true_triggers": true_trig,
+            "false_triggers": int(ti.size - true_trig), "missed": int(rev.t.size - true_trig),
+            "trigger_lag_ms": float(np.median(lags) * 1e3) if lags.size else None}
+
+
 def compute(t: np.ndarray, trace, warmup: float) -> dict:
     """All SPEC 5 metrics of a trace (see the module docstring)."""
     keep = t >= warmup
     e1 = trace.e1[keep]
     e2 = trace.e2[keep]
-    rev_all = reversals(t, trace.velocity_true)
-    inside = (rev_all.t >= warmup) & (rev_all.t <= t[-1] - SPIKE_HALF_WIDTH)
-    rev = Reversals(rev_all.t[inside], rev_all.direction[inside])
-    ti = np.flatnonzero((trace.trigger != 0) & keep)
-    trig_t, trig_dir = t[ti], trace.trigger[ti].astype(np.int64)
-    match, lags = match_triggers(trig_t, trig_dir, rev)
+    rev = counted_reversals(t, trace.velocity_true, warmup)
     r1, r2 = rms(e1), rms(e2)
-    true_trig = int(np.sum(match >= 0))
     return {
         "rms_e1": r1,
         "rms_e2": r2,
         "rms_total": r1 + r2,
         "spike_peak": spike_peak(t, trace.e2, rev.t),
         "e2_p999": float(np.percentile(np.abs(e2), 99.9)) if e2.size else float("nan"),
-        "reversals": int(rev.t.size),
-        "triggers": int(ti.size),
-        "true_triggers": true_trig,
-        "false_triggers": int(ti.size - true_trig),
-        "missed": int(rev.t.size - true_trig),
-        "trigger_lag_ms": float(np.median(lags) * 1e3) if lags.size else None,
+        **detection(t, trace.trigger, rev, warmup),
         "faults": int(np.sum(trace.fault[keep] != 0)),
     }

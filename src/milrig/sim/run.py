@@ -69,10 +69,16 @@ def oracle_schedule(cfg, p: rig.RigParams, inp: rig.Inputs, s0: rig.RigState) ->
     _, tr = run_chunks(p0, build.initial_state(p0, s0.struct.x, s0.struct.v, s0.act.y,
                                                s0.act.yd), inp)
     t = np.arange(inp.xg.size) / cfg.sim.rate
-    rev = metrics.reversals(t, tr.velocity_true)
-    sched = np.zeros(inp.xg.size, np.int64)
-    k = np.ceil((rev.t + cfg.compensator.oracle_offset) * cfg.sim.rate - 1e-9).astype(np.int64)
-    ok = (k >= 0) & (k < sched.size)
+    return reversal_schedule(t, tr.velocity_true, cfg.compensator.oracle_offset)
+
+
+def reversal_schedule(t: np.ndarray, velocity_true: np.ndarray, offset: float) -> np.ndarray:
+    """The oracle's input: at the first sample at or after each true reversal + ``offset``, the
+    new direction of motion (+1 / -1); 0 elsewhere."""
+    rev = metrics.reversals(t, velocity_true)
+    sched = np.zeros(t.size, np.int64)
+    k = np.searchsorted(t, rev.t + offset - 1e-12)
+    ok = (k >= 0) & (k < t.size)
     sched[k[ok]] = rev.direction[ok]
     return sched
 

@@ -1,0 +1,68 @@
+"""Replaying a recorded log through the compensator: the same kernel as in the rig's loop.
+
+A log is a table of columns (a milrig trace, or a real rig's CSV) holding at least the force
+error e2 (N) and the measured stroke position (m), sampled at ``sim.rate``. The compensator of
+the config runs over it sample by sample (:func:`milrig.control.compensator.replay`) and gives
+u_c, the Rule-1 window, triggers and faults. Where the log also holds the true stroke velocity
+(a simulated log), detection is scored against the true reversals exactly as ``milrig run``
+does; where it holds the u_c that was applied (``u_comp``), the replay is compared with it - for
+a log of the loop that ran this very compensator, the two are identical.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..control import compensator
+from ..sim import build, metrics
+from ..sim.run import reversal_schedule
+
+
+class ReplayError(ValueError):
+    """A log that cannot be replayed with this config; the message names what is wrong."""
+
+
+class Replay(NamedTuple):
+    columns: dict   # t, e2, position, u_comp, window, trigger, fault
+    summary: dict
+
+
+def replay_log(cols: dict, cfg, e2: str = "e2", position: str = "position") -> Replay:
+    for name in (e2, position):
+        if name not in cols:
+            raise ReplayError(f"log has no column {name!r}")
+    fe = np.asarray(cols[e2], float)
+    pos = np.asarray(cols[position], float)
+    n = fe.size
+    rate = cfg.sim.rate
+    t = np.asarray(cols["t"], float) if "t" in cols else np.arange(n) / rate
+    if n > 1:
+        dt = np.diff(t)
+        if not np.allclose(dt, 1.0 / rate, rtol=1e-6, atol=0.0):
+            raise ReplayError(f"t: the log is sampled every {np.median(dt):.6g} s, "
+                              f"not 1 / sim.rate = {1.0 / rate:.6g} s")
+    params = build.compensator_params(cfg)
+    oracle = None
+    if params.kind == compensator.ORACLE:
+        if "velocity_true" not in cols:
+            raise ReplayError("compensator.kind = oracle needs a 'velocity_true' column")
+        oracle = reversal_schedule(t - t[0], np.asarray(cols["velocity_true"], float),
+                                   cfg.compensator.oracle_offset)
+    start = int(round(cfg.sim.warmup * rate))
+    _, u, w, trig, fault = compensator.replay(params, fe, pos, oracle, start)
+    out = {"t": t, "e2": fe, "position": pos, "u_comp": u, "window": w, "trigger": trig,
+           "fault": fault}
+    keep = np.arange(n) >= start
+    summary = {"samples": int(n), "duration_s": float(n / rate),
+               "triggers": int(np.sum((trig != 0) & keep)), "faults": int(np.sum(fault != 0)),
+               "window_fraction": float(np.mean(w[keep] != 0)) if keep.any() else 0.0}
+    if "velocity_true" in cols:
+        t0 = t - t[0]
+        rev = metrics.counted_reversals(t0, np.asarray(cols["velocity_true"], float),
+                                        cfg.sim.warmup)
+        summary.update(metrics.detection(t0, trig, rev, cfg.sim.warmup))
+    if "u_comp" in cols:
+        summary["max_abs_diff_u_comp_vs_log"] = float(np.max(np.abs(u - cols["u_comp"]))) if n else 0.0
+    return Replay(out, summary)

@@ -1,0 +1,95 @@
+"""`milrig replay`: the compensator over recorded logs, the same kernel as in the rig's loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pcsv
+import pytest
+from typer.testing import CliRunner
+
+from milrig import cli, config
+from milrig.experiments.replay import ReplayError, replay_log
+from milrig.io import trace
+from milrig.sim.run import simulate
+
+RUNNER = CliRunner()
+COMPENSATED = ["sim.duration=8", "compensator.kind=complete", "compensator.steps=2"]
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    cfg = config.load(overrides=COMPENSATED)
+    r = simulate(cfg)
+    path = tmp_path_factory.mktemp("log") / "trace.parquet"
+    trace.write(path, r)
+    return path, r
+
+
+def test_replay_of_the_loops_own_log_reproduces_it_exactly(log):
+    _, r = log
+    rep = replay_log(r.columns(), r.cfg)
+    for name in ("u_comp", "window", "trigger", "fault"):
+        np.testing.assert_array_equal(rep.columns[name], getattr(r.trace, name), err_msg=name)
+    m = r.metrics()
+    for key in ("reversals", "true_triggers", "false_triggers", "missed"):
+        assert rep.summary[key] == m[key], key
+    assert rep.summary["max_abs_diff_u_comp_vs_log"] == 0.0
+
+
+def test_another_threshold_changes_the_decisions(log):
+    _, r = log
+    other = replay_log(r.columns(), config.apply_overrides(r.cfg, ["compensator.force_threshold=1"]))
+    assert not np.array_equal(other.columns["trigger"], r.trace.trigger)
+    assert other.summary["max_abs_diff_u_comp_vs_log"] > 0.0
+
+
+def test_cli_uses_the_config_recorded_in_the_log(log, tmp_path):
+    path, r = log
+    res = RUNNER.invoke(cli.app, ["replay", str(path), "--json", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert '"max_abs_diff_u_comp_vs_log": 0.0' in res.output
+    back = trace.read(tmp_path / "replay.parquet", required=("u_comp", "trigger"))
+    np.testing.assert_array_equal(back["u_comp"], r.trace.u_comp)
+    assert (tmp_path / "replay.png").stat().st_size > 10_000
+
+
+def test_cli_reads_a_csv_log(log, tmp_path):
+    _, r = log
+    csv = tmp_path / "rig.csv"
+    cols = r.columns()
+    pcsv.write_csv(pa.table({"time": cols["t"], "force_error": cols["e2"],
+                             "stroke": cols["position"]}), csv)
+    args = ["replay", str(csv), "--json", "--e2-column", "force_error", "--position-column", "stroke",
+            *sum((["--set", o] for o in COMPENSATED), [])]
+    res = RUNNER.invoke(cli.app, args)
+    assert res.exit_code == 0, res.output
+    # no `t` column: samples are taken at sim.rate; same decisions as in the loop
+    assert f'"triggers": {int(np.sum((r.trace.trigger != 0) & (r.t >= 1.0)))}' in res.output
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--e2-column", "nope"], "missing column 'nope'"),
+    (["--set", "sim.rate=500"], "not 1 / sim.rate"),
+    (["--set", "compensator.force_threshold=-1"], "compensator.force_threshold"),
+])
+def test_cli_bad_input_exits_2_with_one_line(log, args, needle):
+    path, _ = log
+    res = RUNNER.invoke(cli.app, ["replay", str(path), *args])
+    assert res.exit_code == 2
+    assert needle in res.output and "Traceback" not in res.output
+    assert len(res.output.strip().splitlines()) == 1
+
+
+def test_missing_or_garbage_log_exits_2(tmp_path):
+    garbage = tmp_path / "x.parquet"
+    garbage.write_bytes(b"not parquet")
+    for path in (tmp_path / "missing.parquet", garbage):
+        res = RUNNER.invoke(cli.app, ["replay", str(path)])
+        assert res.exit_code == 2 and str(path.name) in res.output and "Traceback" not in res.output
+
+
+def test_oracle_replay_needs_the_true_velocity():
+    cfg = config.load(overrides=["compensator.kind=oracle"])
+    with pytest.raises(ReplayError, match="velocity_true"):
+        replay_log({"e2": np.zeros(10), "position": np.zeros(10)}, cfg)
