@@ -202,6 +202,10 @@ SCHEMA: tuple[Key, ...] = (
       "oracle: trigger this long after the true reversal (negative: before)", -1.0, 1.0),
     K("compensator", "apply", bool, True, "-",
       "false: detect and trigger but output u_c = 0 (detection-only tests, Figs 12-13)"),
+    K("compensator", "fault_force", float, 1e5, "N",
+      "a force error beyond this is a faulty sample: output held (estimate)", 0.0, 1e12, lo_open=True),
+    K("compensator", "fault_position", float, 10.0, "m",
+      "a position beyond this is a faulty sample: output held (estimate)", 0.0, 1e6, lo_open=True),
     K("compensator", "limit", float, 1.0, "V", "|u_c| never exceeds this (estimate)", 0.0, 10.0,
       lo_open=True),
 )

@@ -73,7 +73,7 @@ def compensator_params(cfg) -> compensator.CompensatorParams:
         comp=compensation.CompensationParams(
             c.steps, c.step, c.step1, c.step2_threshold, int(round(c.buffer * rate)), c.limit,
             int(c.apply), max(1, int(round(c.step2_delay * rate))) if c.step2_delay > 0 else 0),
-        fe_max=1e5, pos_max=10.0)
+        fe_max=c.fault_force, pos_max=c.fault_position)
 
 
 def rig_params(cfg) -> rig.RigParams:
