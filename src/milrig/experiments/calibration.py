@@ -27,11 +27,12 @@ import numpy as np
 from .. import config as config_mod
 from ..sim import metrics
 from ..sim.run import Result, simulate
+from . import paper
 
 PAPER = {"rms_e2": 3.955, "rms_e1": 0.281, "spike_peak": 20.0, "duration_ms": 20.0,
          "t_4n_ms": 4.0, "still_p999": 6.0}
 SPIKE_SPAN = (-0.02, 0.06)  # s around each reversal used for the spike shape
-SINE_TESTS = ((1.0, 0.02), (5.0, 0.001))  # (Hz, m): paper Figs 12 and 13
+SINE_TESTS = paper.SINE_TESTS  # (Hz, m): paper Figs 12 and 13
 
 
 def aligned_spikes(result: Result) -> tuple[np.ndarray, np.ndarray]:
@@ -80,13 +81,8 @@ def spike_shape(result: Result) -> dict:
 
 def sine_detection(cfg, freq: float, amp: float) -> dict:
     """Detection-only sine test (compensation output off, F_T = 2 N, 25 s), paper Figs 12-13."""
-    c = config_mod.replace(cfg, scenario__kind="sine", scenario__frequency=freq,
-                           scenario__amplitude=amp, sim__duration=25.0, compensator__kind="complete",
-                           compensator__force_threshold=2.0, compensator__apply=False)
-    m = simulate(c).metrics()
-    return {"freq_hz": freq, "amplitude_m": amp, "reversals": m["reversals"],
-            "detected_fraction": m["true_triggers"] / max(m["reversals"], 1),
-            "false_triggers": m["false_triggers"], "lag_ms": m["trigger_lag_ms"]}
+    m = simulate(config_mod.apply_overrides(cfg, paper.sine_detection_overrides(freq, amp))).metrics()
+    return {"freq_hz": freq, "amplitude_m": amp, **paper.sine_row(m)}
 
 
 def signatures(cfg) -> dict:

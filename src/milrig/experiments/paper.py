@@ -91,14 +91,25 @@ def jobs(what: str) -> list[Job]:
                                              f"compensator.oracle_offset={off / 1000.0}"]), {}))
         return out
     if what == "sine":
-        return [Job("sine", {"freq_hz": f, "amplitude_m": a},
-                    ("scenario.kind=sine", f"scenario.frequency={f}", f"scenario.amplitude={a}",
-                     "sim.duration=25", "compensator.kind=complete",
-                     "compensator.force_threshold=2", "compensator.apply=false"),
+        return [Job("sine", {"freq_hz": f, "amplitude_m": a}, sine_detection_overrides(f, a),
                     {"detected_fraction": 1.0}) for f, a in SINE_TESTS]
     if what == "twostep":
         return twostep_jobs()
     raise ValueError(f"unknown experiment {what!r}; expected one of {', '.join(WHAT)}")
+
+
+def sine_detection_overrides(freq: float, amp: float) -> tuple[str, ...]:
+    """Detection-only sine test (u_c output off, F_T = 2 N, 25 s): paper Figs 12-13."""
+    return ("scenario.kind=sine", f"scenario.frequency={freq}", f"scenario.amplitude={amp}",
+            "sim.duration=25", "compensator.kind=complete", "compensator.force_threshold=2",
+            "compensator.apply=false")
+
+
+def sine_row(m: dict) -> dict:
+    """A sine test's detection figures from its run metrics."""
+    return {"detected_fraction": m["true_triggers"] / max(m["reversals"], 1),
+            "lag_ms": m["trigger_lag_ms"], "reversals": m["reversals"],
+            "false_triggers": m["false_triggers"]}
 
 
 def twostep_jobs() -> list[Job]:
@@ -144,7 +155,5 @@ def _measured(experiment: str, m: dict) -> dict:
     if experiment == "fig10":
         return {k: m[k] for k in ("rms_e2", "spike_peak", "reversals")}
     if experiment == "sine":
-        return {"detected_fraction": m["true_triggers"] / max(m["reversals"], 1),
-                "lag_ms": m["trigger_lag_ms"], "reversals": m["reversals"],
-                "false_triggers": m["false_triggers"]}
+        return sine_row(m)
     return {k: m[k] for k in ("rms_e2", "rms_e1", "rms_total", "spike_peak")}

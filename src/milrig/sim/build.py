@@ -50,6 +50,11 @@ def suspension_params(cfg) -> suspension.SuspensionParams:
         tuple(float(f) for f in (m.damper_force if use_table else (0.0, m.damping))))
 
 
+def structure_params(cfg) -> structure.StructureParams:
+    return structure.StructureParams(cfg.model.mass, GRAVITY if cfg.model.gravity else 0.0,
+                                     period(cfg))
+
+
 def estimator_params(cut_v: float, cut_a: float, window_n: int, order: int, ahead: float,
                      rate: float) -> estimation.EstimatorParams:
     return estimation.EstimatorParams(
@@ -91,7 +96,7 @@ def rig_params(cfg) -> rig.RigParams:
         ctrl_delay=co.delay,
         act_delay=0 if ac.ideal else int(round(ac.delay * cfg.sim.rate)),
         susp=suspension_params(cfg),
-        struct=structure.StructureParams(cfg.model.mass, GRAVITY if cfg.model.gravity else 0.0, T),
+        struct=structure_params(cfg),
         motor=motor.MotorParams(
             int(mo.ideal), mo.amplifier_gain, mo.force_constant, mo.resistance, mo.back_emf,
             mo.current_kp, mo.current_ki, mo.current_kd, mo.voltage_limit, mo.current_limit,

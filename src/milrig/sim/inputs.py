@@ -84,8 +84,8 @@ def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
         x0, v0 = steady_state(cfg, ss_road)
         ic = InitialCondition(x0, v0, x0 - xg[0], v0 - vg[0])
         if kind == "constant":
-            p = build.rig_params(cfg)
-            r_pre = emulate(p.susp, p.struct, xg, vg, x0, v0)
+            r_pre = emulate(build.suspension_params(cfg), build.structure_params(cfg), xg, vg,
+                            x0, v0)
     elif kind == "sine":
         w = 2.0 * math.pi * cfg.scenario.frequency
         r_pre = cfg.scenario.amplitude * np.sin(w * t)

@@ -66,8 +66,7 @@ def oracle_schedule(cfg, p: rig.RigParams, inp: rig.Inputs, s0: rig.RigState) ->
     uncompensated run.
     """
     p0 = p._replace(comp=build.compensator_params(config_mod.replace(cfg, compensator__kind="none")))
-    _, tr = run_chunks(p0, build.initial_state(p0, s0.struct.x, s0.struct.v, s0.act.y,
-                                               s0.act.yd), inp)
+    _, tr = run_chunks(p0, s0, inp)  # states are values: the same start, another kind
     t = np.arange(inp.xg.size) / cfg.sim.rate
     return reversal_schedule(t, tr.velocity_true, cfg.compensator.oracle_offset)
 
