@@ -201,8 +201,9 @@ def test_fault_at_start_changes_nothing_after(kind, recorded):
         np.testing.assert_array_equal(b[3:], a)
 
 
-def test_fault_during_two_step_freezes_the_buffer():
-    # a fault of F samples during the buffer delays the buffer expiry by F samples
+def test_time_passes_for_the_buffer_during_a_fault():
+    # the output is held through a fault, but the buffer counts on: step 2 still fires buffer
+    # samples after step 1, or at the first sane sample if that instant fell inside the fault
     p = params("profile-only", 2, "compensator.paper.step2_threshold=1000",
                "compensator.paper.resync_delay=0")  # the synthetic trigger contradicts the motion
     n, F = 200, 7
@@ -211,13 +212,24 @@ def test_fault_during_two_step_freezes_the_buffer():
     _, u_ok, _, t_ok, _ = replay(p, fe, pos)
     k_trig = int(np.flatnonzero(t_ok)[0])
     assert np.count_nonzero(t_ok) == 1
+    buf = p.comp.buffer
+    expiry = k_trig + buf
+    assert u_ok[expiry - 1] != u_ok[expiry]                    # step 2 at the buffer expiry
+    # a fault before the expiry: held, then exactly the fault-free output
     fe_bad = fe.copy()
     fe_bad[120:120 + F] = math.nan
     _, u_bad, _, _, f = replay(p, fe_bad, pos)
-    buf = p.comp.buffer
-    assert u_ok[k_trig + buf - 1] != u_ok[k_trig + buf]        # step 2 at the buffer expiry
-    np.testing.assert_array_equal(u_bad[:120 + F], np.r_[u_ok[:120], np.full(F, u_ok[119])])
-    np.testing.assert_array_equal(u_bad[120 + F:], u_ok[120:n - F])
+    np.testing.assert_array_equal(u_bad[:120], u_ok[:120])
+    np.testing.assert_array_equal(u_bad[120:120 + F], np.full(F, u_ok[119]))
+    np.testing.assert_array_equal(u_bad[120 + F:], u_ok[120 + F:])
+    # a fault over the expiry: step 2 at the fault's first sane sample, not F samples late
+    a = expiry - 3
+    fe_bad = fe.copy()
+    fe_bad[a:a + F] = math.nan
+    _, u_bad, _, _, f = replay(p, fe_bad, pos)
+    np.testing.assert_array_equal(u_bad[a:a + F], np.full(F, u_ok[a - 1]))
+    np.testing.assert_array_equal(u_bad[a + F:], u_ok[a + F:])
+    assert u_bad[a + F] == u_ok[expiry] != u_ok[a - 1]
 
 
 def _sane(fe, pos, p):

@@ -248,3 +248,79 @@ def test_the_c_twin_resyncs_as_the_kernel_does(tmp_path):
         np.testing.assert_array_equal(out["trigger"], py.trigger)
         np.testing.assert_array_equal(out["fault"], py.fault)
         np.testing.assert_array_equal(out["velocity"], py.velocity)
+
+
+def _always(kind="profile-only", on=True, **paper):
+    return registry.from_table({"kind": kind, "paper": {"force_threshold": 4.0,
+                                                        "resync_always": on, **paper}}, RATE)
+
+
+def _missed_reversal(n=900):
+    """Moving -, a detected spike sets the direction -; the reversal to + at 400 shows no spike
+    (a miss of the paper's method, with no fault anywhere)."""
+    k = np.arange(n)
+    v = np.where(k < 400, -0.05, 0.05)
+    pos = 0.01 + np.cumsum(v) / RATE
+    fe = np.zeros(n)
+    fe[100:141] = -(k[100:141] - 100.0)
+    return fe, pos
+
+
+def test_resync_always_resets_a_missed_reversal_without_any_fault():
+    """With ``resync_always`` the velocity check runs at every sample: a reversal whose spike
+    was missed is set right resync_delay after the velocity estimate contradicts the direction;
+    the paper's rule (the default) leaves it wrong, since no fault was flagged."""
+    fe, pos = _missed_reversal()
+    paper_rule = _stream(_always(on=False), fe, pos)
+    p = _always()
+    rt = _stream(p, fe, pos)
+    first = int(np.flatnonzero(rt.trigger)[0])
+    assert rt.trigger[first] == -1 and not paper_rule.trigger[first + 1:].any()
+    later = np.flatnonzero(rt.trigger[first + 1:]) + first + 1
+    assert later.size == 1 and rt.trigger[later[0]] == 1 and rt.u_c[later[0]] > 0
+    assert 400 + p.resync <= later[0] <= 400 + p.resync + round(0.015 * RATE)
+    assert not rt.fault.any()
+    # up to the reset, exactly the paper's rule
+    np.testing.assert_array_equal(rt.u_c[:later[0]], paper_rule.u_c[:later[0]])
+
+
+def test_a_reset_clears_the_buffer_of_the_trigger_it_undoes():
+    """A false trigger against the motion is undone by the velocity reset; the reset does not
+    restart the buffer and clears the false trigger's, so a spike right after it fires at once
+    (inside what would have been the false trigger's buffer)."""
+    n = 400
+    k = np.arange(n)
+    pos = 0.01 + 0.05 * k / RATE                         # moving + all the way
+    p = _always(buffer=0.1)
+    fe = np.zeros(n)
+    fe[100:112] = -(k[100:112] - 100.0)                  # a short ramp: a false trigger to -
+    rt = _stream(p, fe, pos)
+    first = int(np.flatnonzero(rt.trigger)[0])
+    assert rt.trigger[first] == -1
+    reset = int(np.flatnonzero(rt.trigger[first + 1:])[0]) + first + 1
+    assert rt.trigger[reset] == 1
+    assert p.resync <= reset - first <= p.resync + 10   # contradicted once the detection ends
+    second = reset + 5
+    fe[second:second + 12] = -(k[second:second + 12] - second)
+    assert second + 12 < first + p.comp.buffer         # all of it inside the old buffer
+    rt2 = _stream(p, fe, pos)
+    again = np.flatnonzero(rt2.trigger[reset + 1:first + p.comp.buffer]) + reset + 1
+    assert again.size and rt2.trigger[again[0]] == -1
+
+
+def test_the_c_twin_resyncs_always_as_the_kernel_does(tmp_path):
+    """resync_always and the cleared buffer in the C library, sample for sample."""
+    from milrig.export import clib
+
+    lib = clib.Library(clib.compile_shared(tmp_path))
+    fe, pos = _missed_reversal()
+    fe[600:620] = math.nan                             # and a fault, for the held buffer
+    fe[630:642] = -(np.arange(12) + 1.0)                # a false trigger, undone by a reset
+    for kind in ("profile-only", "threshold-only"):
+        p = _always(kind)
+        py = _stream(p, fe, pos)
+        assert np.count_nonzero(py.trigger) >= 4             # spike, reset, false, reset
+        comp, struct = lib.for_params(p)
+        out, _ = comp.run(struct, clib.observations(fe, pos))
+        for name in ("u_c", "trigger", "fault", "velocity"):
+            np.testing.assert_array_equal(out[name], getattr(py, name))

@@ -27,7 +27,14 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
                "--kinds", metavar="KIND,KIND,...", help="Compensators to test (default: every "
                "kind and complete-2step).")] = None,
            seeds: Annotated[int, typer.Option("--seeds", min=1, metavar="N",
-                                              help="Seeds per case.")] = 3,
+                                              help="Seeds per case, from sim.seed on.")] = 3,
+           start: Annotated[float, typer.Option("--start", metavar="SECONDS",
+                                                help="When the first fault begins.")] = 5.0,
+           every: Annotated[float, typer.Option("--every", metavar="SECONDS",
+                                                help="A fault every this many seconds "
+                                                "(0: one fault).")] = 4.0,
+           duration: Annotated[float, typer.Option("--duration", metavar="SECONDS",
+                                                   help="How long each fault lasts.")] = 0.1,
            out: Annotated[Path, out_option("Output folder.")
                           ] = Path("out/faults"),
            workers: WorkersOpt = None,
@@ -35,7 +42,8 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     """Every compensator on a rig whose sensors and amplifier fail now and then.
 
     Injects load-cell dropouts and NaN bursts, a stuck stroke sensor and a saturating amplifier
-    (the [faults] keys, milrig config --doc) and runs each compensator against no compensation
+    (--duration long, every --every seconds from --start; the other [faults] keys, milrig
+    config --doc, apply) and runs each compensator against no compensation
     with the same faults. Prints the table (total RMS error in N against none, and how fast each
     recovers after a fault) and writes faults.md, faults.json and one figure per fault: e2 and
     u_c around its first occurrence.
@@ -44,6 +52,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     Examples:
       milrig faults --seeds 3
       milrig faults --kinds complete,predictive --seeds 1 --out out/faults
+      milrig faults --start 6.3 --every 3.7 --set sim.seed=10 --seeds 5
     """
     from .. import config as config_mod
     from ..experiments import faults as fx
@@ -53,24 +62,28 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     from ..sim.run import simulate
 
     cfg = load_config(config, set_)
+    schedule = fx.Schedule(start, every, duration)
+    fx.check_schedule(schedule, cfg.sim.duration)
     names = None if kinds is None else [k.strip() for k in kinds.split(",") if k.strip()]
     for n in names or ():
         if n not in fx.kinds():
             raise fx.FaultsError(f"--kinds: {n!r} is not one of {', '.join(fx.kinds())}")
     with outputs.staged(out, "milrig faults") as stage:
         with progress("injecting faults", "runs") as update:
-            rows = fx.run(cfg, kind_names=names, seeds=seeds, workers=workers, progress=update)
+            rows = fx.run(cfg, kind_names=names, seeds=seeds, workers=workers, progress=update,
+                          schedule=schedule)
         summary = fx.summarise(rows)
-        table = fx.markdown(summary, seeds)
+        table = fx.markdown(summary, seeds, cfg.sim.seed, schedule, cfg.sim.duration)
         stage.write("faults.md", "# milrig faults\n\n" + table)
         stage.write("faults.json", json.dumps({"rows": rows, "summary": summary}, indent=1) + "\n")
-        shown = [k for k in (names or ("complete-2step", "predictive")) if k in fx.kinds()][:3]
+        shown = [k for k in (names or ("complete-2step", "complete-2step-resync",
+                                                 "predictive")) if k in fx.kinds()][:3]
         with busy("drawing one figure per fault"):
             for f, ov in fx.FAULTS.items():
                 variants = {}
                 for label, comp in [("none", ("compensator.kind=none",))] + \
                         [(k, fx.kind_overrides(k)) for k in shown]:
-                    c = config_mod.apply_overrides(cfg, (*comp, *ov, *fx.SCHEDULE))
+                    c = config_mod.apply_overrides(cfg, (*comp, *ov, *schedule.overrides()))
                     variants[label] = simulate(c).columns()
                 first = next(iter(variants.values()))
                 wins = fault_plant.windows(first["injected"], cfg.sim.rate)

@@ -98,11 +98,21 @@ def step(p, s, want, fe):
 
 
 @kernel
+def hold(p, s):
+    """A sample without a valid observation: the output held, time still passing for the
+    re-trigger buffer (a trigger before a fault does not block one just after it)."""
+    age = s.age + 1 if s.age < p.buffer else p.buffer
+    return CompensationState(s.direction, age, s.phase, s.level, s.extra, s.u)
+
+
+@kernel
 def reset(p, s, direction):
-    """A plain Coulomb step to ``direction`` (-1/+1): no two-step overshoot, the buffer not
-    consulted - the velocity, not a spike, says that the friction has turned (the fault rules of
-    :mod:`milrig.control.paper`). Returns ``(state, u_c, triggered)``."""
+    """A plain Coulomb step to ``direction`` (-1/+1): no two-step overshoot - the velocity, not
+    a spike, says that the friction has turned (the fault rules of :mod:`milrig.control.paper`).
+    The buffer is neither consulted nor restarted, and a running one is cleared: it guards a
+    trigger against its own spike, and the reset says the last trigger was wrong or missing, so
+    the spike of the next reversal may fire at once. Returns ``(state, u_c, triggered)``."""
     level = direction * p.step / 2.0
     u = _output(p, level)
     triggered = direction if direction != s.direction else 0
-    return CompensationState(direction, 0, 0, level, 0.0, u), u, triggered
+    return CompensationState(direction, p.buffer, 0, level, 0.0, u), u, triggered

@@ -29,15 +29,22 @@ Rule 2 compares FE over envelope steps D samples apart (:mod:`.detector`), so th
 tests the rise over the same times at any rate. At the paper's 1 kHz these give the paper's
 E = 5, M = 10, buffer = 40, D = 1 and G_T = [0, 0.2, 0.2, 0.2, 0.2] N/sample exactly.
 
-Faults (:func:`milrig.control.interface.sane`): the output is held at the last value, the
-detector's history is cleared and the compensation step does not advance. If the stroke reading
-is still sane (a load-cell fault) the motion estimate goes on; otherwise the estimator is
-re-primed, so that it restarts cleanly. A reversal during a fault cannot be detected (no force
-error to see the spike in); so, during a fault and for ``resync_window`` after the last faulty
-sample, a known friction direction that the clear velocity estimate (|v| >= ``resync_velocity``)
-has contradicted for ``resync_delay`` is set to sgn(v): a plain Coulomb step (no two-step
-overshoot; it answers no spike, so the re-trigger buffer does not hold it back). Without faults
+Faults (:func:`milrig.control.interface.sane`): the output is held at the last value and the
+detector's history is cleared; time still passes for the re-trigger buffer (a trigger just
+before a fault does not block one just after it). If the stroke reading is still sane (a
+load-cell fault) the motion estimate goes on; otherwise the estimator is re-primed, so that it
+restarts cleanly. A reversal during a fault cannot be detected (no force error to see the spike
+in); so, during a fault and for ``resync_window`` after the last faulty sample, a known friction
+direction that the clear velocity estimate (|v| >= ``resync_velocity``) has contradicted for
+``resync_delay`` is set to sgn(v): a plain Coulomb step (no two-step overshoot). It answers no
+spike, so the buffer neither holds it back nor restarts; a running buffer is cleared, since the
+reset says the last trigger was wrong or missing (:func:`.compensation.reset`). Without faults
 this never acts: the paper's method is unchanged.
+
+``resync_always`` (milrig's extension, off by default) runs that check at every sample: it also
+sets right a direction after a fault the rig does not flag (a saturating amplifier, a plausible
+but frozen reading) and after an ordinary missed reversal or false trigger. Not the paper's
+method: the paper's experiments run without it.
 """
 
 from __future__ import annotations
@@ -105,6 +112,12 @@ KEYS: tuple[Key, ...] = (
         "estimate's sign (a reversal during or just after the fault went unseen); 0: off",
         0.0, 1.0,
         source="estimate: a few time constants of the 20 Hz velocity filter"),
+    Key(_S, "resync_always", bool, False, "-",
+        "run that check at every sample, not only around faults: a direction the clear velocity "
+        "estimate contradicts for resync_delay is reset whatever the cause (a fault the rig "
+        "does not flag, such as a saturating amplifier, or an ordinary missed reversal or false "
+        "trigger); not the paper's method, so off by default",
+        source="milrig's extension (docs/faults)"),
     Key(_S, "resync_window", float, 0.3, "s",
         "how long after a faulty sample that check runs", 0.0, 10.0,
         source="estimate: longer than a spike and the detector's refill"),
@@ -127,6 +140,7 @@ class Params(NamedTuple):
     resync: int = 0                # samples of contradiction before the direction is reset
     resync_velocity: float = 0.0   # |v| needed for a contradiction (m/s)
     resync_window: int = 0         # samples after a fault during which the check runs
+    always: int = 0                # 1: the check runs at every sample (resync_always)
 
 
 class State(NamedTuple):
@@ -166,6 +180,9 @@ def check(t, rate: float) -> None:
     estimation.check_cutoffs(_S, t, ("velocity_cutoff", "accel_cutoff"), rate)
     if t.steps == 2 and t.step1 < t.step:
         raise SchemaError(f"{_S}.step1: must be >= {_S}.step in two-step mode")
+    if t.resync_always and samples(t.resync_delay, rate) < 1:
+        raise SchemaError(f"{_S}.resync_always: needs {_S}.resync_delay of at least one sample "
+                          f"(1 / sim.rate = {1.0 / rate:g} s)")
     if t.step2_delay > t.buffer:
         raise SchemaError(f"{_S}.step2_delay: must not exceed {_S}.buffer")
     if len(t.envelope) == 0:
@@ -203,7 +220,8 @@ def params(t, g: Guard, rate: float, mode: str = "complete") -> Params:
             t.steps, t.step, t.step1, t.step2_threshold, samples(t.buffer, rate), g.limit,
             g.apply, max(1, samples(t.step2_delay, rate)) if t.step2_delay > 0 else 0),
         guard=g, resync=samples(t.resync_delay, rate) if t.resync_delay > 0 else 0,
-        resync_velocity=t.resync_velocity, resync_window=samples(t.resync_window, rate))
+        resync_velocity=t.resync_velocity, resync_window=samples(t.resync_window, rate),
+        always=int(t.resync_always))
 
 
 def initial_state(p: Params) -> State:
@@ -238,12 +256,13 @@ def step(p, s, obs):
                 comp, u, trig = compensation.reset(p.comp, s.comp, 1 if v > 0.0 else -1)
                 st = State(est, window.WindowState(0, 0), det, comp, v, a_pred, a_lpf, running, 0)
                 return st, Output(u, trig, 1, 0, 0, v, a_pred, a_lpf)
-            st = State(est, window.WindowState(0, 0), det, s.comp, v, a_pred, a_lpf, running,
-                       contra)
+            st = State(est, window.WindowState(0, 0), det, compensation.hold(p.comp, s.comp), v,
+                       a_pred, a_lpf, running, contra)
             return st, Output(s.comp.u, 0, 1, 0, 0, v, a_pred, a_lpf)
         e = s.est
         est = estimation.EstimatorState(0, e.p_prev, e.v_prev, e.vz1, e.vz2, e.az1, e.az2, e.buf)
-        st = State(est, window.WindowState(0, 0), det, s.comp, s.v, s.a_pred, s.a_lpf, running, 0)
+        st = State(est, window.WindowState(0, 0), det, compensation.hold(p.comp, s.comp), s.v,
+                   s.a_pred, s.a_lpf, running, 0)
         return st, Output(s.comp.u, 0, 1, 0, 0, s.v, s.a_pred, s.a_lpf)
     fe = obs.e2
     est, v, a_pred, a_lpf = estimation.step(p.est, s.est, obs.position)
@@ -251,16 +270,17 @@ def step(p, s, obs):
     det, d = detector.step(p.det, s.det, fe, w)
     want = -d if (obs.armed != 0 and p.act != 0) else 0
     after, contra = s.after_fault, s.contradicted
-    if after >= 0:  # after a fault: a direction the clear velocity contradicts is reset
-        after += 1
-        contra = _contradicted(p, s, obs, v, want, after)
+    if after >= 0 or p.always != 0:  # a direction the clear velocity contradicts is reset
+        if after >= 0:
+            after += 1
+        contra = _contradicted(p, s, obs, v, want, 0)
         if after >= p.resync_window:
             after = -1
         if contra >= p.resync:  # reset: a step answering no spike, so the buffer does not apply
             comp, u, trig = compensation.reset(p.comp, s.comp, 1 if v > 0.0 else -1)
             st = State(est, win, det, comp, v, a_pred, a_lpf, after, 0)
             return st, Output(u, trig, 0, w, d, v, a_pred, a_lpf)
-        if after < 0:
+        if after < 0 and p.always == 0:
             contra = 0
     comp, u, trig = compensation.step(p.comp, s.comp, want, fe)
     st = State(est, win, det, comp, v, a_pred, a_lpf, after, contra)

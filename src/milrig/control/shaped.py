@@ -172,6 +172,7 @@ class _PaperView:
         self.step2_threshold = 0.0
         # the paper's post-fault resync is not part of shaped (it has its own fault handling)
         self.resync_delay, self.resync_window, self.resync_velocity = 0.0, 0.0, 0.0
+        self.resync_always = False
 
     def __getattr__(self, name):
         return getattr(self._t, name)

@@ -186,6 +186,7 @@ typedef struct {
     int32_t resync;            /* samples of contradiction before the reset (0: off) */
     double resync_velocity;    /* |v| a contradiction needs (m/s) */
     int32_t resync_window;     /* samples after a fault during which the check runs */
+    int32_t always;            /* 1: the check runs at every sample (resync_always) */
 } milrig_paper_params;
 
 typedef struct {

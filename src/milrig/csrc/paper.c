@@ -109,15 +109,16 @@ static int32_t compensation_step(const milrig_paper_params *p, milrig_paper_stat
     return triggered;
 }
 
-/* A plain Coulomb step to dir: no two-step overshoot, the buffer not consulted (the velocity,
- * not a spike, says that the friction has turned). Returns the trigger. */
+/* A plain Coulomb step to dir: no two-step overshoot (the velocity, not a spike, says that the
+ * friction has turned); the buffer is not consulted and a running one is cleared, so the spike
+ * of the next reversal may fire at once. Returns the trigger. */
 static int32_t compensation_reset(const milrig_paper_params *p, milrig_paper_state *s, int32_t dir)
 {
     const int32_t triggered = dir != s->direction ? dir : 0;
     s->level = (double)dir * p->step / 2.0;
     const double u = compensation_output(p, s->level);
     s->direction = dir;
-    s->age = 0;
+    s->age = p->buffer;
     s->phase = 0;
     s->extra = 0.0;
     s->u = u;
@@ -145,6 +146,8 @@ void milrig_paper_step(const milrig_paper_params *p, milrig_paper_state *s,
     if (!milrig__sane(&p->guard, obs)) {
         /* fault: hold the output, forget the detector's history */
         milrig__detector_reset(&s->det);
+        /* the output held; time still passes for the re-trigger buffer */
+        s->age = (s->age < p->buffer) ? s->age + 1 : p->buffer;
         /* a fault can only hide a reversal from a compensator that knows the direction */
         s->after_fault = (p->resync > 0 && p->resync_window > 0 && s->direction != 0) ? 0 : -1;
         if (milrig__position_sane(&p->guard, obs)) {
@@ -171,9 +174,11 @@ void milrig_paper_step(const milrig_paper_params *p, milrig_paper_state *s,
     w = milrig__window(&p->det, &s->det, v, a_pred, a_lpf);
     d = milrig__detect(&p->det, &s->det, fe, w);
     want = (obs->armed != 0 && p->act != 0) ? -d : 0;
-    if (s->after_fault >= 0) { /* after a fault: reset a direction the clear velocity contradicts */
-        s->after_fault += 1;
-        s->contradicted = contradicted(p, s, obs, v, want, s->after_fault);
+    if (s->after_fault >= 0 || p->always != 0) { /* reset a direction the clear velocity contradicts */
+        if (s->after_fault >= 0) {
+            s->after_fault += 1;
+        }
+        s->contradicted = contradicted(p, s, obs, v, want, 0);
         if (s->after_fault >= p->resync_window) {
             s->after_fault = -1;
         }
@@ -186,7 +191,7 @@ void milrig_paper_step(const milrig_paper_params *p, milrig_paper_state *s,
             milrig__out(out, s->u, trig, 0, w, d, v, a_pred, a_lpf);
             return;
         }
-        if (s->after_fault < 0) {
+        if (s->after_fault < 0 && p->always == 0) {
             s->contradicted = 0;
         }
     }

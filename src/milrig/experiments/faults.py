@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,8 +47,26 @@ FAULTS: dict[str, tuple[str, ...]] = {
     "position-stuck": ("faults.kind=position-stuck",),
     "amplifier-saturation": ("faults.kind=amplifier-saturation",),
 }
-# a fault of 100 ms every 4 s from 5 s: about ten per 44 s run, at every phase of the motion
-SCHEDULE = ("faults.start=5", "faults.repeat=4", "faults.duration=0.1")
+
+
+class Schedule(NamedTuple):
+    """When the faults come: the first at ``start``, then every ``every`` s, each ``duration``
+    s long (all in s)."""
+    start: float = 5.0
+    every: float = 4.0
+    duration: float = 0.1
+
+    def overrides(self) -> tuple[str, ...]:
+        return (f"faults.start={self.start!r}", f"faults.repeat={self.every!r}",
+                f"faults.duration={self.duration!r}")
+
+    def describe(self) -> str:
+        return (f"{1e3 * self.duration:g} ms every {self.every:g} s from {self.start:g} s")
+
+
+# the default: a fault of 100 ms every 4 s from 5 s, about ten per 44 s run, at every phase of
+# the road's motion (its period is 10 s)
+SCHEDULE = Schedule()
 RATIO_LIMIT = 1.05
 RECOVERY_LIMIT_MS = 50.0
 HOLD = 0.05          # s a recovered state must hold
@@ -62,15 +81,39 @@ class FaultsError(UserError):
     """A bad ``milrig faults`` request; the message names the option."""
 
 
+# variants of the paper's compensator judged beside the kinds: its two-step mode, and both modes
+# with the velocity check running at every sample (compensator.paper.resync_always)
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "complete-2step": ("compensator.kind=complete", "compensator.paper.steps=2"),
+    "complete-resync": ("compensator.kind=complete", "compensator.paper.resync_always=true"),
+    "complete-2step-resync": ("compensator.kind=complete", "compensator.paper.steps=2",
+                              "compensator.paper.resync_always=true"),
+}
+
+
 def kinds() -> tuple[str, ...]:
-    """The compensators judged: every real-time kind but ``none`` (plus two steps of the paper's)."""
-    return tuple(k for k in registry.KINDS if k != "none") + ("complete-2step",)
+    """The compensators judged: every real-time kind but ``none``, and :data:`VARIANTS`."""
+    return tuple(k for k in registry.KINDS if k != "none") + tuple(VARIANTS)
 
 
 def kind_overrides(name: str) -> tuple[str, ...]:
-    if name == "complete-2step":
-        return ("compensator.kind=complete", "compensator.paper.steps=2")
-    return (f"compensator.kind={name}",)
+    return VARIANTS.get(name, (f"compensator.kind={name}",))
+
+
+def check_schedule(sched: Schedule, duration: float) -> None:
+    """The CLI's schedule options against the run (``sim.duration``); FaultsError names them."""
+    for name, value in (("--start", sched.start), ("--every", sched.every),
+                        ("--duration", sched.duration)):
+        if not math.isfinite(value) or value < 0:
+            raise FaultsError(f"{name}: must be a finite number >= 0 s, got {value:g}")
+    if sched.duration <= 0:
+        raise FaultsError(f"--duration: must be > 0 s, got {sched.duration:g}")
+    if sched.every and sched.every <= sched.duration:
+        raise FaultsError(f"--every: {sched.every:g} s must be longer than --duration "
+                          f"({sched.duration:g} s), or 0 for one fault")
+    if sched.start + sched.duration >= duration:
+        raise FaultsError(f"--start: the first fault ({sched.start:g} s + {sched.duration:g} s) "
+                          f"does not end within the run (sim.duration = {duration:g} s)")
 
 
 def _clear(t: np.ndarray, v_true: np.ndarray) -> np.ndarray:
@@ -186,8 +229,10 @@ def _job(cfgs) -> dict:
 
 def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str] | None = None,
         seeds: int = 3, workers: int | None = None,
-        progress: Callable[[int, int], None] | None = None) -> list[dict]:
-    """One row per (fault, compensator, seed)."""
+        progress: Callable[[int, int], None] | None = None,
+        schedule: Schedule = SCHEDULE) -> list[dict]:
+    """One row per (fault, compensator, seed): seeds ``sim.seed`` .. ``sim.seed + seeds - 1``."""
+    check_schedule(schedule, base.sim.duration)
     fault_names = list(fault_names or FAULTS)
     kind_names = list(kind_names or kinds())
     jobs, keys = [], []
@@ -195,7 +240,7 @@ def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str
         for kname in kind_names:
             for s in range(seeds):
                 seed = (f"sim.seed={base.sim.seed + s}",)
-                sched = (*FAULTS[f], *SCHEDULE)
+                sched = (*FAULTS[f], *schedule.overrides())
                 comp = kind_overrides(kname)
                 jobs.append((config_mod.apply_overrides(base, (*comp, *sched, *seed)),
                              config_mod.apply_overrides(base, ("compensator.kind=none", *sched, *seed)),
@@ -236,11 +281,14 @@ def summarise(rows: list[dict]) -> list[dict]:
     return rows_out
 
 
-def markdown(summary: list[dict], seeds: int) -> str:
+def markdown(summary: list[dict], seeds: int, first_seed: int = 0,
+             schedule: Schedule = SCHEDULE, duration: float = 44.0) -> str:
     def pct(x):
         return "–" if x is None else f"{100 * x:.1f} %"
 
-    lines = [f"Faults of 100 ms every 4 s from 5 s, 44 s road runs, seeds 0–{seeds - 1}; worst over "
+    last = first_seed + seeds - 1
+    which = f"seed {first_seed}" if seeds == 1 else f"seeds {first_seed}–{last}"
+    lines = [f"Faults of {schedule.describe()}, {duration:g} s road runs, {which}; worst over "
              f"the seeds. Criteria: ratio ≤ {RATIO_LIMIT:g} (never worse than no compensation with "
              f"the same faults by more than 5 %), recovery ≤ {RECOVERY_LIMIT_MS:g} ms.", "",
              "| fault | compensator | worst ratio to none | recovery (ms): median / worst | faults | "

@@ -235,6 +235,7 @@ PAPER = Spec("milrig_paper_params", (
     M("resync_velocity", f64, "|v| a contradiction needs", "m/s", "{t}.resync_velocity"),
     M("resync_window", i32, "samples after a fault during which the check runs", None,
       "{t}.resync_window * sim.rate"),
+    M("always", i32, "1: that check runs at every sample", None, "{t}.resync_always"),
 ))
 PAPER_STATE = _state(
     "milrig_paper_state", ("est", EST_STATE), ("det", DET_STATE), ("direction", i32),
@@ -396,7 +397,8 @@ def paper_values(p: paper.Params) -> dict:
             "steps": int(c.steps), "step": float(c.step), "step1": float(c.step1),
             "step2_threshold": float(c.step2_threshold), "buffer": int(c.buffer),
             "step2_delay": int(c.step2_delay), **_guard(p.guard), "resync": int(p.resync),
-            "resync_velocity": float(p.resync_velocity), "resync_window": int(p.resync_window)}
+            "resync_velocity": float(p.resync_velocity), "resync_window": int(p.resync_window),
+            "always": int(p.always)}
 
 
 def coulomb_values(p: coulomb.Params) -> dict:
