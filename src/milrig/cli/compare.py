@@ -25,7 +25,8 @@ from .common import (
 def compare(config: ConfigOpt = None, set_: SetOpt = None,
             kinds: Annotated[str | None, typer.Option(
                 "--kinds", metavar="KIND,KIND,...", help="Compensators to compare (default: "
-                "every kind, complete-2step, ideal and the frictionless floor).")] = None,
+                "every kind, complete-2step, complete-resync, complete-2step-resync, ideal and "
+                "the frictionless floor).")] = None,
             seeds: Annotated[int, typer.Option(
                 "--seeds", min=1, metavar="N",
                 help="Seeds per compensator: sim.seed, sim.seed + 1, ...")] = 10,

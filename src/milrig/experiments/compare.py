@@ -3,7 +3,8 @@
 An *entry* is a compensator, or a reference, as config overrides on a common base config:
 
 * every real-time kind of :mod:`milrig.control.registry` (``compensator.kind = <kind>``), and
-  ``complete-2step`` (the paper's complete algorithm with two steps, paper section 7);
+  the paper's variants of :mod:`.variants` (``complete-2step``, paper section 7, and the two
+  ``-resync`` variants, milrig's extension);
 * the simulation-only references ``ideal`` and ``oracle`` (:mod:`milrig.sim.references`);
 * ``floor``: the frictionless rig (``friction.model = none``), the floor no compensator can
   pass, and ``none``, no compensation. Both are always run: they define the share below.
@@ -39,11 +40,11 @@ from ..control import registry
 from ..errors import UserError
 from ..sim import references
 from ..sim.batch import metrics_of
+from . import variants
 
 BASELINE = "none"
 FLOOR = "floor"
-EXTRA = {"complete-2step": ("compensator.kind=complete", "compensator.paper.steps=2"),
-         FLOOR: ("friction.model=none", "compensator.kind=none")}
+EXTRA = {**variants.PAPER, FLOOR: ("friction.model=none", "compensator.kind=none")}
 METRICS = ("rms_e1", "rms_e2", "rms_total", "spike_peak", "triggers", "false_triggers", "missed")
 
 
@@ -65,7 +66,7 @@ class Grid(NamedTuple):
 
 
 def entry(name: str) -> Entry:
-    """The entry called ``name`` (a kind, ``complete-2step`` or ``floor``)."""
+    """The entry called ``name`` (a kind, a variant of :data:`.variants.PAPER` or ``floor``)."""
     if name in EXTRA:
         return Entry(name, EXTRA[name], name == FLOOR)
     if name in registry.KINDS:
@@ -77,12 +78,12 @@ def entry(name: str) -> Entry:
 
 
 def default_names() -> tuple[str, ...]:
-    """Every real-time kind (with complete-2step after complete), ideal, and the floor."""
+    """Every real-time kind (with the paper's variants after complete), ideal, and the floor."""
     names: list[str] = []
     for k in registry.KINDS:
         names.append(k)
         if k == "complete":
-            names.append("complete-2step")
+            names.extend(variants.PAPER)
     return (*names, "ideal", FLOOR)
 
 

@@ -40,6 +40,7 @@ from ..control import registry, scoring
 from ..errors import UserError
 from ..plant import faults as faults_mod
 from ..sim.batch import run_many
+from . import variants
 
 FAULTS: dict[str, tuple[str, ...]] = {
     "load-cell-dropout": ("faults.kind=load-cell-dropout",),
@@ -81,23 +82,14 @@ class FaultsError(UserError):
     """A bad ``milrig faults`` request; the message names the option."""
 
 
-# variants of the paper's compensator judged beside the kinds: its two-step mode, and both modes
-# with the velocity check running at every sample (compensator.paper.resync_always)
-VARIANTS: dict[str, tuple[str, ...]] = {
-    "complete-2step": ("compensator.kind=complete", "compensator.paper.steps=2"),
-    "complete-resync": ("compensator.kind=complete", "compensator.paper.resync_always=true"),
-    "complete-2step-resync": ("compensator.kind=complete", "compensator.paper.steps=2",
-                              "compensator.paper.resync_always=true"),
-}
-
-
 def kinds() -> tuple[str, ...]:
-    """The compensators judged: every real-time kind but ``none``, and :data:`VARIANTS`."""
-    return tuple(k for k in registry.KINDS if k != "none") + tuple(VARIANTS)
+    """The compensators judged: every real-time kind but ``none``, and the paper's variants
+    (:data:`.variants.PAPER`)."""
+    return tuple(k for k in registry.KINDS if k != "none") + tuple(variants.PAPER)
 
 
 def kind_overrides(name: str) -> tuple[str, ...]:
-    return VARIANTS.get(name, (f"compensator.kind={name}",))
+    return variants.PAPER.get(name, (f"compensator.kind={name}",))
 
 
 def check_schedule(sched: Schedule, duration: float) -> None:
