@@ -467,7 +467,10 @@ def expected_faults(kind, obs, p):
 
 FAULT_KINDS = [("complete", "compensator.steps=2"), ("profile-only", "compensator.steps=1"),
                ("threshold-only", "compensator.steps=2"), ("none", "compensator.steps=1"),
-               *((k, "compensator.fault_force=250.0") for k in OTHER_KINDS)]
+               *((k, "compensator.fault_force=250.0") for k in OTHER_KINDS),
+               # the paper's velocity check at every sample, in the paper's kinds and shaped
+               ("complete", "compensator.paper.resync_always=true"),
+               ("shaped", "compensator.shaped.resync_always=true")]
 
 
 @pytest.mark.parametrize("kind,extra", FAULT_KINDS, ids=lambda x: str(x).split("=")[-1])

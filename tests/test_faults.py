@@ -151,13 +151,16 @@ def test_compensators_never_worse_than_none_under_faults(kind):
         assert r["beyond_ordinary_ms_max"] <= r["recovery_ms_max"], r
 
 
-def test_resync_brings_the_paper_back_after_a_nan_burst():
+@pytest.mark.parametrize("kind", ["complete", "shaped"])
+def test_resync_brings_the_paper_back_after_a_nan_burst(kind):
     """A reversal inside a NaN burst goes unseen; the resync sets the direction from the velocity
-    estimate shortly after - without it the direction stays wrong until the next detection."""
+    estimate shortly after - without it the direction stays wrong until the next detection.
+    shaped takes the paper's fault rules too."""
     base = config.load(overrides=["sim.duration=20"])
-    off = config.apply_overrides(base, ["compensator.paper.resync_delay=0"])
-    on = fx.run(base, ["load-cell-nan"], ["complete"], seeds=1, workers=1)[0]
-    without = fx.run(off, ["load-cell-nan"], ["complete"], seeds=1, workers=1)[0]
+    table = "paper" if kind == "complete" else kind
+    off = config.apply_overrides(base, [f"compensator.{table}.resync_delay=0"])
+    on = fx.run(base, ["load-cell-nan"], [kind], seeds=1, workers=1)[0]
+    without = fx.run(off, ["load-cell-nan"], [kind], seeds=1, workers=1)[0]
     assert on["recovery_ms_max"] < without["recovery_ms_max"]
     assert on["recovery_ms_max"] <= 2 * fx.RECOVERY_LIMIT_MS, on
 

@@ -175,25 +175,26 @@ def envelope_per_step(envelope: tuple, duration: float, rate: float) -> tuple:
     return tuple(float(g) * stride / rate for g in envelope)
 
 
-def check(t, rate: float) -> None:
-    """Cross-key rules of the table at control rate ``rate``; SchemaError names the key."""
-    estimation.check_cutoffs(_S, t, ("velocity_cutoff", "accel_cutoff"), rate)
+def check(t, rate: float, section: str = _S) -> None:
+    """Cross-key rules of the table at control rate ``rate``; SchemaError names the key (in
+    ``section``: another kind's table that carries the paper's keys names its own)."""
+    estimation.check_cutoffs(section, t, ("velocity_cutoff", "accel_cutoff"), rate)
     if t.steps == 2 and t.step1 < t.step:
-        raise SchemaError(f"{_S}.step1: must be >= {_S}.step in two-step mode")
+        raise SchemaError(f"{section}.step1: must be >= {section}.step in two-step mode")
     if t.resync_always and samples(t.resync_delay, rate) < 1:
-        raise SchemaError(f"{_S}.resync_always: needs {_S}.resync_delay of at least one sample "
-                          f"(1 / sim.rate = {1.0 / rate:g} s)")
+        raise SchemaError(f"{section}.resync_always: needs {section}.resync_delay of at least "
+                          f"one sample (1 / sim.rate = {1.0 / rate:g} s)")
     if t.step2_delay > t.buffer:
-        raise SchemaError(f"{_S}.step2_delay: must not exceed {_S}.buffer")
+        raise SchemaError(f"{section}.step2_delay: must not exceed {section}.buffer")
     if len(t.envelope) == 0:
-        raise SchemaError(f"{_S}.envelope: needs at least one gradient")
+        raise SchemaError(f"{section}.envelope: needs at least one gradient")
     n_env = len(t.envelope) * envelope_stride(len(t.envelope), t.envelope_duration, rate)
     if n_env > MAX_ENVELOPE_SAMPLES:
-        raise SchemaError(f"{_S}.envelope_duration: {t.envelope_duration:g} s is {n_env} samples at "
+        raise SchemaError(f"{section}.envelope_duration: {t.envelope_duration:g} s is {n_env} samples at "
                           f"{rate:g} Hz, more than {MAX_ENVELOPE_SAMPLES}")
     n_pred = predict_samples(t.predict_window, t.predict_order, rate)
     if n_pred > MAX_PREDICT_SAMPLES:
-        raise SchemaError(f"{_S}.predict_window: {t.predict_window:g} s is {n_pred} samples at "
+        raise SchemaError(f"{section}.predict_window: {t.predict_window:g} s is {n_pred} samples at "
                           f"{rate:g} Hz, more than {MAX_PREDICT_SAMPLES}")
 
 
@@ -230,14 +231,20 @@ def initial_state(p: Params) -> State:
 
 
 @kernel
-def _contradicted(p, s, obs, v, want, running):
-    """Samples in a row that the clear velocity estimate ``v`` (|v| >= resync_velocity) has
-    contradicted the known friction direction, with nothing else asked (``want`` = 0), while
-    the resync rule runs (``running`` >= 0)."""
-    if (running >= 0 and want == 0 and obs.armed != 0 and p.act != 0
-            and abs(v) >= p.resync_velocity and s.comp.direction == -(1 if v > 0.0 else -1)):
-        return s.contradicted + 1
+def contradiction(count, direction, v, v_min, want, armed, running):
+    """Samples in a row (``count`` so far) that the clear velocity estimate ``v`` (|v| >=
+    ``v_min``) has contradicted the known friction ``direction``, with nothing else asked
+    (``want`` = 0) by an armed compensator, while the resync rule runs (``running`` >= 0)."""
+    if (running >= 0 and want == 0 and armed != 0 and abs(v) >= v_min
+            and direction == -(1 if v > 0.0 else -1)):
+        return count + 1
     return 0
+
+
+@kernel
+def _contradicted(p, s, obs, v, want, running):
+    return contradiction(s.contradicted, s.comp.direction, v, p.resync_velocity, want,
+                         1 if (obs.armed != 0 and p.act != 0) else 0, running)
 
 
 @kernel

@@ -41,10 +41,14 @@ paper's dU; ``adapt_speed``, ``fit_window``, ``profile_time``, ``learn_gain`` an
 Output: ``trigger``, ``window``, ``detect``, ``velocity``, ``accel_pred`` as for the paper's
 kinds; ``accel_lpf`` carries the learnt Coulomb level F_c (N), a diagnostic in that slot.
 
-Faults (:func:`~milrig.control.interface.sane`): as the paper's compensator - output held,
-estimator re-primed, detector history cleared, no trigger, nothing learnt; the event in
-progress is abandoned; the position history of the centred fit is refilled from the first sane
-sample.
+Faults (:func:`~milrig.control.interface.sane`): the paper's fault rules (:mod:`.paper`) -
+output held, detector history cleared, nothing learnt, the event in progress abandoned, time
+passing for the re-trigger buffer; the motion estimate goes on while the stroke still reads (a
+load-cell fault), else it is re-primed; during a fault and for ``resync_window`` after it (or
+always, with ``resync_always``) a direction that the clear velocity estimate has contradicted
+for ``resync_delay`` is reset to its sign - here a plain step of the level to the new direction
+(no profile, nothing learnt, the buffer cleared), through the drive's inverse from the first
+sane sample. The position history of the centred fit is refilled from the first sane sample.
 """
 
 from __future__ import annotations
@@ -56,7 +60,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import detector, drive, estimation, paper, predictive, window
-from .interface import Guard, Output, clamp, sane
+from .interface import Guard, Output, clamp, position_sane, sane
 from .tuples import dot, fill
 
 TABLE = "shaped"
@@ -66,8 +70,10 @@ _S = "compensator." + TABLE
 DETECTION = ("force_threshold", "horizon", "buffer", "envelope", "envelope_duration",
              "spike_sign", "extension", "velocity_cutoff", "accel_cutoff", "predict_window",
              "predict_order", "predict_ahead")
+# the paper's fault rules: the velocity reset during and after faults (or always)
+RESYNC = ("resync_delay", "resync_window", "resync_velocity", "resync_always")
 KEYS: tuple[Key, ...] = (
-    *(dataclasses.replace(k, section=_S) for k in paper.KEYS if k.name in DETECTION),
+    *(dataclasses.replace(k, section=_S) for k in paper.KEYS if k.name in DETECTION + RESYNC),
     *drive.keys(_S),
     Key(_S, "adapt_speed", float, 0.01, "m/s",
         "Coulomb estimate: only samples with |centred velocity| at least this", 0.0, 100.0,
@@ -109,6 +115,10 @@ class Params(NamedTuple):
     learn: float     # ILC gain gamma
     rho: float       # per-sample decay of the level's deviation after the profile
     guard: Guard
+    resync: int = 0                # the paper's fault rules (paper.Params)
+    resync_velocity: float = 0.0
+    resync_window: int = 0
+    always: int = 0
 
 
 class State(NamedTuple):
@@ -137,6 +147,8 @@ class State(NamedTuple):
     v: float
     a_pred: float
     a_lpf: float
+    after_fault: int = -1  # samples sane since a fault (the resync check runs), -1: not running
+    contradicted: int = 0  # samples the clear velocity estimate has contradicted the direction
 
 
 def fit_samples(window_s: float, rate: float) -> int:
@@ -153,7 +165,7 @@ def profile_samples(t, rate: float) -> int:
 
 
 def check(t, rate: float) -> None:
-    paper.check(_PaperView(t), rate)
+    paper.check(_PaperView(t), rate, _S)
     if t.profile_time > t.buffer:
         raise SchemaError(f"{_S}.profile_time: must not exceed {_S}.buffer")
     n = fit_samples(t.fit_window, rate)
@@ -170,9 +182,6 @@ class _PaperView:
         self._t = t
         self.steps, self.step, self.step1, self.step2_delay = 1, 0.0, 0.0, 0.0
         self.step2_threshold = 0.0
-        # the paper's post-fault resync is not part of shaped (it has its own fault handling)
-        self.resync_delay, self.resync_window, self.resync_velocity = 0.0, 0.0, 0.0
-        self.resync_always = False
 
     def __getattr__(self, name):
         return getattr(self._t, name)
@@ -199,7 +208,8 @@ def params(t, g: Guard, rate: float) -> Params:
         fc_max=g.limit * t.force_per_volt,
         learn=t.learn_gain,
         rho=math.exp(-1.0 / profile_samples(t, rate)),
-        guard=g)
+        guard=g, resync=det.resync, resync_velocity=det.resync_velocity,
+        resync_window=det.resync_window, always=det.always)
 
 
 def initial_state(p: Params) -> State:
@@ -213,30 +223,70 @@ def initial_state(p: Params) -> State:
 
 
 @kernel
+def _reset(p, v):
+    """The paper's velocity reset in shaped's terms: the direction sgn(v) at once, a plain step
+    (the level jumps, no profile, nothing learnt), the buffer cleared. Returns ``(direction,
+    level, start, age, contradicted)``."""
+    d = 1 if v > 0.0 else -1
+    return d, float(d), float(d), p.buffer, 0
+
+
+@kernel
 def step(p, s, obs):
     """One control sample. Returns ``(state, Output)``."""
     fm, line = drive.force_model_step(p.drv, s.fm, s.line, obs.u)
+    n_p = len(s.prof)
+    h = p.drv.delay + 1
+    age = s.age + 1 if s.age < p.buffer else p.buffer   # time passes, faults or not
     if not sane(p.guard, obs):
-        e = s.est
-        est = estimation.EstimatorState(0, e.p_prev, e.v_prev, e.vz1, e.vz2, e.az1, e.az2, e.buf)
-        st = State(est, window.WindowState(0, 0), detector.reset(s.det), s.direction, s.age,
+        # the paper's fault rules: the event in progress abandoned; the motion estimate goes on
+        # while the stroke reads, and a direction its clear velocity contradicts is reset (the
+        # output, held through the fault, follows at the first sane sample)
+        running = 0 if p.resync > 0 and p.resync_window > 0 and s.direction != 0 else -1
+        direction, lvl, start, contra, trig = s.direction, s.lvl, s.start, 0, 0
+        if position_sane(p.guard, obs):
+            est, v, a_pred, a_lpf = estimation.step(p.est, s.est, obs.position)
+            contra = paper.contradiction(s.contradicted, s.direction, v, p.resync_velocity, 0,
+                                         obs.armed, running)
+            if running >= 0 and contra >= p.resync:
+                direction, lvl, start, age, contra = _reset(p, v)
+                trig = direction if direction != s.direction else 0
+        else:
+            e = s.est
+            est = estimation.EstimatorState(0, e.p_prev, e.v_prev, e.vz1, e.vz2, e.az1, e.az2,
+                                            e.buf)
+            v, a_pred, a_lpf = s.v, s.a_pred, s.a_lpf
+        st = State(est, window.WindowState(0, 0), detector.reset(s.det), direction, age,
                    s.buf, 0, s.ys, fm, line, s.th1, s.th0, s.p11, s.p10, s.p00, s.g, s.prof,
-                   s.errs, len(s.prof) + p.drv.delay + 1, s.start, s.lvl, s.u, s.v, s.a_pred,
-                   s.a_lpf)
-        return st, Output(s.u, 0, 1, 0, 0, s.v, s.a_pred, s.th1)
+                   s.errs, n_p + h, start, lvl, s.u, v, a_pred, a_lpf, running, contra)
+        return st, Output(s.u, trig, 1, 0, 0, v, a_pred, s.th1)
     fe = obs.e2
     # the paper's detection
     est, v, a_pred, a_lpf = estimation.step(p.est, s.est, obs.position)
     win, w = window.step(p.win, s.win, v, a_pred, a_lpf)
     det, d = detector.step(p.det, s.det, fe, w)
     want = -d if obs.armed != 0 else 0
-    age = s.age + 1 if s.age < p.buffer else p.buffer
     direction = s.direction
     start, lvl, m, errs, prof = s.start, s.lvl, s.m, s.errs, s.prof
-    n_p = len(prof)
-    h = p.drv.delay + 1
     trig = 0
-    if want != 0 and want != direction and age >= p.buffer:
+    # the paper's resync after a fault (or always): a plain step to the velocity's sign
+    after, contra = s.after_fault, s.contradicted
+    reset = 0
+    if after >= 0 or p.always != 0:
+        if after >= 0:
+            after += 1
+        contra = paper.contradiction(contra, direction, v, p.resync_velocity, want, obs.armed, 0)
+        if after >= p.resync_window:
+            after = -1
+        if contra >= p.resync:
+            reset = 1
+        elif after < 0 and p.always == 0:
+            contra = 0
+    if reset != 0:
+        direction, lvl, start, age, contra = _reset(p, v)
+        m = n_p + h
+        trig = direction if direction != s.direction else 0
+    elif want != 0 and want != direction and age >= p.buffer:
         direction = want
         age = 0
         trig = want
@@ -286,5 +336,5 @@ def step(p, s, obs):
     u, g = drive.inverse_step(p.drv, s.g, target, p.guard.limit)
     u = clamp(p.guard, u)
     st = State(est, win, det, direction, age, buf, 1, ys, fm, line, th1, th0, p11, p10, p00,
-               g, prof, errs, m, start, lvl, u, v, a_pred, a_lpf)
+               g, prof, errs, m, start, lvl, u, v, a_pred, a_lpf, after, contra)
     return st, Output(u, trig, 0, w, d, v, a_pred, th1)

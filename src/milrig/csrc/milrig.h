@@ -303,6 +303,11 @@ typedef struct {
     double learn;              /* ILC gain gamma */
     double rho;                /* per-sample decay of the level's deviation after the profile */
     milrig_guard guard;
+    /* the paper's fault rules, as in milrig_paper_params */
+    int32_t resync;
+    double resync_velocity;
+    int32_t resync_window;
+    int32_t always;
 } milrig_shaped_params;
 
 typedef struct {
@@ -328,6 +333,8 @@ typedef struct {
     double start;              /* normalised level when the last trigger came */
     double lvl;                /* normalised level now */
     double u, v, a_pred, a_lpf;
+    int32_t after_fault;       /* samples sane since a fault (resync check runs), -1: not */
+    int32_t contradicted;      /* samples the clear velocity has contradicted the direction */
 } milrig_shaped_state;
 
 int milrig_shaped_init(const milrig_shaped_params *p, milrig_shaped_state *s);

@@ -101,6 +101,20 @@ static inline int milrig__position_sane(const milrig_guard *g, const milrig_obs 
 }
 
 /* clamp: u limited to +-limit; a non-finite value becomes 0. */
+/* The paper's fault rules: samples in a row (count so far) that the clear velocity estimate v
+ * (|v| >= v_min) has contradicted the known direction, nothing else asked (want = 0) by an
+ * armed compensator, while the resync rule runs (running >= 0). */
+static inline int32_t milrig__contradiction(int32_t count, int32_t direction, double v,
+                                            double v_min, int32_t want, int32_t armed,
+                                            int32_t running)
+{
+    const int32_t sv = v > 0.0 ? 1 : -1;
+    if (running >= 0 && want == 0 && armed != 0 && fabs(v) >= v_min && direction == -sv) {
+        return count + 1;
+    }
+    return 0;
+}
+
 static inline double milrig__clamp(const milrig_guard *g, double u)
 {
     if (!isfinite(u)) {

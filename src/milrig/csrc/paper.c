@@ -129,12 +129,8 @@ static int32_t compensation_reset(const milrig_paper_params *p, milrig_paper_sta
 static int32_t contradicted(const milrig_paper_params *p, const milrig_paper_state *s,
                             const milrig_obs *obs, double v, int32_t want, int32_t running)
 {
-    const int32_t sv = v > 0.0 ? 1 : -1;
-    if (running >= 0 && want == 0 && obs->armed != 0 && p->act != 0 &&
-        fabs(v) >= p->resync_velocity && s->direction == -sv) {
-        return s->contradicted + 1;
-    }
-    return 0;
+    return milrig__contradiction(s->contradicted, s->direction, v, p->resync_velocity, want,
+                                 (obs->armed != 0 && p->act != 0) ? 1 : 0, running);
 }
 
 void milrig_paper_step(const milrig_paper_params *p, milrig_paper_state *s,

@@ -15,8 +15,11 @@
  *              of the fit) on the sign of the centred polynomial velocity, when it is fast enough
  *   output     u_c through the drive's inverse to the target F_c l (armed, applied), clamped
  *
- * Faults: output held, estimator re-primed, detector history cleared, no trigger, nothing
- * learnt; the event in progress is abandoned; the positions are refilled from the next sane
+ * Faults: the paper's rules - output held, detector history cleared, nothing learnt, the
+ * event in progress abandoned, time passing for the buffer; the motion estimate goes on while
+ * the stroke reads, else re-primed; during a fault, resync_window after it (or always) a
+ * direction the clear velocity contradicts for resync samples is reset to its sign (a plain
+ * step of the level, the buffer cleared); the positions are refilled from the next sane
  * sample; the drive's force model keeps following the (finite) commands.
  */
 #include "milrig_parts.h"
@@ -68,7 +71,23 @@ int milrig_shaped_init(const milrig_shaped_params *p, milrig_shaped_state *s)
     s->v = 0.0;
     s->a_pred = 0.0;
     s->a_lpf = 0.0;
+    s->after_fault = -1;
+    s->contradicted = 0;
     return MILRIG_OK;
+}
+
+/* The paper's velocity reset: the direction sgn(v) at once, a plain step (the level jumps, no
+ * profile, nothing learnt), the buffer cleared. Returns the trigger. */
+static int32_t shaped_reset(const milrig_shaped_params *p, milrig_shaped_state *s, double v)
+{
+    const int32_t d = v > 0.0 ? 1 : -1;
+    const int32_t trig = d != s->direction ? d : 0;
+    s->direction = d;
+    s->lvl = (double)d;
+    s->start = (double)d;
+    s->age = p->buffer;
+    s->contradicted = 0;
+    return trig;
 }
 
 /* The learnt profile: each r[j] from the error it caused (errs newest first: r[j]'s error is
@@ -101,14 +120,31 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
     const int n_p = p->n_profile, h = p->drive.delay + 1, n_ys = p->n_fit / 2 + 1;
     const double fe = obs->e2;
     double v, a_pred, a_lpf, y, target, u, dir;
-    int32_t w, d, want, trig = 0;
+    int32_t w, d, want, reset, trig = 0;
     s->fm = milrig__force_model(&p->drive, s->fm, s->line, &s->line_head, obs->u);
+    s->age = s->age < p->buffer ? s->age + 1 : p->buffer;   /* time passes, faults or not */
     if (!milrig__sane(&p->guard, obs)) {
-        s->est.primed = 0;
+        const int32_t running =
+            (p->resync > 0 && p->resync_window > 0 && s->direction != 0) ? 0 : -1;
         milrig__detector_reset(&s->det);
         s->primed = 0;
         s->m = n_p + h;
-        milrig__out(out, s->u, 0, 1, 0, 0, s->v, s->a_pred, s->th1);
+        s->after_fault = running;
+        if (milrig__position_sane(&p->guard, obs)) {
+            milrig__estimate(&p->est, &s->est, obs->position, &v, &a_pred, &a_lpf);
+            s->contradicted = milrig__contradiction(s->contradicted, s->direction, v,
+                                                    p->resync_velocity, 0, obs->armed, running);
+            if (running >= 0 && s->contradicted >= p->resync) {
+                trig = shaped_reset(p, s, v);
+            }
+            s->v = v;
+            s->a_pred = a_pred;
+            s->a_lpf = a_lpf;
+        } else {
+            s->est.primed = 0;
+            s->contradicted = 0;
+        }
+        milrig__out(out, s->u, trig, 1, 0, 0, s->v, s->a_pred, s->th1);
         return;
     }
     /* the paper's detection */
@@ -116,8 +152,26 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
     w = milrig__window(&p->det, &s->det, v, a_pred, a_lpf);
     d = milrig__detect(&p->det, &s->det, fe, w);
     want = obs->armed != 0 ? -d : 0;
-    s->age = s->age < p->buffer ? s->age + 1 : p->buffer;
-    if (want != 0 && want != s->direction && s->age >= p->buffer) {
+    reset = 0;
+    if (s->after_fault >= 0 || p->always != 0) { /* the paper's resync after a fault (or always) */
+        if (s->after_fault >= 0) {
+            s->after_fault += 1;
+        }
+        s->contradicted = milrig__contradiction(s->contradicted, s->direction, v,
+                                                p->resync_velocity, want, obs->armed, 0);
+        if (s->after_fault >= p->resync_window) {
+            s->after_fault = -1;
+        }
+        if (s->contradicted >= p->resync) {
+            reset = 1;
+        } else if (s->after_fault < 0 && p->always == 0) {
+            s->contradicted = 0;
+        }
+    }
+    if (reset != 0) {
+        trig = shaped_reset(p, s, v);
+        s->m = n_p + h;
+    } else if (want != 0 && want != s->direction && s->age >= p->buffer) {
         s->direction = want;
         s->age = 0;
         trig = want;

@@ -217,6 +217,16 @@ def _state(cname: str, *members) -> Spec:
 
 # --- the kinds ---------------------------------------------------------------------------------
 
+# the paper's fault rules (the velocity reset), shared by the paper's kinds and shaped
+RESYNC = (
+    M("resync", i32, "after a fault: samples of contradiction before the direction is reset",
+      None, "{t}.resync_delay * sim.rate"),
+    M("resync_velocity", f64, "|v| a contradiction needs", "m/s", "{t}.resync_velocity"),
+    M("resync_window", i32, "samples after a fault during which the check runs", None,
+      "{t}.resync_window * sim.rate"),
+    M("always", i32, "1: that check runs at every sample", None, "{t}.resync_always"),
+)
+
 PAPER = Spec("milrig_paper_params", (
     M("act", i32, "1: may trigger and output u_c; 0: diagnostics only (kind none)", baked=True),
     _inline("est", ESTIMATOR),
@@ -230,12 +240,7 @@ PAPER = Spec("milrig_paper_params", (
     M("step2_delay", i32, "> 0: step 2 this many samples after step 1", None,
       "{t}.step2_delay * sim.rate"),
     _inline("guard", GUARD),
-    M("resync", i32, "after a fault: samples of contradiction before the direction is reset",
-      None, "{t}.resync_delay * sim.rate"),
-    M("resync_velocity", f64, "|v| a contradiction needs", "m/s", "{t}.resync_velocity"),
-    M("resync_window", i32, "samples after a fault during which the check runs", None,
-      "{t}.resync_window * sim.rate"),
-    M("always", i32, "1: that check runs at every sample", None, "{t}.resync_always"),
+    *RESYNC,
 ))
 PAPER_STATE = _state(
     "milrig_paper_state", ("est", EST_STATE), ("det", DET_STATE), ("direction", i32),
@@ -299,6 +304,7 @@ SHAPED = Spec("milrig_shaped_params", (
     M("rho", f64, "per-sample decay of the level after the profile", None,
       "{t}.profile_time, sim.rate"),
     _inline("guard", GUARD),
+    *RESYNC,
 ))
 SHAPED_STATE = _state(
     "milrig_shaped_state", ("est", EST_STATE), ("det", DET_STATE), ("direction", i32),
@@ -307,7 +313,7 @@ SHAPED_STATE = _state(
     ("line", Arr(f64, MAX_DELAY + 1)), ("th1", f64), ("th0", f64), ("p11", f64), ("p10", f64),
     ("p00", f64), ("g", f64), ("prof", Arr(f64, MAX_PROFILE)), ("errs_head", i32),
     ("errs", Arr(f64, MAX_PROFILE)), ("m", i32), ("start", f64), ("lvl", f64), ("u", f64),
-    ("v", f64), ("a_pred", f64), ("a_lpf", f64))
+    ("v", f64), ("a_pred", f64), ("a_lpf", f64), ("after_fault", i32), ("contradicted", i32))
 
 PREDICTIVE = Spec("milrig_predictive_params", (
     M("drive", DRIVE, "the drive's datasheet model"),
@@ -396,9 +402,7 @@ def paper_values(p: paper.Params) -> dict:
     return {"act": int(p.act), **_estimator(p.est, paper), **_detector(p.win, p.det, paper),
             "steps": int(c.steps), "step": float(c.step), "step1": float(c.step1),
             "step2_threshold": float(c.step2_threshold), "buffer": int(c.buffer),
-            "step2_delay": int(c.step2_delay), **_guard(p.guard), "resync": int(p.resync),
-            "resync_velocity": float(p.resync_velocity), "resync_window": int(p.resync_window),
-            "always": int(p.always)}
+            "step2_delay": int(c.step2_delay), **_guard(p.guard), **_resync(p)}
 
 
 def coulomb_values(p: coulomb.Params) -> dict:
@@ -422,6 +426,11 @@ def dob_values(p: dob.Params) -> dict:
             **_guard(p.guard)}
 
 
+def _resync(p) -> dict:
+    return {"resync": int(p.resync), "resync_velocity": float(p.resync_velocity),
+            "resync_window": int(p.resync_window), "always": int(p.always)}
+
+
 def shaped_values(p: shaped.Params) -> dict:
     _fits(len(p.prof0), MAX_PROFILE, _key(shaped, "profile_time"), "MILRIG_MAX_PROFILE")
     _fits(len(p.wc), MAX_FIT, _key(shaped, "fit_window"), "MILRIG_MAX_FIT")
@@ -430,7 +439,7 @@ def shaped_values(p: shaped.Params) -> dict:
             "drive": _drive(p.drv, shaped), "n_fit": len(p.wc), "wc": _floats(p.wc),
             "fc0": float(p.fc0), "mu": float(p.mu), "adapt": int(p.adapt),
             "speed": float(p.speed), "fc_max": float(p.fc_max), "learn": float(p.learn),
-            "rho": float(p.rho), **_guard(p.guard)}
+            "rho": float(p.rho), **_guard(p.guard), **_resync(p)}
 
 
 def predictive_values(p: predictive.Params) -> dict:
