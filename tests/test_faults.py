@@ -327,3 +327,30 @@ def test_the_c_twin_resyncs_always_as_the_kernel_does(tmp_path):
         out, _ = comp.run(struct, clib.observations(fe, pos))
         for name in ("u_c", "trigger", "fault", "velocity"):
             np.testing.assert_array_equal(out[name], getattr(py, name))
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--every", "0.05"], "--every"), (["--duration", "0"], "--duration"),
+    (["--start", "50"], "--start"), (["--start", "nan"], "--start"),
+    (["--every", "inf"], "--every"), (["--start", "1", "--every", "1e7"], "--every"),
+    (["--start", "-1"], "--start")])
+def test_a_bad_schedule_is_one_line_naming_the_option(args, option, tmp_path):
+    from typer.testing import CliRunner
+
+    from milrig import cli
+
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli.app, ["faults", *args, "--seeds", "1", "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("milrig: error: " + option), lines
+    assert not out.exists()
+
+
+def test_the_schedule_options_set_the_faults():
+    base = config.load(overrides=["sim.duration=12"])
+    sched = fx.Schedule(start=2.5, every=3.0, duration=0.05)
+    rows = fx.run(base, ["load-cell-nan"], ["predictive"], seeds=1, workers=1, schedule=sched)
+    assert rows[0]["windows"] == 4          # 2.5, 5.5, 8.5 and 11.5 s
+    md = fx.markdown(fx.summarise(rows), 1, base.sim.seed, sched, base.sim.duration)
+    assert "50 ms every 3 s from 2.5 s, 12 s road runs, seed 0" in md

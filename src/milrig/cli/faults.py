@@ -63,7 +63,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
 
     cfg = load_config(config, set_)
     schedule = fx.Schedule(start, every, duration)
-    fx.check_schedule(schedule, cfg.sim.duration)
+    fx.check_schedule(schedule, cfg)
     names = None if kinds is None else [k.strip() for k in kinds.split(",") if k.strip()]
     for n in names or ():
         if n not in fx.kinds():

@@ -92,8 +92,12 @@ def kind_overrides(name: str) -> tuple[str, ...]:
     return variants.PAPER.get(name, (f"compensator.kind={name}",))
 
 
-def check_schedule(sched: Schedule, duration: float) -> None:
-    """The CLI's schedule options against the run (``sim.duration``); FaultsError names them."""
+OPTIONS = {"faults.start": "--start", "faults.repeat": "--every", "faults.duration": "--duration"}
+
+
+def check_schedule(sched: Schedule, base) -> None:
+    """The CLI's schedule options against the run (``base``); FaultsError names them."""
+    duration = base.sim.duration
     for name, value in (("--start", sched.start), ("--every", sched.every),
                         ("--duration", sched.duration)):
         if not math.isfinite(value) or value < 0:
@@ -106,6 +110,13 @@ def check_schedule(sched: Schedule, duration: float) -> None:
     if sched.start + sched.duration >= duration:
         raise FaultsError(f"--start: the first fault ({sched.start:g} s + {sched.duration:g} s) "
                           f"does not end within the run (sim.duration = {duration:g} s)")
+    try:
+        config_mod.apply_overrides(base, ("faults.kind=load-cell-nan", *sched.overrides()))
+    except UserError as e:  # a bound of the [faults] keys: named by the option that set it
+        text = str(e)
+        for key, option in OPTIONS.items():
+            text = text.replace(key, option)
+        raise FaultsError(text) from None
 
 
 def _clear(t: np.ndarray, v_true: np.ndarray) -> np.ndarray:
@@ -224,7 +235,7 @@ def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str
         progress: Callable[[int, int], None] | None = None,
         schedule: Schedule = SCHEDULE) -> list[dict]:
     """One row per (fault, compensator, seed): seeds ``sim.seed`` .. ``sim.seed + seeds - 1``."""
-    check_schedule(schedule, base.sim.duration)
+    check_schedule(schedule, base)
     fault_names = list(fault_names or FAULTS)
     kind_names = list(kind_names or kinds())
     jobs, keys = [], []
