@@ -10,6 +10,7 @@ import pytest
 
 from milrig import config
 from milrig.control import registry
+from milrig.errors import UserError
 from milrig.experiments import faults as fx
 from milrig.plant import faults as F
 from milrig.sim.run import run_chunks, simulate
@@ -354,3 +355,17 @@ def test_the_schedule_options_set_the_faults():
     assert rows[0]["windows"] == 4          # 2.5, 5.5, 8.5 and 11.5 s
     md = fx.markdown(fx.summarise(rows), 1, base.sim.seed, sched, base.sim.duration)
     assert "50 ms every 3 s from 2.5 s, 12 s road runs, seed 0" in md
+
+
+def test_a_variant_the_config_cannot_take_is_named_with_the_option():
+    """resync_delay = 0 leaves the -resync variants nothing to run with: the error names the
+    variant and --kinds, not a key the user never set; named kinds without it run."""
+    base = config.load(overrides=["sim.duration=8", "compensator.paper.resync_delay=0"])
+    with pytest.raises(UserError, match=r"^--kinds: complete-resync .*--kinds$"):
+        fx.run(base, ["load-cell-nan"], seeds=1, workers=1)
+    from milrig.experiments import compare as cmp
+
+    with pytest.raises(UserError, match=r"^--kinds: complete-resync "):
+        cmp.compare(base, None, 1, [], workers=1)
+    rows = fx.run(base, ["load-cell-nan"], ["complete"], seeds=1, workers=1)
+    assert rows[0]["windows"] >= 1

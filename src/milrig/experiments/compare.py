@@ -181,7 +181,7 @@ def compare(cfg, names: Sequence[str] | None = None, seeds: int = 10, grids: lis
     s0 = cfg.sim.seed
     seed_list = list(range(s0, s0 + seeds))
     for e in ents:  # every entry's config validated before any run
-        config_mod.apply_overrides(cfg, list(e.overrides))
+        variants.check(cfg, e.name, e.overrides)
     jobs, index = [], []
     for e in ents:
         for s in seed_list:

@@ -238,6 +238,8 @@ def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str
     check_schedule(schedule, base)
     fault_names = list(fault_names or FAULTS)
     kind_names = list(kind_names or kinds())
+    for kname in kind_names:  # every compensator's config validated before any run
+        variants.check(base, kname, kind_overrides(kname))
     jobs, keys = [], []
     for f in fault_names:
         for kname in kind_names:

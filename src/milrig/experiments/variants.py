@@ -8,6 +8,8 @@ judge compensators side by side (``milrig compare``, ``milrig faults``):
 
 from __future__ import annotations
 
+from ..errors import UserError
+
 _COMPLETE = ("compensator.kind=complete",)
 _TWO = ("compensator.paper.steps=2",)
 _ALWAYS = ("compensator.paper.resync_always=true",)
@@ -17,3 +19,20 @@ PAPER: dict[str, tuple[str, ...]] = {
     "complete-resync": (*_COMPLETE, *_ALWAYS),
     "complete-2step-resync": (*_COMPLETE, *_TWO, *_ALWAYS),
 }
+
+
+def check(base, name: str, overrides) -> None:
+    """The compensator ``name`` (given as config ``overrides``) on the config ``base``: a
+    config that one of the variants above cannot take (``resync_delay = 0`` for a ``-resync``
+    variant) is one error naming the variant and what it sets, not the key the user never set."""
+    from .. import config as config_mod
+
+    try:
+        config_mod.apply_overrides(base, tuple(overrides))
+    except UserError as e:
+        if name not in PAPER:
+            raise
+        sets = ", ".join(o for o in PAPER[name] if o not in _COMPLETE)
+        raise UserError(f"--kinds: {name} (the paper's compensator with {sets}) cannot run on "
+                        f"this config ({e}); leave it out by naming the compensators with "
+                        "--kinds") from None
