@@ -35,8 +35,56 @@ Examples:
   milrig config --doc
 """
 
+
+# click's exceptions, from the click that typer uses (its own copy since typer 0.22)
+_UsageError = typer.BadParameter.__mro__[1]
+_ClickException = _UsageError.__mro__[1]
+_NoArgsIsHelp = getattr(sys.modules[_UsageError.__module__], "NoArgsIsHelpError", ())
+
+
+class UsageLine(_ClickException):
+    """A bad option or argument (click's usage error) as one line: ``milrig: error: ...``."""
+
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        _print_error(self.message)
+
+
+def _usage_line(exc) -> UsageLine:
+    names, ctx = [], exc.ctx
+    while ctx is not None and ctx.parent is not None:   # the command's path, less "milrig"
+        names.append(ctx.info_name or "")
+        ctx = ctx.parent
+    where = " ".join(reversed(names))
+    text = " ".join(exc.format_message().split())
+    return UsageLine(f"{where}: {text}" if where else text)
+
+
+class Group(typer.core.TyperGroup):
+    """A command group whose usage errors (an unknown option, a value out of its range, a
+    missing argument) are one line on stderr and exit status 2, like every user's mistake;
+    ``milrig`` alone still prints the help."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except _NoArgsIsHelp:
+            raise
+        except _UsageError as exc:
+            raise _usage_line(exc) from None
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except _NoArgsIsHelp:
+            raise
+        except _UsageError as exc:
+            raise _usage_line(exc) from None
+
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None, help=HELP,
-                  context_settings={"max_content_width": 100})
+                  context_settings={"max_content_width": 100}, cls=Group)
 
 
 class _Stderr:
@@ -149,9 +197,13 @@ def _argument_name(p) -> str:
     return p.metavar or (p.name or "").upper()
 
 
+def _print_error(message: str) -> None:
+    err.print(f"milrig: error: {message}", highlight=False, markup=False, soft_wrap=True)
+
+
 def fail(message: str, code: int = 2) -> None:
     """Print ``milrig: error: message`` on stderr and exit with ``code``."""
-    err.print(f"milrig: error: {message}", highlight=False, markup=False, soft_wrap=True)
+    _print_error(message)
     raise typer.Exit(code)
 
 

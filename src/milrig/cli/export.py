@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from ..errors import UserError
-from .common import Command, ConfigOpt, JsonOpt, SetOpt, app, busy, err, fail, load_config
+from .common import Command, ConfigOpt, Group, JsonOpt, SetOpt, app, busy, err, fail, load_config
 
 EXPORT_HELP = """The compensator of a config, for a real-time target or a co-simulation.
 
@@ -24,7 +24,7 @@ Examples:
   milrig export c --config my_rig.toml --out comp_c/
   milrig export fmu --set compensator.kind=complete --out comp.fmu
 """
-export_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help=EXPORT_HELP)
+export_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help=EXPORT_HELP, cls=Group)
 app.add_typer(export_app, name="export")
 
 
