@@ -8,6 +8,10 @@ naming the argument. The files of :mod:`tests.test_corpus` cover the malformed f
 
 from __future__ import annotations
 
+import math
+import os
+from pathlib import Path
+
 import pytest
 from typer.testing import CliRunner
 
@@ -62,3 +66,51 @@ def test_a_bad_option_is_one_line(args, name, tmp_path):
 def test_no_arguments_still_prints_the_help():
     res = RUNNER.invoke(app, [])
     assert "Usage:" in res.output and "milrig" in res.output
+
+
+# --- config files that are not regular files, and --set overrides -------------------------------
+
+def _special_configs(tmp_path):
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)                       # would block a plain open() until a writer comes
+    loop = tmp_path / "loop.toml"
+    loop.symlink_to(tmp_path / "loop2.toml")
+    (tmp_path / "loop2.toml").symlink_to(loop)
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as fh:           # sparse: 17 MiB of nothing, on no disk
+        fh.truncate(17 << 20)
+    return [(fifo, "not a regular file"), (Path("/dev/zero"), "not a regular file"),
+            (loop, "cannot read"), (big, "too large")]
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_config_that_is_no_regular_file_is_one_line(tmp_path):
+    for path, text in _special_configs(tmp_path):
+        out = tmp_path / "out"
+        _one_line(["export", "c", "--config", path, "--out", out], str(path), text, out=out)
+        spec = tmp_path / "spec.toml"
+        spec.write_text(f"base = {str(path)!r}\n", encoding="utf-8")
+        _one_line(["sweep", spec, "--out", out], str(path), text, out=out)
+        _one_line(["sweep", path, "--out", out], str(path), text, out=out)
+
+
+SETS = [
+    ("=3", "--set '=3'"), (" = 1", "no key"), ("sim=3", "sim is a table"),
+    ("compensator.paper={steps = 2}", "compensator.paper is a table"),
+    ("sim.duration", "expected section.key=value"), ("sim.nokey=1", "sim.nokey: unknown key"),
+    ("sim.duration=" + "9" * 5000, "sim.duration"), ("sim.duration=" + "[" * 3000, "sim.duration"),
+    ("model.damper_velocity=[0, 1" + "0" * 400 + "]", "model.damper_velocity"),
+]
+
+
+@pytest.mark.parametrize("text, name", SETS, ids=[s[:40] for s, _ in SETS])
+def test_a_bad_set_is_one_line(text, name, tmp_path):
+    out = tmp_path / "out"
+    _one_line(["export", "c", "--set", text, "--out", out], name, out=out)
+
+
+def test_negative_zero_is_zero():
+    from milrig import config
+
+    cfg = config.load(None, ["sim.warmup=-0.0", "scenario.force=-0.0"])
+    assert math.copysign(1.0, cfg.sim.warmup) == 1.0 and math.copysign(1.0, cfg.scenario.force) == 1.0

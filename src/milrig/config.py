@@ -290,6 +290,11 @@ def _parse_override(text: str) -> tuple[str, Any]:
     if "=" not in text:
         raise ConfigError(f"--set {text!r}: expected section.key=value")
     path, raw = (part.strip() for part in text.split("=", 1))
+    if not path:
+        raise ConfigError(f"--set {text!r}: no key before '=' (expected section.key=value)")
+    if path in SECTIONS:
+        raise ConfigError(f"--set {text!r}: {path} is a table, not a key; set its keys one by "
+                          f"one (--set {path}.KEY=VALUE)")
     if canonical(path) not in _BY_PATH:
         raise ConfigError(f"{path}: unknown key")
     return path, parse_value(raw)
@@ -435,34 +440,72 @@ def load(path: str | Path | list | tuple | None = None,
     return build(values)
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """A TOML file as a dict; ConfigError naming the file if it cannot be read or parsed."""
+MAX_TOML_BYTES = 16 << 20   # a config or sweep spec is a few kB; more is not one
+
+
+def read_text(path: str | Path, what: str = "config") -> str:
+    """The UTF-8 text of a config (or sweep spec) file; ConfigError naming the file if it is a
+    folder, not a regular file (a FIFO, a device), empty, too large, unreadable or not UTF-8."""
+    import os
+    import stat
+
     p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"{p}: is a folder, not a config file")
     try:
-        text = p.read_text(encoding="utf-8")
+        if p.is_dir():
+            raise ConfigError(f"{p}: is a folder, not a {what} file")
+        # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            st = os.fstat(fh.fileno())
+            if not stat.S_ISREG(st.st_mode):
+                raise ConfigError(f"{p}: is not a regular file (a pipe or a device), not a "
+                                  f"{what} file")
+            if st.st_size > MAX_TOML_BYTES:
+                raise ConfigError(f"{p}: {st.st_size:,} bytes, too large for a {what} file "
+                                  f"(at most {MAX_TOML_BYTES >> 20} MiB)")
+            raw = fh.read(MAX_TOML_BYTES + 1)
     except OSError as exc:
         hint = ""
-        if isinstance(exc, FileNotFoundError):
+        if isinstance(exc, FileNotFoundError) and what == "config":
             names = sorted(presets())
             hint = f"; presets by name: {', '.join(names)}" if names else ""
-        raise ConfigError(f"{p}: cannot read config ({exc.strerror or exc}{hint})") from None
+        raise ConfigError(f"{p}: cannot read {what} ({exc.strerror or exc}{hint})") from None
+    if len(raw) > MAX_TOML_BYTES:
+        raise ConfigError(f"{p}: too large for a {what} file (at most {MAX_TOML_BYTES >> 20} MiB)")
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML (not UTF-8 text: byte {exc.start})") from None
+    if not text.strip():
+        raise ConfigError(f"{p}: is empty, not a {what} (for the defaults, give no --config)"
+                          if what == "config" else f"{p}: is empty, not a {what}")
+    return text
+
+
+def parse_toml(text: str, origin: str, what: str = "not valid TOML") -> dict[str, Any]:
+    """TOML text as a dict; ConfigError ``origin: what (why)`` if it is not TOML (or nests too
+    deeply, or holds an integer of thousands of digits, which Python refuses to convert)."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+        why = str(exc)
+    except RecursionError:
+        why = "arrays or tables nested too deeply"
+    except ValueError as exc:   # e.g. an integer beyond Python's 4300-digit conversion limit
+        why = ("an integer of thousands of digits" if "digits" in str(exc)
+               else " ".join(str(exc).split())[:120])
+    raise ConfigError(f"{origin}: {what} ({why})")
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML file as a dict; ConfigError naming the file if it cannot be read or parsed."""
+    return parse_toml(read_text(path), str(Path(path)))
 
 
 def from_toml_text(text: str, origin: str) -> Any:
     """A config from TOML text (e.g. embedded in a trace file); errors name ``origin``."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin}: embedded config is not valid TOML ({exc})") from None
-    return build(flatten_toml(doc, origin))
+    return build(flatten_toml(parse_toml(text, origin, "embedded config is not valid TOML"),
+                              origin))
 
 
 def apply_overrides(cfg, overrides: list[str] | tuple[str, ...]) -> Any:

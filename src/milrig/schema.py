@@ -68,7 +68,7 @@ def coerce(key: Key, value: Any) -> Any:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise SchemaError(f"{key.path}: expected a number ({key.unit}), got {_short(value)}")
         try:
-            value = float(value)
+            value = float(value) + 0.0   # + 0.0: no negative zero
         except OverflowError:
             raise SchemaError(f"{key.path}: {_short(value)} is too large a number") from None
         if not math.isfinite(value):
@@ -78,11 +78,15 @@ def coerce(key: Key, value: Any) -> Any:
             raise SchemaError(f"{key.path}: expected a string, got {value!r}")
     elif t is list:
         if not isinstance(value, list | tuple) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value
         ):
-            raise SchemaError(f"{key.path}: expected a list of finite numbers, got {value!r}")
-        value = tuple(float(v) for v in value)
+            raise SchemaError(f"{key.path}: expected a list of finite numbers, got {_short(value)}")
+        try:
+            value = tuple(float(v) + 0.0 for v in value)   # + 0.0: no negative zero
+        except OverflowError:
+            raise SchemaError(f"{key.path}: an entry is too large a number") from None
+        if not all(math.isfinite(v) for v in value):
+            raise SchemaError(f"{key.path}: expected a list of finite numbers, got {_short(value)}")
         if key.hi is not None and len(value) > key.hi:
             raise SchemaError(f"{key.path}: at most {key.hi:.0f} entries, got {len(value)}")
         return value
@@ -107,7 +111,7 @@ def parse_value(raw: str) -> Any:
     """A ``--set`` value: a TOML literal (``2``, ``0.5``, ``true``, ``[1, 2]``) or a bare word."""
     try:
         return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (ValueError, RecursionError):  # not TOML (nor nested too deeply, nor 5000 digits)
         return raw  # a bare word: treat as a string (e.g. kind=complete)
 
 

@@ -126,6 +126,18 @@ def configs():
          "[model]\ndamper_velocity = [-1.0, 0.0, 1.0]\ndamper_force = [1.0, 2.0]\n",
          "model.damper_force", "key"),
     ]
+    c += [
+        ("empty.toml", "file", "a zero-byte file (a copy that failed?), not the defaults", "",
+         "is empty", "file"),
+        ("blank.toml", "file", "only blank lines and white space", "\n  \n\t\n", "is empty", "file"),
+        ("deep_nesting.toml", "syntax", "arrays nested 3000 deep (the TOML parser recurses)",
+         "a = " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply", "file"),
+        ("many_digits.toml", "syntax", "an integer of 5000 digits (Python refuses to convert it)",
+         "[sim]\nseed = 1" + "0" * 5000 + "\n", "thousands of digits", "file"),
+        ("huge_int_in_list.toml", "value", "an entry of 10^400 in the damper table",
+         "[model]\ndamper_velocity = [0.0, 1" + "0" * 400 + "]\ndamper_force = [0.0, 1.0]\n",
+         "model.damper_velocity: an entry is too large", "key"),
+    ]
     for name, cat, why, text, expect, names in c:
         write(f"config/{name}", text)
         case(f"config/{name}", "config", cat, why, expect, names=names)

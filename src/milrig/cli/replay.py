@@ -116,18 +116,18 @@ REPLAY_UNITS = {"duration_s": "s", "window_fraction": "", "max_abs_diff_u_comp_v
 
 def _config(log: Path, config: list[Path] | None, sets: list[str] | None):
     """The config of ``--config`` and ``--set``, else the one recorded in the log, else defaults."""
-    import tomllib
-
     from ..io import logs
 
     embedded = logs.read_config_text(log) if not config else None
     if embedded is None:
         return load_config(config, sets)
     try:  # a milrig trace: start from the config it was recorded with
-        base = config_mod.build(config_mod.flatten_toml(tomllib.loads(embedded), f"{log}"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ReplayInputError(f"{log}: the config stored in the log is not valid TOML "
-                               f"({exc})") from None
+        doc = config_mod.parse_toml(embedded, f"{log}",
+                                    "the config stored in the log is not valid TOML")
+    except config_mod.ConfigError as exc:
+        raise ReplayInputError(str(exc)) from None
+    try:
+        base = config_mod.build(config_mod.flatten_toml(doc, f"{log}"))
     except config_mod.ConfigError as exc:
         text = str(exc)
         raise ReplayInputError(text if str(log) in text else

@@ -48,7 +48,6 @@ import os
 import pickle
 import threading
 import time
-import tomllib
 from array import array
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -376,15 +375,9 @@ def load(path: str | Path) -> Spec:
     if not p.exists() and p.parent == Path("."):
         p = examples().get(p.stem if p.suffix == ".toml" else p.name, p)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepError(f"{p}: cannot read sweep spec ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise SweepError(f"{p}: not valid TOML (not UTF-8 text: byte {exc.start})") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{p}: not valid TOML ({exc})") from None
+        doc = config_mod.parse_toml(config_mod.read_text(p, "sweep spec"), str(p))
+    except config_mod.ConfigError as exc:
+        raise SweepError(str(exc)) from None
     return parse(doc, str(p), p.parent)
 
 
