@@ -114,3 +114,50 @@ def test_negative_zero_is_zero():
 
     cfg = config.load(None, ["sim.warmup=-0.0", "scenario.force=-0.0"])
     assert math.copysign(1.0, cfg.sim.warmup) == 1.0 and math.copysign(1.0, cfg.scenario.force) == 1.0
+
+
+# --- sweep specs (parsed before any run starts) and run counts ---------------------------------
+
+SPECS = [
+    ("seeds = 100000000\n", "seeds = 100000000: 100,000,000 runs"),
+    ("seeds = 1" + "0" * 30 + "\n", "runs, more than"),
+    ("seeds = 2000\n[grid]\n" + "".join(f'"{k}" = [{", ".join(str(v) for v in range(1, 11))}]\n'
+                                        for k in ("model.mass", "road.speed_kmh", "model.damping")),
+     "2000 seeds x 10 values of [grid] model.mass"),
+    ('[random]\nsamples = 100000000000\n"model.mass" = {dist = "uniform", low = 1, high = 2}\n',
+     "[random] samples = 100000000000"),
+    ('[random]\nsamples = 2\n"model.mass" = {dist = "uniform", low = -1.7e308, high = 1.7e308}\n',
+     "high - low to be a finite number"),
+    ('[random]\nsamples = 2\n"sim.substeps" = {dist = "integers", low = 0, high = 1' + "0" * 25
+     + "}\n", "within 64-bit integers"),
+    ('[grid]\n"compensator.steps" = [1, 2]\n"compensator.paper.steps" = [1, 2]\n',
+     "compensator.steps and compensator.paper.steps are one key"),
+    ('[set]\n"compensator.steps" = 1\n[grid]\n"compensator.paper.steps" = [1, 2]\n',
+     "given twice in [set] and [grid]"),
+    ("", "is empty"),
+    ("a = " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply"),
+]
+
+
+@pytest.mark.parametrize("text, expect", SPECS, ids=[e[:30] for _, e in SPECS])
+def test_a_bad_sweep_spec_is_one_line(text, expect, tmp_path):
+    spec, out = tmp_path / "spec.toml", tmp_path / "out"
+    spec.write_text(text, encoding="utf-8")
+    _one_line(["sweep", spec, "--out", out], "spec.toml", expect, out=out)
+
+
+KINDS = [
+    (["compare", "--seeds", "100000"], "8,400,000 runs"),
+    (["compare", "--seeds", "100001"], "--seeds"),
+    (["faults", "--seeds", "1" + "0" * 20], "--seeds"),
+    (["compare", "--kinds", ",", "--seeds", "1", "--vary", "none"], "--kinds ','"),
+    (["compare", "--kinds", "", "--seeds", "1", "--vary", "none"], "names no compensator"),
+    (["compare", "--kinds", "none,complete,none", "--seeds", "1", "--vary", "none"], "'none' given twice"),
+    (["faults", "--kinds", " , ", "--seeds", "1"], "--kinds"),
+]
+
+
+@pytest.mark.parametrize("args, name", KINDS, ids=[" ".join(a) for a, _ in KINDS])
+def test_too_many_runs_or_no_kind_is_one_line(args, name, tmp_path):
+    out = tmp_path / "out"
+    _one_line([*args, "--out", out], name, out=out)

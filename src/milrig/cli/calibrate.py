@@ -8,7 +8,18 @@ from typing import Annotated
 
 import typer
 
-from .common import ConfigOpt, JsonOpt, SetOpt, command, err, flag, load_config, out_option, progress
+from .common import (
+    MAX_SEEDS,
+    ConfigOpt,
+    JsonOpt,
+    SetOpt,
+    command,
+    err,
+    flag,
+    load_config,
+    out_option,
+    progress,
+)
 
 OutOpt = Annotated[Path | None, out_option(
     "Write calibration.json and the figures (aligned spikes, no-motion error) here.")]
@@ -30,7 +41,7 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
                                    "plant's force-error effects (the tables of "
                                    "docs/calibration.md; minutes).")] = False,
               seeds: Annotated[int, typer.Option(
-                  "--seeds", min=1, metavar="N",
+                  "--seeds", min=1, max=MAX_SEEDS, metavar="N",
                   help="Sensitivity: means over seeds 0..N-1.")] = 1,
               ) -> None:
     """The rig's no-compensation signatures beside the paper's.

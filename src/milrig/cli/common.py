@@ -135,6 +135,7 @@ def flag(name: str, help: str) -> typer.models.OptionInfo:
     return typer.Option(name, metavar="", help=help)
 
 
+MAX_SEEDS = 100_000   # --seeds: more is no study a machine finishes (and would fill its memory)
 WorkersOpt = Annotated[int | None, typer.Option(
     "--workers", min=1, metavar="N", help="Parallel runs (default: all cores).")]
 SchedulerOpt = Annotated[str | None, typer.Option(
@@ -221,6 +222,20 @@ def command(*args, **kwargs):
         return app.command(*args, cls=Command, **kwargs)(guarded)
 
     return register
+
+
+def kind_list(text: str | None, option: str = "--kinds") -> list[str] | None:
+    """The names of a ``--kinds a,b,...`` option (None: not given, the default); a UserError if
+    it names none (``--kinds ,``) or one twice."""
+    if text is None:
+        return None
+    names = [k.strip() for k in text.split(",") if k.strip()]
+    if not names:
+        raise UserError(f"{option} {text!r}: names no compensator (e.g. {option} none,complete)")
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:
+        raise UserError(f"{option} {text!r}: {twice!r} given twice")
+    return names
 
 
 def load_config(config: list[Path] | Path | None, sets: list[str] | None):

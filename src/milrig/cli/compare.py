@@ -9,12 +9,14 @@ from typing import Annotated
 import typer
 
 from .common import (
+    MAX_SEEDS,
     ConfigOpt,
     SchedulerOpt,
     SetOpt,
     WorkersOpt,
     command,
     err,
+    kind_list,
     load_config,
     out_option,
     progress,
@@ -27,7 +29,7 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
                 "--kinds", metavar="KIND,KIND,...", help="Compensators to compare (default: "
                 "every kind, complete-2step, ideal and the frictionless floor).")] = None,
             seeds: Annotated[int, typer.Option(
-                "--seeds", min=1, metavar="N",
+                "--seeds", min=1, max=MAX_SEEDS, metavar="N",
                 help="Seeds per compensator: sim.seed, sim.seed + 1, ...")] = 10,
             vary: Annotated[str, typer.Option(
                 "--vary", metavar="GRID", help="Robustness grid: builtin (Coulomb level "
@@ -59,7 +61,7 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
     from ..io import compare_figures, outputs
 
     cfg = load_config(config, set_)
-    names = None if kinds is None else [k.strip() for k in kinds.split(",") if k.strip()]
+    names = kind_list(kinds)
     grids = cmp.parse_vary(vary, cfg)
     with outputs.staged(out, "milrig compare") as stage, progress("comparing", "runs") as update:
         payload = cmp.compare(cfg, names, seeds, grids, workers, progress=update,

@@ -9,12 +9,14 @@ from typing import Annotated
 import typer
 
 from .common import (
+    MAX_SEEDS,
     ConfigOpt,
     SetOpt,
     WorkersOpt,
     busy,
     command,
     err,
+    kind_list,
     load_config,
     out_option,
     progress,
@@ -26,7 +28,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
            kinds: Annotated[str | None, typer.Option(
                "--kinds", metavar="KIND,KIND,...", help="Compensators to test (default: every "
                "kind and complete-2step).")] = None,
-           seeds: Annotated[int, typer.Option("--seeds", min=1, metavar="N",
+           seeds: Annotated[int, typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
                                               help="Seeds per case.")] = 3,
            out: Annotated[Path, out_option("Output folder.")
                           ] = Path("out/faults"),
@@ -53,7 +55,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     from ..sim.run import simulate
 
     cfg = load_config(config, set_)
-    names = None if kinds is None else [k.strip() for k in kinds.split(",") if k.strip()]
+    names = kind_list(kinds)
     for n in names or ():
         if n not in fx.kinds():
             raise fx.FaultsError(f"--kinds: {n!r} is not one of {', '.join(fx.kinds())}")

@@ -8,7 +8,18 @@ from typing import Annotated
 
 import typer
 
-from .common import ConfigOpt, SetOpt, WorkersOpt, command, err, fail, load_config, out_option, progress
+from .common import (
+    MAX_SEEDS,
+    ConfigOpt,
+    SetOpt,
+    WorkersOpt,
+    command,
+    err,
+    fail,
+    load_config,
+    out_option,
+    progress,
+)
 
 EXTRA = ("robustness", "convergence")
 
@@ -24,7 +35,7 @@ def reproduce(what: Annotated[str, typer.Argument(
               out: Annotated[Path, out_option("Report folder.")] = Path("out"),
               workers: WorkersOpt = None,
               seeds: Annotated[int | None, typer.Option(
-                  "--seeds", min=1, metavar="N", help="Seeds 0..N-1 (default: 10; robustness: "
+                  "--seeds", min=1, max=MAX_SEEDS, metavar="N", help="Seeds 0..N-1 (default: 10; robustness: "
                                                       "2 per grid point).")] = None,
               robustness: Annotated[Path | None, typer.Option(
                   "--robustness", metavar="FILE",

@@ -177,6 +177,11 @@ def compare(cfg, names: Sequence[str] | None = None, seeds: int = 10, grids: lis
     t0 = time.perf_counter()
     ents = entries(names)
     grids = builtin_grids(cfg) if grids is None else grids
+    from .sweep import check_run_count
+
+    check_run_count(len(ents) * seeds * (1 + sum(len(g.points) for g in grids)),
+                    f"--seeds {seeds} x {len(ents)} compensators x "
+                    f"{1 + sum(len(g.points) for g in grids)} rigs")
     s0 = cfg.sim.seed
     seed_list = list(range(s0, s0 + seeds))
     for e in ents:  # every entry's config validated before any run

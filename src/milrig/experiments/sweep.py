@@ -71,6 +71,16 @@ CONNECT_TIMEOUT = 10.0   # s to reach a Dask scheduler
 WORKER_TIMEOUT = 30.0    # s to wait for the cluster's first worker
 
 
+MAX_RUNS = 1_000_000   # runs of one sweep or compare: each is validated (~1 ms) before any runs
+
+
+def check_run_count(runs: int, what: str) -> None:
+    """SweepError if ``runs`` is more than :data:`MAX_RUNS` (``what`` names the culprit)."""
+    if runs > MAX_RUNS:
+        raise SweepError(f"{what}: {runs:,} runs, more than the {MAX_RUNS:,} one command makes; "
+                         "split the study")
+
+
 class SweepError(UserError):
     """A bad sweep spec, or a cluster that cannot be used; the message names what is wrong."""
 
@@ -139,8 +149,14 @@ def _check_distribution(key: str, d: Mapping, where: str) -> dict:
     if kind == "integers":
         if not all(isinstance(v, int) and not isinstance(v, bool) for v in (a, b)) or a > b:
             raise SweepError(f"{where} {key}: integers needs integer low <= high, got {a!r}, {b!r}")
+        if not all(-2**63 <= v < 2**63 for v in (a, b)):
+            raise SweepError(f"{where} {key}: integers needs bounds within 64-bit integers, got "
+                             f"{a!r}, {b!r}")
     elif not (_is_number(a) and _is_number(b)):
         raise SweepError(f"{where} {key}: {kind} needs finite numbers, got {a!r}, {b!r}")
+    elif kind == "uniform" and not math.isfinite(b - a):
+        raise SweepError(f"{where} {key}: uniform needs high - low to be a finite number, got "
+                         f"{a!r}, {b!r}")
     elif kind == "normal" and b < 0:
         raise SweepError(f"{where} {key}: normal std must be >= 0, got {b!r}")
     elif kind != "normal" and not a <= b:
@@ -156,6 +172,7 @@ def _seeds(value: Any, origin: str) -> tuple[int, ...] | None:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise SweepError(f"{origin}: seeds: a count must be >= 1, got {value}")
+        check_run_count(value, f"{origin}: seeds = {value}")
         return tuple(range(value))
     if (isinstance(value, list) and value
             and all(isinstance(s, int) and not isinstance(s, bool) for s in value)):
@@ -338,6 +355,7 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
     if rnd:
         if not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
             raise SweepError(f"{origin}: [random] samples: expected a count >= 1, got {samples!r}")
+        check_run_count(samples, f"{origin}: [random] samples = {samples}")
     elif samples is not None:
         raise SweepError(f"{origin}: [random] samples: given, but no key to draw")
     if not (isinstance(rseed, int) and not isinstance(rseed, bool) and rseed >= 0):
@@ -347,11 +365,24 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
         both = [k for k in a if k in b]
         if both:
             raise SweepError(f"{origin}: {both[0]}: given in both {na} and {nb}")
+    seen: dict[str, tuple[str, str]] = {}   # one key by its short and its full name
+    for name, table in tables.items():
+        for k in table:
+            full = config_mod.canonical(k)
+            if full in seen and seen[full][1] != k:
+                where = name if seen[full][0] == name else f"{seen[full][0]} and {name}"
+                raise SweepError(f"{origin}: {seen[full][1]} and {k} are one key ({full}), "
+                                 f"given twice in {where}")
+            seen.setdefault(full, (name, k))
     for name, table in tables.items():
         if SEED_KEY in table:
             raise SweepError(f"{origin}: {name} {SEED_KEY}: give seeds with the top-level "
                              "'seeds' entry")
     seeds = _seeds(doc.get("seeds"), origin) or (base.sim.seed,)
+    runs = math.prod(len(v) for v in grid.values()) * max(samples or 0, 1) * len(seeds)
+    check_run_count(runs, f"{origin}: " + " x ".join(
+        [f"{len(seeds)} seeds"] + [f"{len(v)} values of [grid] {k}" for k, v in grid.items()]
+        + ([f"{samples} [random] samples"] if samples else [])))
     return Spec(base=base, seeds=seeds, fixed=tuple(fixed.items()),
                 grid=tuple((k, tuple(v)) for k, v in grid.items()), random=tuple(rnd.items()),
                 samples=samples or 0, random_seed=rseed, origin=origin, base_source=source)
