@@ -12,6 +12,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -161,3 +162,47 @@ KINDS = [
 def test_too_many_runs_or_no_kind_is_one_line(args, name, tmp_path):
     out = tmp_path / "out"
     _one_line([*args, "--out", out], name, out=out)
+
+
+# --- logs that are not regular files or too big, and columns mapped twice ----------------------
+
+def _log(tmp_path):
+    t = np.arange(1500) / 1000.0
+    p = tmp_path / "log.csv"
+    p.write_text("t,e2,position\n" + "".join(f"{a:.3f},{np.sin(9 * a):.4f},{0.01 * np.cos(9 * a):.5f}\n"
+                                             for a in t), encoding="utf-8")
+    return p
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_log_that_is_no_regular_file_is_one_line(tmp_path):
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)
+    for path in (fifo, Path("/dev/zero")):
+        for cmd in (["replay", path], ["identify", path]):
+            _one_line([*cmd, "--out", tmp_path / "out"], str(path), "not a regular file",
+                      out=tmp_path / "out")
+
+
+def test_a_log_too_big_for_the_memory_is_one_line(tmp_path):
+    big = tmp_path / "big.csv"
+    with open(big, "wb") as fh:                 # sparse: 1 TiB that takes no disk
+        fh.write(_log(tmp_path).read_bytes())
+        fh.truncate(1 << 40)
+    _one_line(["replay", big, "--out", tmp_path / "out"], "big.csv", "GB of memory",
+              out=tmp_path / "out")
+
+
+COLUMNS = [
+    (["--column", "e2=position"], "mapped to both e2 and position"),
+    (["--column", "e2=t"], "mapped to both e2 and time"),
+    (["--column", "position=e2", "--column", "e2=e2"], "'e2' is mapped to both"),
+    (["--e2-column", "position"], "mapped to both"),
+]
+
+
+@pytest.mark.parametrize("opts, expect", COLUMNS, ids=[" ".join(o) for o, _ in COLUMNS])
+def test_one_column_for_two_roles_is_one_line(opts, expect, tmp_path):
+    log = _log(tmp_path)
+    _one_line(["replay", log, *opts, "--out", tmp_path / "out"], "log.csv", expect,
+              out=tmp_path / "out")

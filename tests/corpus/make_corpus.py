@@ -225,6 +225,27 @@ def csv_logs():
         ("workbook.csv", "format", "a ZIP archive (spreadsheet) named .csv", b"PK\x03\x04" + bytes(64),
          "ZIP archive"),
     ]
+    c += [
+        ("bool_e2.csv", "values", "e2 holds true/false (a flag column mapped as the force error)",
+         csv_text(rows=rows_with(lambda k, r: [r[0], "true" if k % 3 else "false", r[2]])),
+         "holds true/false values, not numbers"),
+        ("bool_time.csv", "time", "the time column holds true/false",
+         csv_text(rows=rows_with(lambda k, r: ["true" if k % 2 else "false", r[1], r[2]])),
+         "time column 't' holds true/false values"),
+        ("all_inf_position.csv", "values", "position is -inf in every row",
+         csv_text(rows=rows_with(lambda k, r: [r[0], r[1], "-inf"])), "holds no number"),
+        ("overflow_e2.csv", "values", "e2 is 1e400 (infinite once read) in every row",
+         csv_text(rows=rows_with(lambda k, r: [r[0], "1e400", r[2]])), "holds no number"),
+        ("huge_e2.csv", "values", "e2 is 1e308 N throughout (the figure's axis overflowed on it)",
+         csv_text(rows=rows_with(lambda k, r: [r[0], "1e308", r[2]])), "not a plausible force"),
+        ("sentinel_position.csv", "values", "a logger's -9.99e37 missing-sample marker at line 12",
+         csv_text(rows=rows_with(lambda k, r: [r[0], r[1], "-9.99e37" if k == 10 else r[2]])),
+         "line 12 holds -9.99e+37 m, not a plausible length"),
+        ("long_field.csv", "format",
+         "a ragged line with a field of 131 100 characters (more than the csv module takes)",
+         csv_text(rows=rows_with(lambda k, r: [r[0], r[1], r[2]] + (["9" * 131_100] if k == 3 else []))),
+         "field larger than field limit"),
+    ]
     for name, cat, why, data, expect in c:
         write(f"logs/{name}", data)
         case(f"logs/{name}", "log", f"csv: {cat}", why, expect)
@@ -291,6 +312,23 @@ def parquet_logs():
         {b"milrig.config": (good_cfg + "bogus = 1\n").encode()}),
         "its embedded config has an unknown key", "sim.bogus: unknown key", "embedded config",
         skip=["replay CASE --config GOOD"])
+    put("bool_e2.parquet", pa.table({"t": t(), "e2": e2 > 0, "position": pos}),
+        "e2 is a boolean column", "holds true/false values", "values")
+    put("bool_time.parquet", pa.table({"t": t() > 0.01, "e2": e2, "position": pos}),
+        "the time column is boolean", "holds true/false values, not times", "time")
+    put("huge_int_e2.parquet", pa.table({"t": t(), "e2": np.full(N, 2**62, np.int64), "position": pos}),
+        "e2 is 2^62 N (an int64 sentinel)", "not a plausible force", "values")
+    put("all_inf_position.parquet", pa.table({"t": t(), "e2": e2, "position": np.full(N, np.inf)}),
+        "position is +inf throughout", "holds no number", "values")
+    put("config_deep.parquet", plain.replace_schema_metadata(
+        {b"milrig.config": b"a = " + b"[" * 3000 + b"]" * 3000}),
+        "its embedded config nests arrays 3000 deep", "nested too deeply", "embedded config",
+        skip=["replay CASE --config GOOD"])
+    put("config_huge_list.parquet", plain.replace_schema_metadata(
+        {b"milrig.config": b"[model]\ndamper_velocity = [0.0, 1" + b"0" * 400
+         + b"]\ndamper_force = [0.0, 1.0]\n"}),
+        "its embedded config has 10^400 in the damper table", "model.damper_velocity",
+        "embedded config", skip=["replay CASE --config GOOD"])
     write("logs/truncated.parquet", b"PAR1" + bytes(200))
     case("logs/truncated.parquet", "log", "parquet: corrupt", "the magic bytes and zeros",
          "not a readable Parquet")
@@ -322,6 +360,14 @@ def matlab_logs():
     write("logs/truncated.mat", b"MATLAB 5.0 MAT-file, Platform: x" + bytes(96) + b"\x00\x01IM" + bytes(40))
     case("logs/truncated.mat", "log", "mat: corrupt", "a v5 header and nothing readable after it",
          "not a readable MAT")
+    marked = np.where(np.arange(N) == 4, 1e38, pos)
+    scipy.io.savemat(d / "sentinel_position.mat", {"t": t()[:, None], "e2": e2[:, None],
+                                                    "position": marked[:, None]})
+    case("logs/sentinel_position.mat", "log", "mat: values", "1e38 as a missing-sample marker at row 5",
+         "row 5 holds 1e+38 m")
+    scipy.io.savemat(d / "all_nan_e2.mat", {"t": t()[:, None], "e2": np.full((N, 1), np.nan),
+                                             "position": pos[:, None]})
+    case("logs/all_nan_e2.mat", "log", "mat: values", "e2 NaN throughout", "holds no number")
     write("logs/truncated_v73.mat", b"MATLAB 7.3 MAT-file".ljust(512, b" ") + b"\x89HDF\r\n\x1a\n"
           + bytes(100))
     case("logs/truncated_v73.mat", "log", "mat: corrupt", "a v7.3 header and a broken HDF5 body",
@@ -348,6 +394,19 @@ def hdf5_logs():
     with h5py.File(d / "lengths_differ.h5", "w") as f:
         f["t"], f["e2"], f["position"] = t(), e2, pos[:25]
     case("logs/lengths_differ.h5", "log", "hdf5: layout", "position shorter than e2", "has 25 samples")
+    with h5py.File(d / "bool_e2.h5", "w") as f:
+        f["t"], f["e2"], f["position"] = t(), e2 > 0, pos
+    case("logs/bool_e2.h5", "log", "hdf5: values", "e2 is a boolean dataset", "holds true/false")
+    with h5py.File(d / "sentinel_e2.h5", "w") as f:
+        f["t"], f["position"] = t(), pos
+        f["e2"] = np.where(np.arange(N) == 6, np.finfo(np.float32).max, e2).astype(np.float32)
+    case("logs/sentinel_e2.h5", "log", "hdf5: values", "float32's largest value as a marker at row 7",
+         "row 7 holds 3.40282e+38 N")
+    with h5py.File(d / "config_deep.h5", "w") as f:
+        f["t"], f["e2"], f["position"] = t(), e2, pos
+        f.attrs["milrig.config"] = "a = " + "[" * 3000 + "]" * 3000
+    case("logs/config_deep.h5", "log", "hdf5: embedded config", "its config attribute nests 3000 deep",
+         "nested too deeply", skip=["replay CASE --config GOOD"])
     write("logs/truncated.h5", b"\x89HDF\r\n\x1a\n" + bytes(300))
     case("logs/truncated.h5", "log", "hdf5: corrupt", "the signature and zeros", "not a readable HDF5")
 
@@ -382,6 +441,26 @@ def mdf_tdms_logs():
     case("logs/unit_not_utf8.tdms", "log", "tdms: encoding",
          "the position channel's unit is not UTF-8 (npTDMS reads it with replacement characters)",
          "is not a known length unit")
+    with TdmsWriter(d / "bool_e2.tdms") as w:
+        w.write_segment([ChannelObject("rig", "e2", e2 > 0, properties=wf),
+                         ChannelObject("rig", "position", pos, properties=wf)])
+    case("logs/bool_e2.tdms", "log", "tdms: values", "e2 a boolean channel", "holds true/false")
+    with TdmsWriter(d / "huge_position.tdms") as w:
+        w.write_segment([ChannelObject("rig", "e2", e2, properties=wf),
+                         ChannelObject("rig", "position", np.full(N, 1e300), properties=wf)])
+    case("logs/huge_position.tdms", "log", "tdms: values", "position 1e300 m throughout",
+         "not a plausible length")
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.full(N, -np.inf), t(), name="e2", unit="N"),
+                Signal(pos, t(), name="position", unit="m")])
+    mdf.save(d / "inf_e2.mf4", overwrite=True)
+    case("logs/inf_e2.mf4", "log", "mdf: values", "e2 -inf throughout", "holds no number")
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.where(np.arange(N) == 8, 1e20, e2), t(), name="e2", unit="kN"),
+                Signal(pos, t(), name="position", unit="m")])
+    mdf.save(d / "sentinel_e2.mf4", overwrite=True)
+    case("logs/sentinel_e2.mf4", "log", "mdf: values", "1e20 kN as a marker at sample 9",
+         "sample 9 holds 1e+20 kN")
     write("logs/truncated.tdms", (d / "no_position.tdms").read_bytes()[:40])
     case("logs/truncated.tdms", "log", "tdms: corrupt", "the first 40 bytes of a TDMS file",
          "no numeric signal found")

@@ -32,7 +32,9 @@ unit or row.
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +57,7 @@ RATE_TOLERANCE = 0.05     # a log's mean rate may differ this much (relative) fr
 MAX_GAP = 0.1             # s: longer gaps in the timestamps are not interpolated over
 GRID_TOLERANCE = 1e-4     # timestamps this close to the grid (fraction of a sample) are on it
 MIN_SAMPLES = 10
+PLAUSIBLE = 1e12          # SI: a larger force, stroke, voltage or current is no measurement
 NAMES_SHOWN = 12
 
 MAGIC = {b"PAR1": "Parquet", b"ARROW1": "Arrow", b"TDSm": "TDMS"}
@@ -136,8 +139,11 @@ def detect(path: Path) -> str:
     """The format of the file at ``path`` (see :data:`EXTENSIONS` for the names)."""
     if path.is_dir():
         raise LogError("is a directory, not a log file")
-    try:
-        with open(path, "rb") as fh:
+    try:  # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
+        with os.fdopen(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise LogError("is not a regular file (a pipe or a device): save the log to a "
+                               "file first")
             head = fh.read(4096)
     except FileNotFoundError:
         raise LogError("no such file") from None
@@ -238,6 +244,7 @@ class _Reading:
     # -- names -----------------------------------------------------------------------------
     def run(self) -> Log:
         fmt = detect(self.path)
+        _check_fits(self.path, fmt)
         src = _source(self.path, fmt)
         self.src = src
         if src.flat:
@@ -302,6 +309,12 @@ class _Reading:
                 if len(hits) > 1:
                     self.ambiguous[role] = self._ambiguity(role, name, hits)
                     break
+        by_column: dict[int, str] = {}
+        for role, col in found.items():   # e.g. --column e2=position: one signal in two roles
+            other = by_column.setdefault(id(col), role)
+            if other != role and (other in self.columns or role in self.columns):
+                raise LogError(f"column {col.name!r} is mapped to both {other} and {role}; "
+                               f"pass --column {role}=NAME of another column")
         if "e2" in self.columns or "e2" not in found:
             pass
         elif "z" in self.columns or "x" in self.columns:
@@ -348,8 +361,12 @@ class _Reading:
         """``col`` as float64; LogError for text cells or date-times."""
         v = col.values
         kind = v.dtype.kind
-        if kind in "fiub":
-            return v.astype(np.float64, copy=False) if kind != "f" else v
+        if kind == "b":
+            raise LogError(f"column {col.name!r} ({what}) holds true/false values, not numbers")
+        if kind in "fiu":
+            return v.astype(np.float64, copy=False) if v.dtype != np.float64 else v
+        if kind == "c":
+            raise LogError(f"column {col.name!r} ({what}) holds complex numbers, not real ones")
         if kind in "Mm":
             raise LogError(f"column {col.name!r} ({what}) holds date-times, not numbers")
         if kind in "OUS":
@@ -397,9 +414,22 @@ class _Reading:
             c = found[r]
             f, u = self._unit(r, c)
             v = self._numbers(c, r, row)
-            if np.all(np.isnan(v)):
-                raise LogError(f"column {c.name!r} ({r}) holds no number (all NaN or empty)")
-            values[r] = v * f if f != 1.0 else v
+            with np.errstate(over="ignore", invalid="ignore"):
+                v = v * f if f != 1.0 else v
+                finite = np.isfinite(v)
+                if not finite.any():
+                    raise LogError(f"column {c.name!r} ({r}) holds no number (all NaN, infinite "
+                                   "or empty)")
+                big = finite & (np.abs(v) > PLAUSIBLE)
+            if big.any():
+                i = int(np.argmax(big))
+                raise LogError(f"column {c.name!r} ({r}): {row(i)} holds {v[i] / f:.6g} {u}, not "
+                               f"a plausible {DIMENSION[r]} (beyond {PLAUSIBLE:g} "
+                               f"{units_mod.SI[DIMENSION[r]]}): a marker of a missing sample? "
+                               "Leave it empty or write NaN")
+            if not finite.all():   # infinite: a missing sample, as NaN (the warning counts them)
+                v = np.where(finite, v, np.nan)
+            values[r] = v
             used_units[r] = u
         sources = {r: found[r].name for r in roles}
         extras = self._extras(src, found, primary, row)
@@ -462,7 +492,9 @@ class _Reading:
                 else float(v[0] / np.timedelta64(1, "s"))
             s = ns / 1e9
             resolution = 1e-9 * max(1, _unit_ns(v.dtype))
-        elif kind in "fiub":
+        elif kind == "b":
+            raise LogError(f"time column {tb.name!r} holds true/false values, not times")
+        elif kind in "fiu":
             f, _ = self._time_unit(tb)
             raw = v.astype(np.float64)
             bad = ~np.isfinite(raw)
@@ -577,8 +609,8 @@ class _Reading:
             i = int(np.argmax(bad))
             where = row(i) if row is not None else f"{t[i]:.6g} s"
             self.warnings.append(f"{self.path}: {name!r} ({role}): {int(bad.sum())} of {v.size} "
-                                 f"samples are NaN (the first at {where}); the compensator "
-                                 "holds its output there")
+                                 f"samples are NaN or infinite (the first at {where}); the "
+                                 "compensator holds its output there")
 
     def _extras(self, src: Source, found, primary, row) -> dict[str, np.ndarray]:
         if primary is None:
@@ -612,6 +644,24 @@ class _Reading:
 
 
 # --- helpers ----------------------------------------------------------------------------------
+
+# bytes of memory while reading, per byte of the file: text is held as bytes, as str and as
+# columns; a binary format's columns are about its size (more when compressed: checked by the
+# library, whose MemoryError is a LogError)
+READ_BYTES_PER_BYTE = {"text": 4}
+
+
+def _check_fits(path: Path, fmt: str) -> None:
+    """LogError if reading the file would take more memory than this machine has free."""
+    from ...sim import memory
+
+    need = path.stat().st_size * READ_BYTES_PER_BYTE.get(fmt, 1)
+    avail = memory.available_memory()
+    if avail is not None and need > memory.MEMORY_SHARE * avail:
+        raise LogError(f"{path.stat().st_size / 1e9:.1f} GB: reading it takes about "
+                       f"{need / 1e9:.1f} GB of memory, {memory.MEMORY_SHARE * avail / 1e9:.1f} GB "
+                       "can be used here; cut the log into parts")
+
 
 _UNIT_IN_NAME = re.compile(r"^(.*?\S)\s*[\[(]([^\[\]()]*)[\])]\s*$")
 _NULLS = {"", "nan", "NaN", "NAN", "NA", "N/A", "n/a", "null", "NULL", "None", "-nan", "#N/A"}

@@ -66,7 +66,10 @@ def _is_number(cell: str) -> bool:
 def _split(line: str, delimiter: str) -> list[str]:
     if delimiter == WHITESPACE:
         return line.split()
-    return next(csv.reader([line], delimiter=delimiter), [])
+    try:
+        return next(csv.reader([line], delimiter=delimiter), [])
+    except csv.Error as exc:   # e.g. a field of more than 128 kB: no cell of a log
+        raise LogError(f"not readable as delimited text ({exc})") from None
 
 
 def _sniff(lines: list[str]) -> str:
@@ -207,7 +210,10 @@ def _parse(data: list[tuple[int, str]], delimiter: str, width: int, decimal: str
     if table is not None:
         return table
     for n, line in data:
-        got = len(_split(line, delimiter))
+        try:
+            got = len(_split(line, delimiter))
+        except LogError as exc:
+            raise LogError(f"line {n}: {exc}") from None
         if got != width:
             raise LogError(f"line {n} has {got} fields, the header has {width}")
     raise LogError("not readable as delimited text (a quote not closed?)")
