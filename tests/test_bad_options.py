@@ -206,3 +206,34 @@ def test_one_column_for_two_roles_is_one_line(opts, expect, tmp_path):
     log = _log(tmp_path)
     _one_line(["replay", log, *opts, "--out", tmp_path / "out"], "log.csv", expect,
               out=tmp_path / "out")
+
+
+# --- paths: an empty --out (the current folder, whose files the outputs replace), too long -----
+
+EMPTY_OUT = [["run"], ["replay", "LOG"], ["identify", "LOG"], ["compare", "--seeds", "1"],
+             ["faults", "--seeds", "1"], ["reproduce", "table2", "--seeds", "1"], ["calibrate"],
+             ["sweep", "sweep_example"], ["export", "c"], ["export", "fmu"]]
+
+
+@pytest.mark.parametrize("args", EMPTY_OUT, ids=[" ".join(a) for a in EMPTY_OUT])
+def test_an_empty_out_is_refused(args, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    log = _log(tmp_path)
+    _one_line([log if a == "LOG" else a for a in args] + ["--out", ""], "--out", "an empty path")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
+
+
+LONG = "n" * 300   # longer than a file name may be
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["run", "--out", LONG], "cannot create output folder"),
+    (["run", "--config", LONG + ".toml"], "cannot read config"),
+    (["replay", LONG + ".csv"], "cannot read"),
+    (["sweep", LONG + ".toml", "--out", "OUT"], "cannot read sweep spec"),
+    (["export", "fmu", "--out", LONG + ".fmu"], "cannot write"),
+], ids=["run --out", "--config", "replay LOG", "sweep FILE", "export fmu --out"])
+def test_a_name_too_long_is_one_line(args, expect, tmp_path):
+    out = tmp_path / "out"
+    args = [str(tmp_path / a) if LONG in a else str(out) if a == "OUT" else a for a in args]
+    _one_line(args, LONG[:50], expect, out=out)

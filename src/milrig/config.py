@@ -23,6 +23,7 @@ one line on stderr and exit status 2.
 from __future__ import annotations
 
 import dataclasses
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -416,7 +417,7 @@ def resolve(path: str | Path) -> Path:
     """``path`` itself, or - if there is no such file and it is a bare name - the preset of that
     name (``paper`` or ``paper.toml``), so presets load from any folder."""
     p = Path(path)
-    if p.exists() or p.parent != Path("."):
+    if os.path.exists(p) or p.parent != Path("."):  # False for a name too long, too
         return p
     return presets().get(p.stem if p.suffix == ".toml" else p.name, p)
 
@@ -446,12 +447,11 @@ MAX_TOML_BYTES = 16 << 20   # a config or sweep spec is a few kB; more is not on
 def read_text(path: str | Path, what: str = "config") -> str:
     """The UTF-8 text of a config (or sweep spec) file; ConfigError naming the file if it is a
     folder, not a regular file (a FIFO, a device), empty, too large, unreadable or not UTF-8."""
-    import os
     import stat
 
     p = Path(path)
     try:
-        if p.is_dir():
+        if os.path.isdir(p):
             raise ConfigError(f"{p}: is a folder, not a {what} file")
         # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
         fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))

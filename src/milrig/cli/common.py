@@ -125,9 +125,19 @@ JsonOpt = Annotated[bool, typer.Option("--json", metavar="",
                                        help="Print one JSON object (raw numbers, SI units).")]
 
 
-def out_option(what: str, default_help: str = "") -> typer.models.OptionInfo:
-    """The ``--out DIR`` option of a command that writes a folder."""
-    return typer.Option("--out", "-o", metavar="DIR", help=what + default_help)
+def output_path(text) -> Path:
+    """The value of an ``--out`` option; an empty one is refused (it would be ``.``: the
+    current folder, whose files a command's outputs replace)."""
+    if not str(text).strip():
+        raise typer.BadParameter("an empty path")
+    return Path(text)
+
+
+def out_option(what: str, default_help: str = "", metavar: str = "DIR") -> typer.models.OptionInfo:
+    """The ``--out DIR`` option of a command that writes a folder (or, ``metavar="FILE"``, a
+    file)."""
+    return typer.Option("--out", "-o", metavar=metavar, help=what + default_help,
+                        parser=output_path)
 
 
 def flag(name: str, help: str) -> typer.models.OptionInfo:

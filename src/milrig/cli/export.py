@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from ..errors import UserError
-from .common import Command, ConfigOpt, Group, JsonOpt, SetOpt, app, busy, err, fail, load_config
+from .common import Command, ConfigOpt, Group, JsonOpt, SetOpt, app, busy, err, fail, load_config, out_option
 
 EXPORT_HELP = """The compensator of a config, for a real-time target or a co-simulation.
 
@@ -45,8 +45,7 @@ def _command(name: str):
 
 
 @_command("c")
-def export_c(out: Annotated[Path, typer.Option(
-                 "--out", "-o", metavar="DIR", help="Folder for the C sources (required).")],
+def export_c(out: Annotated[Path, out_option("Folder for the C sources (required).")],
              config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False) -> None:
     """C99 sources of the compensator, its parameters and an example loop.
 
@@ -75,9 +74,8 @@ def export_c(out: Annotated[Path, typer.Option(
 
 
 @_command("fmu")
-def export_fmu(out: Annotated[Path, typer.Option(
-                   "--out", "-o", metavar="FILE", help="The FMU file to write, NAME.fmu "
-                                                       "(required).")],
+def export_fmu(out: Annotated[Path, out_option("The FMU file to write, NAME.fmu (required).",
+                                              metavar="FILE")],
                config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
                fmi_version: Annotated[str, typer.Option(
                    "--fmi-version", metavar="VERSION",

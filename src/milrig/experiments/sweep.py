@@ -321,7 +321,7 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
         base = config_mod.load()
     elif isinstance(base, str | Path):
         p = Path(base)
-        if not p.is_absolute() and root is not None and (Path(root) / p).exists():
+        if not p.is_absolute() and root is not None and os.path.exists(Path(root) / p):
             p = Path(root) / p
         else:
             p = config_mod.resolve(p)   # a config preset by name (paper)
@@ -403,7 +403,7 @@ def load(path: str | Path) -> Spec:
     """Read and parse a TOML sweep spec: a file, or a shipped spec by name (:func:`examples`).
     A relative ``base`` is relative to the spec's folder, else a config preset by name."""
     p = Path(path)
-    if not p.exists() and p.parent == Path("."):
+    if not os.path.exists(p) and p.parent == Path("."):
         p = examples().get(p.stem if p.suffix == ".toml" else p.name, p)
     try:
         doc = config_mod.parse_toml(config_mod.read_text(p, "sweep spec"), str(p))
@@ -760,7 +760,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
         pickle.dumps(job)   # a job goes to the workers by reference: module-level functions only
     spec.config(0)                      # a typo stops here, before any process starts
     parts = None if out is None else Path(out) / results.PARTS_DIR
-    finished = results.finished_ids(parts) if parts is not None and parts.is_dir() else set()
+    finished = results.finished_ids(parts) if parts is not None and os.path.isdir(parts) else set()
     with contextlib.ExitStack() as stack:
         pools = []
 

@@ -48,7 +48,7 @@ def _why(exc: OSError) -> str:
 def ensure_dir(path: str | Path) -> Path:
     """``path`` as an existing folder, or :class:`OutputError` naming it."""
     p = Path(path)
-    if p.exists() and not p.is_dir():
+    if os.path.lexists(p) and not os.path.isdir(p):  # (no OSError for a name too long)
         raise OutputError(f"{p}: exists and is not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
@@ -60,7 +60,7 @@ def ensure_dir(path: str | Path) -> Path:
 def write_atomic(path: str | Path, data: bytes | str) -> Path:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
     p = Path(path)
-    if p.is_dir():
+    if os.path.isdir(p):
         raise OutputError(f"{p}: is a folder, cannot write a file there")
     raw = data.encode("utf-8") if isinstance(data, str) else data
     fd, tmp = None, None
@@ -96,7 +96,7 @@ class Stage:
         if rel.is_absolute() or ".." in rel.parts:
             raise ValueError(f"output name {name!r} must be relative, inside the folder")
         target = self.out_dir / rel
-        if target.is_dir():
+        if os.path.isdir(target):
             raise OutputError(f"{target}: is a folder, cannot write a file there")
         p = self.root / rel
         p.parent.mkdir(parents=True, exist_ok=True)

@@ -137,7 +137,7 @@ def _factor(unit: str, role: str) -> float | None:
 
 def detect(path: Path) -> str:
     """The format of the file at ``path`` (see :data:`EXTENSIONS` for the names)."""
-    if path.is_dir():
+    if os.path.isdir(path):
         raise LogError("is a directory, not a log file")
     try:  # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
         with os.fdopen(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as fh:
