@@ -237,3 +237,78 @@ def test_a_name_too_long_is_one_line(args, expect, tmp_path):
     out = tmp_path / "out"
     args = [str(tmp_path / a) if LONG in a else str(out) if a == "OUT" else a for a in args]
     _one_line(args, LONG[:50], expect, out=out)
+
+
+# --- the Python API: the streaming compensator and the array replay -----------------------------
+
+def _params():
+    from milrig.control import registry
+
+    return registry.from_table({"kind": "complete"}, 1000.0)
+
+
+@pytest.mark.parametrize("table, rate, expect", [
+    ("complete", 1000.0, "must be a table"), ({"kind": "complete"}, True, "rate"),
+    ({"kind": "complete"}, math.nan, "rate"), ({"kind": "complete"}, -1.0, "rate"),
+    ({"kind": "complete", "bogus": 1}, 1000.0, "compensator.bogus: unknown key"),
+])
+def test_a_bad_compensator_table_names_it(table, rate, expect):
+    from milrig.control.streaming import Compensator
+    from milrig.errors import UserError
+
+    with pytest.raises(UserError, match=expect):
+        Compensator.from_table(table, rate)
+
+
+@pytest.mark.parametrize("args, expect", [
+    (("x", 0.0), "e2"), ((None, 0.0), "e2"), ((1 + 2j, 0.0), "e2"), ((True, 0.0), "e2"),
+    ((np.array([1.0, 2.0]), 0.0), "e2"), ((0.0, [0.01]), "position"),
+])
+def test_a_bad_step_argument_names_it(args, expect):
+    from milrig.control.streaming import Compensator
+
+    comp = Compensator(_params())
+    with pytest.raises(TypeError, match=f"step: {expect}"):
+        comp.step(*args)
+
+
+def test_the_streaming_command_is_finite_and_bounded_whatever_it_is_fed():
+    from milrig.control.streaming import Compensator
+
+    comp = Compensator(_params())
+    rng = np.random.default_rng(1)
+    feed = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5.0, -5.0, 0.0, 1e-300]
+    u = [comp.step(float(rng.choice(feed)), float(rng.choice(feed)), z=float(rng.choice(feed)),
+                   u=float(rng.choice(feed))) for _ in range(5000)]
+    assert np.all(np.isfinite(u)) and np.max(np.abs(u)) <= comp.params.comp.limit
+
+
+N = 200
+
+
+@pytest.mark.parametrize("kwargs, expect", [
+    ({"e2": np.zeros((N, 2)), "position": np.zeros(2 * N)}, "e2 must be a vector"),
+    ({"e2": np.zeros(N), "position": np.zeros((2, N))}, "position must be a vector"),
+    ({"e2": np.array(["a"] * N), "position": np.zeros(N)}, "e2 must be real numbers"),
+    ({"e2": np.zeros(N, complex), "position": np.zeros(N)}, "e2 must be real numbers"),
+    ({"e2": np.zeros(N, "datetime64[ns]"), "position": np.zeros(N)}, "e2 must be real numbers"),
+    ({"e2": np.zeros(N, bool), "position": np.zeros(N)}, "e2 must be real numbers"),
+    ({"e2": np.zeros(N), "position": np.zeros(N), "u": [object()] * N}, "u must be real numbers"),
+    ({"e2": np.zeros(N), "position": np.zeros(N - 1)}, "e2 has 200 samples, position 199"),
+    ({"e2": np.zeros(N), "position": np.zeros(N), "armed_from": math.nan}, "armed_from"),
+    ({"e2": np.zeros(N), "position": np.zeros(N), "armed_from": 2.5}, "armed_from"),
+    ({"e2": np.zeros(N), "position": np.zeros(N), "state": (1, 2)}, "state must be"),
+])
+def test_a_bad_replay_argument_names_it(kwargs, expect):
+    from milrig.control import streaming
+
+    with pytest.raises((ValueError, TypeError), match=expect):
+        streaming.replay(_params(), **kwargs)
+
+
+def test_replay_takes_column_vectors_and_missing_samples():
+    from milrig.control import streaming
+
+    _, a = streaming.replay(_params(), np.zeros((N, 1)), [0.0] * N, u=[None] * N,
+                            armed_from=10**30)
+    assert a.u_c.shape == (N,) and np.all(a.u_c == 0.0)

@@ -131,6 +131,9 @@ for _cls in (*_TableClasses.values(), _Section):
 
 def section_from_mapping(table: Mapping[str, Any], origin: str = "compensator table"):
     """A validated ``[compensator]`` table from a mapping like a parsed TOML table."""
+    if not isinstance(table, Mapping):
+        raise SchemaError(f"{_C}: must be a table (a mapping of keys to values) in {origin}, "
+                          f"got {type(table).__name__}")
     flat: dict[str, Any] = {}
     known = {k.name for k in COMMON_KEYS}
     for name, value in table.items():
@@ -153,7 +156,8 @@ def section_from_mapping(table: Mapping[str, Any], origin: str = "compensator ta
 
 def from_table(table: Mapping[str, Any], rate: float, origin: str = "compensator table"):
     """Params of the compensator described by a plain ``[compensator]`` mapping at ``rate`` (Hz)."""
-    if not (isinstance(rate, int | float) and 0 < rate < float("inf")):
+    if not (isinstance(rate, int | float) and not isinstance(rate, bool)
+            and 0 < rate < float("inf")):
         raise SchemaError(f"rate: must be a positive number of Hz, got {rate!r}")
     section = section_from_mapping(table, origin)
     return build(section, float(rate))

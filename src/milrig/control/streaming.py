@@ -61,11 +61,40 @@ class Compensator:
         ``z`` and ``x`` (N) and the previous command ``u`` (V) complete the observation for kinds
         that use them; without them z = e2 and x = 0.
         """
-        e2 = float(e2)
-        zz = e2 if z is None else float(z)
-        xx = (zz - e2) if x is None else float(x)
-        obs = Observation(zz, xx, e2, float(position), float(u), 1 if self.armed else 0)
+        e2 = _real(e2, "e2")
+        zz = e2 if z is None else _real(z, "z")
+        xx = (zz - e2) if x is None else _real(x, "x")
+        obs = Observation(zz, xx, e2, _real(position, "position"), _real(u, "u"),
+                          1 if self.armed else 0)
         return self.observe(obs).u_c
+
+
+def _real(value, name: str) -> float:
+    """One sample as a float (NaN and inf pass: the kernel treats them as a faulty sample);
+    TypeError naming ``name`` for anything that is not one real number."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer
+                                                             | np.floating):
+        raise TypeError(f"step: {name} must be one real number, got {type(value).__name__} "
+                        f"{value!r:.40}")
+    return float(value)
+
+
+def _samples(values, name: str) -> np.ndarray:
+    """``values`` as a contiguous float64 vector; ValueError naming ``name`` if it is not a
+    vector of real numbers (a matrix, text, dates, complex or true/false)."""
+    a = np.asarray(values)
+    if a.dtype.kind == "O":   # e.g. a list with None (a missing sample: NaN)
+        try:
+            a = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"replay: {name} must be real numbers, got objects that are not")\
+                from None
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"replay: {name} must be real numbers, got dtype {a.dtype}")
+    if sum(d > 1 for d in a.shape) > 1:
+        raise ValueError(f"replay: {name} must be a vector (one sample per control period), got "
+                         f"shape {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float64).ravel()
 
 
 class ReplayTrace(NamedTuple):
@@ -98,25 +127,35 @@ def replay(params, e2, position, z=None, x=None, u=None, armed_from: int = 0, st
     ``e2`` (N) and ``position`` (m) are required; ``z``, ``x`` (N) and the command ``u`` (V)
     default to z = e2, x = 0, u = 0. ``state`` continues from a previous chunk.
     """
-    fe = np.ascontiguousarray(e2, dtype=np.float64).ravel()
+    fe = _samples(e2, "e2")
     n = fe.size
-    pos = np.ascontiguousarray(position, dtype=np.float64).ravel()
-    zz = fe if z is None else np.ascontiguousarray(z, dtype=np.float64).ravel()
+    pos = _samples(position, "position")
+    zz = fe if z is None else _samples(z, "z")
     if x is not None:
-        xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
+        xx = _samples(x, "x")
     elif z is None:
         xx = np.zeros(n)
     else:
         with np.errstate(invalid="ignore"):
             xx = zz - fe
-    uu = np.zeros(n) if u is None else np.ascontiguousarray(u, dtype=np.float64).ravel()
+    uu = np.zeros(n) if u is None else _samples(u, "u")
     sizes = {"position": pos.size, "z": zz.size, "x": xx.size, "u": uu.size}
     bad = {k: v for k, v in sizes.items() if v != n}
     if bad:
         raise ValueError(f"replay: e2 has {n} samples, " +
                          ", ".join(f"{k} {v}" for k, v in bad.items()))
-    s = registry.initial_state(params) if state is None else state
+    if isinstance(armed_from, float | np.floating) and float(armed_from).is_integer():
+        armed_from = int(armed_from)
+    if isinstance(armed_from, bool) or not isinstance(armed_from, int | np.integer):
+        raise ValueError(f"replay: armed_from must be a sample index (an integer), got "
+                         f"{armed_from!r}")
+    armed_from = min(max(int(armed_from), 0), n)   # before this chunk: armed from its start
+    initial = registry.initial_state(params)
+    if state is not None and type(state) is not type(initial):
+        raise TypeError(f"replay: state must be the state a replay of this compensator returned "
+                        f"({type(initial).__name__}), got {type(state).__name__}")
+    s = initial if state is None else state
     out = ReplayTrace(np.empty(n), np.empty(n, np.int8), np.empty(n, np.int8),
                       np.empty(n, np.int8), np.empty(n, np.int8), np.empty(n))
-    s = run(params, s, zz, xx, fe, pos, uu, int(armed_from), out)
+    s = run(params, s, zz, xx, fe, pos, uu, armed_from, out)
     return s, out
