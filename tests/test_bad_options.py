@@ -312,3 +312,18 @@ def test_replay_takes_column_vectors_and_missing_samples():
     _, a = streaming.replay(_params(), np.zeros((N, 1)), [0.0] * N, u=[None] * N,
                             armed_from=10**30)
     assert a.u_c.shape == (N,) and np.all(a.u_c == 0.0)
+
+
+@pytest.mark.parametrize("rate", ["0", "-5", "nan", "inf", "-inf", "1e400", "1e-300", "1e12"])
+def test_a_bad_identify_rate_is_one_line(rate, tmp_path):
+    """(a zero rate divided by zero, NaN failed to become an integer)"""
+    _one_line(["identify", _log(tmp_path), f"--rate={rate}", "--out", tmp_path / "out"],
+              "--rate", "a control rate must be", out=tmp_path / "out")
+
+
+@pytest.mark.parametrize("rate", [0.0, -1.0, math.nan, math.inf, True])
+def test_read_log_names_a_bad_rate(rate, tmp_path):
+    from milrig.io import logs
+
+    with pytest.raises(logs.LogError, match="sim.rate = .*: a control rate must be"):
+        logs.read_log(_log(tmp_path), rate=rate)

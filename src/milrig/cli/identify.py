@@ -58,6 +58,7 @@ def identify(log: Annotated[Path, typer.Argument(
     mapping = logs.parse_pairs(column, "--column")
     unit_map = logs.parse_pairs(units, "--units")
     logs.check_units(unit_map)
+    _check_rate(rate)
     data = logs.read_log(log, mapping, unit_map, rate=rate, need=("x", "position", "u"),
                          rate_name="--rate")
     signals = dict(data.signals)
@@ -100,3 +101,16 @@ def identify(log: Annotated[Path, typer.Argument(
               f"dU {ident.step:.4g} V, F_T {c.force_threshold:.3g} N; predicted RMS(e2) "
               f"{pred['rms_e2_chosen_n']:.3g} N against {pred['rms_e2_none_n']:.3g} N")
         err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+
+
+def _check_rate(rate: float | None) -> None:
+    """--rate within the control rates a config takes (sim.rate), else a UserError naming it."""
+    import math
+
+    from .. import config as config_mod
+    from ..errors import UserError
+
+    key = next(k for k in config_mod.SCHEMA if k.path == "sim.rate")
+    if rate is not None and not (math.isfinite(rate) and key.lo <= rate <= key.hi):
+        raise UserError(f"--rate {rate:g}: a control rate must be from {key.lo:g} to {key.hi:g} "
+                        "Hz (as sim.rate)")

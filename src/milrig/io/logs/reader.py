@@ -223,6 +223,9 @@ def read_log(path: str | Path, columns: dict[str, str] | None = None,
     the roles that must be there (``"e2"`` is there when z and x are); ``rate_name`` names the
     rate in messages.
     """
+    if rate is not None and not (isinstance(rate, int | float) and not isinstance(rate, bool)
+                                 and math.isfinite(rate) and rate > 0):
+        raise LogError(f"{rate_name} = {rate!r}: a control rate must be a positive number of Hz")
     columns = dict(columns or {})
     units = dict(units or {})
     parse_pairs([f"{k}={v}" for k, v in columns.items()], "--column")
@@ -568,7 +571,9 @@ class _Reading:
 
     def _rate_message(self, name: str, period: float, rate: float) -> str:
         r = period * rate
-        hint = f"set the control rate to the log's: --set {self.rate_name}={1.0 / period:.6g}"
+        hint = (f"set the control rate to the log's: --set {self.rate_name}={1.0 / period:.6g}"
+                if not self.rate_name.startswith("-") else
+                f"give the log's rate: {self.rate_name} {1.0 / period:.6g}")
         if 300 < r < 3000:
             hint = "is the time in ms? pass --units time=ms"
         elif 3e5 < r < 3e6:
