@@ -327,3 +327,32 @@ def test_read_log_names_a_bad_rate(rate, tmp_path):
 
     with pytest.raises(logs.LogError, match="sim.rate = .*: a control rate must be"):
         logs.read_log(_log(tmp_path), rate=rate)
+
+
+# --- an output folder holding the command's own input ------------------------------------------
+
+def _previous_result(folder, *names):
+    """``folder`` as a command's earlier result holding ``names`` (its manifest lists them)."""
+    import json
+
+    folder.mkdir(exist_ok=True)
+    (folder / "manifest.json").write_text(json.dumps({"command": "milrig run", "files": list(names)}))
+
+
+def test_outputs_never_remove_the_log_they_read(tmp_path):
+    """replay out/trace.parquet --out out deleted the trace as a stale file of the last run."""
+    folder = tmp_path / "run"
+    _previous_result(folder, "log.csv", "metrics.json")
+    log = _log(folder)
+    before = log.read_bytes()
+    _one_line(["replay", log, "--out", folder, "--set", "sim.warmup=0"], "log.csv", "an input")
+    assert log.read_bytes() == before and (folder / "manifest.json").exists()
+
+
+def test_outputs_never_remove_the_config_they_read(tmp_path):
+    folder = tmp_path / "run"
+    _previous_result(folder, "rig.toml")
+    (folder / "rig.toml").write_text('[compensator]\nkind = "complete"\n')
+    _one_line(["export", "c", "--config", folder / "rig.toml", "--out", folder], "rig.toml",
+              "an input")
+    assert (folder / "rig.toml").read_text() == '[compensator]\nkind = "complete"\n'

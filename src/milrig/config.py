@@ -464,6 +464,9 @@ def read_text(path: str | Path, what: str = "config") -> str:
                 raise ConfigError(f"{p}: {st.st_size:,} bytes, too large for a {what} file "
                                   f"(at most {MAX_TOML_BYTES >> 20} MiB)")
             raw = fh.read(MAX_TOML_BYTES + 1)
+        from .io import outputs
+
+        outputs.note_input(p)   # no command's outputs may remove or replace it
     except OSError as exc:
         hint = ""
         if isinstance(exc, FileNotFoundError) and what == "config":

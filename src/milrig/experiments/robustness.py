@@ -181,7 +181,10 @@ def read(path: str | Path) -> list[dict]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from ..io import outputs
+
     p = Path(path)
+    outputs.note_input(p)
     try:
         table = pq.read_table(p)
     except (OSError, pa.ArrowException) as exc:

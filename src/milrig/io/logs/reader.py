@@ -145,6 +145,9 @@ def detect(path: Path) -> str:
                 raise LogError("is not a regular file (a pipe or a device): save the log to a "
                                "file first")
             head = fh.read(4096)
+        from .. import outputs
+
+        outputs.note_input(path)   # no command's outputs may remove or replace it
     except FileNotFoundError:
         raise LogError("no such file") from None
     except OSError as exc:
