@@ -241,6 +241,10 @@ def csv_logs():
         ("sentinel_position.csv", "values", "a logger's -9.99e37 missing-sample marker at line 12",
          csv_text(rows=rows_with(lambda k, r: [r[0], r[1], "-9.99e37" if k == 10 else r[2]])),
          "line 12 holds -9.99e+37 m, not a plausible length"),
+        ("unit_name_and_row_differ.csv", "units", "'position [mm]' with 'm' in the units row",
+         csv_text("t,e2,position [mm]", units="s,N,m"), "its name says 'mm', the file states 'm'"),
+        ("time_unit_name_and_row_differ.csv", "units", "'t [ms]' with 's' in the units row",
+         csv_text("t [ms],e2,position", units="s,N,m"), "time column 't [ms]': its name says 'ms'"),
         ("long_field.csv", "format",
          "a ragged line with a field of 131 100 characters (more than the csv module takes)",
          csv_text(rows=rows_with(lambda k, r: [r[0], r[1], r[2]] + (["9" * 131_100] if k == 3 else []))),
@@ -312,6 +316,12 @@ def parquet_logs():
         {b"milrig.config": (good_cfg + "bogus = 1\n").encode()}),
         "its embedded config has an unknown key", "sim.bogus: unknown key", "embedded config",
         skip=["replay CASE --config GOOD"])
+    put("unit_name_and_field_differ.parquet",
+        pa.table({"t": t(), "e2 [kN]": e2, "position": pos},
+                 schema=pa.schema([("t", pa.float64()),
+                                   pa.field("e2 [kN]", pa.float64(), metadata={b"unit": b"N"}),
+                                   ("position", pa.float64())])),
+        "'e2 [kN]' whose field metadata says N", "its name says 'kN', the file states 'N'", "units")
     put("bool_e2.parquet", pa.table({"t": t(), "e2": e2 > 0, "position": pos}),
         "e2 is a boolean column", "holds true/false values", "values")
     put("bool_time.parquet", pa.table({"t": t() > 0.01, "e2": e2, "position": pos}),

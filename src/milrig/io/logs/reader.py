@@ -264,10 +264,18 @@ class _Reading:
         return self._assemble(src, fmt, found)
 
     def _index(self) -> None:
+        self.conflicts: dict[int, str] = {}   # id(column) -> its name's and stated units differ
         for c in self.src.columns:  # "position [mm]": found as "position", in mm
             m = _UNIT_IN_NAME.match(c.name)
             if m and units_mod.dimension(units_mod.clean(m.group(2)) or "") is not None:
                 c.aliases = (*c.aliases, m.group(1))
+                stated, named = units_mod.clean(c.unit), units_mod.clean(m.group(2))
+                dim = units_mod.dimension(named)
+                if stated is not None and stated != named and (
+                        units_mod.dimension(stated) != dim
+                        or units_mod.factor(stated, dim) != units_mod.factor(named, dim)):
+                    self.conflicts[id(c)] = (f"its name says {m.group(2)!r}, the file states "
+                                             f"{c.unit!r}")
                 c.unit = c.unit or m.group(2)
         self.exact: dict[str, list[int]] = {}
         self.folded: dict[str, list[int]] = {}
@@ -353,6 +361,9 @@ class _Reading:
     def _unit(self, role: str, col: Column) -> tuple[float, str]:
         if role in self.units:
             return self.factors[role], self.units[role]
+        if id(col) in self.conflicts:
+            raise LogError(f"column {col.name!r} ({role}): {self.conflicts[id(col)]}; pass "
+                           f"--units {role}=UNIT")
         stated = units_mod.clean(col.unit)
         if stated is None:
             return 1.0, units_mod.SI[DIMENSION[role]]
@@ -470,6 +481,9 @@ class _Reading:
             return 1.0, None
         if "time" in self.units:
             return self.factors["time"], self.units["time"]
+        if id(tb) in getattr(self, "conflicts", {}):
+            raise LogError(f"time column {tb.name!r}: {self.conflicts[id(tb)]}; pass "
+                           "--units time=UNIT")
         stated = units_mod.clean(tb.unit)
         if stated is None:
             return 1.0, "s"
