@@ -332,6 +332,8 @@ def _check_consistency(c) -> None:
         raise ConfigError("model.damper_velocity: a table needs at least two points")
     if any(b <= a for a, b in zip(dv, dv[1:], strict=False)):
         raise ConfigError("model.damper_velocity: must be strictly increasing")
+    if c.scenario.kind == "road":
+        _check_model_stable(c)
     if c.faults.repeat > 0.0 and c.faults.duration >= c.faults.repeat:
         raise ConfigError("faults.duration: must be shorter than faults.repeat")
     if c.sim.warmup >= c.sim.duration:
@@ -340,6 +342,33 @@ def _check_consistency(c) -> None:
         raise ConfigError(f"sim.duration: {c.sim.duration:g} s is fewer than 2 samples at "
                           f"sim.rate = {c.sim.rate:g} Hz")
     _compensators.check(c.compensator, c.sim.rate)
+
+
+def _check_model_stable(c) -> None:
+    """The emulated sprung mass on its spring and damper, stepped once per control sample with
+    the force held (models/structure.py), must not blow up: its update matrix may grow a
+    disturbance by at most 2x per second (an undamped spring grows a little: 1.0035x at the
+    default 25 kg, 350 N/m, 1 kHz). A mass too light, a spring too stiff or a damper too hard
+    for sim.rate gave a non-finite RMS(e1)."""
+    import math
+
+    T, m, k = 1.0 / c.sim.rate, c.model.mass, c.model.stiffness
+    dv, df = c.model.damper_velocity, c.model.damper_force
+    damping = max((abs((f1 - f0) / (v1 - v0)) for v0, v1, f0, f1
+                   in zip(dv, dv[1:], df, df[1:], strict=False)), default=0.0) if dv \
+        else c.model.damping
+    a, b = 1.0 - k * T * T / (2 * m), T - damping * T * T / (2 * m)
+    cc, d = -k * T / m, 1.0 - damping * T / m
+    tr, det = a + d, a * d - b * cc
+    disc = tr * tr / 4.0 - det
+    rho = (abs(tr / 2.0) + math.sqrt(disc)) if disc >= 0.0 else math.sqrt(max(det, 0.0))
+    per_second = math.exp(min(c.sim.rate * math.log(max(rho, 1e-300)), 700.0))
+    if per_second > 2.0:
+        raise ConfigError(
+            f"model.mass: {m:g} kg on model.stiffness = {k:g} N/m and a damping of {damping:g} "
+            f"N s/m is numerically unstable at sim.rate = {c.sim.rate:g} Hz (the emulated "
+            f"suspension grows {per_second:.3g}x per second); raise model.mass or sim.rate, or "
+            "lower model.stiffness or the damping")
 
 
 def _build_section(section: str, values: dict[str, Any]):

@@ -122,6 +122,12 @@ def configs():
          "[sim]\nrate = 100\n[road]\nf_max = 60\n", "road.f_max: must be below half", "key"),
         ("warmup_too_long.toml", "consistency", "a warm-up as long as the run",
          "[sim]\nduration = 2\nwarmup = 2\n", "sim.warmup", "key"),
+        ("unstable_mass.toml", "consistency", "a 1 ug sprung mass: the emulated suspension "
+         "blows up at 1 kHz (RMS(e1) was NaN)", "[model]\nmass = 1e-9\n",
+         "model.mass: 1e-09 kg on model.stiffness", "key"),
+        ("unstable_damper_table.toml", "consistency", "a damper table of 10^6 N s/m slope: "
+         "unstable at 1 kHz", "[model]\ndamper_velocity = [-1.0, 1.0]\n"
+         "damper_force = [-1e6, 1e6]\n", "is numerically unstable at sim.rate", "key"),
         ("damper_lengths.toml", "consistency", "damper table of unequal lengths",
          "[model]\ndamper_velocity = [-1.0, 0.0, 1.0]\ndamper_force = [1.0, 2.0]\n",
          "model.damper_force", "key"),
