@@ -47,6 +47,8 @@ USAGE = [
     (["calibrate", "--seeds", "0"], "--seeds"),
     (["sweep", "sweep_example", "--out", "OUT", "--workers", "0"], "--workers"),
     (["identify", "x.csv", "--rate", "fast"], "--rate"),
+    (["compare", "--workers", "100000", "--seeds", "1"], "workers on"),
+    (["sweep", "sweep_example", "--out", "OUT", "--workers", "100000"], "--workers"),
     (["run", "--no-such-option"], "--no-such-option"),
     (["run", "--config"], "--config"),
     (["replay"], "LOG"),

@@ -146,8 +146,25 @@ def flag(name: str, help: str) -> typer.models.OptionInfo:
 
 
 MAX_SEEDS = 100_000   # --seeds: more is no study a machine finishes (and would fill its memory)
+WORKERS_PER_CORE = 4   # --workers: more local processes than this per core is no speed-up
+
+
+def _workers(value: int | None) -> int | None:
+    """--workers: at most :data:`WORKERS_PER_CORE` per core (each is a process of its own:
+    ``--workers 1000`` forked a thousand)."""
+    if value is None:
+        return None
+    from ..sim.batch import available_cores
+
+    most = WORKERS_PER_CORE * available_cores()
+    if value > most:
+        raise typer.BadParameter(f"{value} workers on {available_cores()} cores; at most {most}")
+    return value
+
+
 WorkersOpt = Annotated[int | None, typer.Option(
-    "--workers", min=1, metavar="N", help="Parallel runs (default: all cores).")]
+    "--workers", min=1, metavar="N", callback=_workers,
+    help="Parallel runs (default: all cores).")]
 SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", metavar="tcp://HOST:PORT",
     help="Run on this Dask cluster instead of local processes.")]
