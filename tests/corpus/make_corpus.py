@@ -328,6 +328,8 @@ def parquet_logs():
                                    pa.field("e2 [kN]", pa.float64(), metadata={b"unit": b"N"}),
                                    ("position", pa.float64())])),
         "'e2 [kN]' whose field metadata says N", "its name says 'kN', the file states 'N'", "units")
+    put("list_e2.parquet", pa.table({"t": t(), "e2": pa.array([[v] for v in e2]), "position": pos}),
+        "e2 a list column (one-element lists)", "column 'e2' (e2) holds list<", "values")
     put("bool_e2.parquet", pa.table({"t": t(), "e2": e2 > 0, "position": pos}),
         "e2 is a boolean column", "holds true/false values", "values")
     put("bool_time.parquet", pa.table({"t": t() > 0.01, "e2": e2, "position": pos}),
@@ -381,6 +383,12 @@ def matlab_logs():
                                                     "position": marked[:, None]})
     case("logs/sentinel_position.mat", "log", "mat: values", "1e38 as a missing-sample marker at row 5",
          "row 5 holds 1e+38 m")
+    scipy.io.savemat(d / "complex_e2.mat", {"t": t()[:, None], "e2": (e2 + 1j)[:, None],
+                                             "position": pos[:, None]})
+    case("logs/complex_e2.mat", "log", "mat: values", "e2 complex", "holds complex numbers")
+    scipy.io.savemat(d / "cell_e2.mat", {"t": t()[:, None], "e2": np.array([[1.0], [2.0]], dtype=object),
+                                          "position": pos[:, None]})
+    case("logs/cell_e2.mat", "log", "mat: layout", "e2 a cell array", "holds a cell array")
     scipy.io.savemat(d / "all_nan_e2.mat", {"t": t()[:, None], "e2": np.full((N, 1), np.nan),
                                              "position": pos[:, None]})
     case("logs/all_nan_e2.mat", "log", "mat: values", "e2 NaN throughout", "holds no number")
@@ -410,6 +418,16 @@ def hdf5_logs():
     with h5py.File(d / "lengths_differ.h5", "w") as f:
         f["t"], f["e2"], f["position"] = t(), e2, pos[:25]
     case("logs/lengths_differ.h5", "log", "hdf5: layout", "position shorter than e2", "has 25 samples")
+    with h5py.File(d / "complex_e2.h5", "w") as f:
+        f["t"], f["e2"], f["position"] = t(), e2 + 1j, pos
+    case("logs/complex_e2.h5", "log", "hdf5: values", "e2 complex", "holds complex numbers")
+    with h5py.File(d / "cube_e2.h5", "w") as f:
+        f["t"], f["e2"], f["position"] = t(), np.zeros((2, 3, N)), pos
+    case("logs/cube_e2.h5", "log", "hdf5: layout", "e2 a 3-D dataset", "holds a 3-D array")
+    with h5py.File(d / "matrix_e2.h5", "w") as f:
+        f["t"], f["e2"], f["position"] = t(), np.zeros((N, 3)), pos
+    case("logs/matrix_e2.h5", "log", "hdf5: layout", "e2 a matrix of three columns",
+         "is a matrix of 3 columns")
     with h5py.File(d / "bool_e2.h5", "w") as f:
         f["t"], f["e2"], f["position"] = t(), e2 > 0, pos
     case("logs/bool_e2.h5", "log", "hdf5: values", "e2 is a boolean dataset", "holds true/false")
@@ -461,6 +479,10 @@ def mdf_tdms_logs():
         w.write_segment([ChannelObject("rig", "e2", e2 > 0, properties=wf),
                          ChannelObject("rig", "position", pos, properties=wf)])
     case("logs/bool_e2.tdms", "log", "tdms: values", "e2 a boolean channel", "holds true/false")
+    with TdmsWriter(d / "text_e2.tdms") as w:
+        w.write_segment([ChannelObject("rig", "e2", np.array(["high"] * N), properties=wf),
+                         ChannelObject("rig", "position", pos, properties=wf)])
+    case("logs/text_e2.tdms", "log", "tdms: values", "e2 a string channel", "column 'e2' (e2) holds")
     with TdmsWriter(d / "huge_position.tdms") as w:
         w.write_segment([ChannelObject("rig", "e2", e2, properties=wf),
                          ChannelObject("rig", "position", np.full(N, 1e300), properties=wf)])

@@ -51,6 +51,7 @@ def read(path: Path, fmt: str) -> Source:
     meta = table.schema.metadata or {}
     text = meta.get(CONFIG_KEY)
     cols = []
+    skipped: dict[str, str] = {}
     for k, fld in enumerate(table.schema):
         unit = None
         fmeta = fld.metadata or {}
@@ -60,8 +61,10 @@ def read(path: Path, fmt: str) -> Source:
         values = _numpy(table.column(k))
         if values is not None:
             cols.append(Column(fld.name, values, unit))
+        else:
+            skipped[fld.name] = f"{fld.type} values"
     return Source(fmt, cols, config_text=None if text is None else
-                  decode(text, "the config stored in its metadata"))
+                  decode(text, "the config stored in its metadata"), skipped=skipped)
 
 
 def _numpy(col) -> np.ndarray | None:

@@ -47,15 +47,21 @@ def read(path: Path) -> Source:
     import h5py
 
     cols: list[Column] = []
+    skipped: dict[str, str] = {}
 
     def visit(name: str, obj) -> None:
         if not isinstance(obj, h5py.Dataset) or obj.shape is None:
             return
         kind = obj.dtype.kind
+        base = name.rsplit("/", 1)[-1]
         if kind not in "fiubV" or (kind == "V" and not obj.dtype.names):
+            skipped[base] = {"c": "complex numbers", "S": "text", "U": "text",
+                             "O": "variable-length or text values"}.get(kind, f"{obj.dtype} values")
+            return
+        if obj.ndim == 0 or obj.ndim > 2:
+            skipped[base] = f"a {obj.ndim}-D array {obj.shape}" if obj.ndim else "one value"
             return
         data = obj[()]
-        base = name.rsplit("/", 1)[-1]
         unit = None
         for key in UNIT_ATTRS:
             unit = unit or _text_attr(obj, key, f"attribute {key!r} of dataset '/{name}'")
@@ -71,4 +77,4 @@ def read(path: Path) -> Source:
         f.visititems(visit)
     if not cols:
         raise LogError("no numeric dataset in this HDF5 file")
-    return Source("HDF5", cols, flat=False)
+    return Source("HDF5", cols, flat=False, skipped=skipped)

@@ -215,6 +215,7 @@ def interpret(tree: dict, fmt: str) -> Source:
     cols: list[Column] = []
     times: dict[str, Column] = {}
     notes: list[str] = []
+    skipped: dict[str, str] = {}
     for var, value in tree.items():
         if _is_object(value):
             notes.append(f"variable {var!r} is a MATLAB object (timeseries, Dataset, ...), "
@@ -227,7 +228,11 @@ def interpret(tree: dict, fmt: str) -> Source:
             _struct(var, value, cols, 0)
         elif isinstance(value, np.ndarray) and value.dtype.kind in "fiub":
             cols += matrix_columns(var, value)
-    return Source(fmt, cols, times, flat=False, notes=notes)
+        elif isinstance(value, np.ndarray) and value.dtype.kind in "cO":
+            skipped[var] = "complex numbers" if value.dtype.kind == "c" else "a cell array"
+        elif isinstance(value, list):
+            skipped[var] = "a cell or struct array"
+    return Source(fmt, cols, times, flat=False, notes=notes, skipped=skipped)
 
 
 def _is_object(value) -> bool:

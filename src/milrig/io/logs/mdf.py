@@ -20,6 +20,7 @@ def read(path: Path) -> Source:
     cols: list[Column] = []
     times: dict[str, Column] = {}
     messages: list[str] = []
+    skipped: dict[str, str] = {}
     with library_errors("MDF", messages):
         mdf = MDF(path)
         try:
@@ -33,6 +34,8 @@ def read(path: Path) -> Source:
                     sig = mdf.get(group=gi, index=ci, raw=False)
                     values = np.asarray(sig.samples)
                     if values.ndim != 1 or values.dtype.kind not in "fiub":
+                        skipped[sig.name] = (f"a {values.ndim}-D array" if values.ndim != 1
+                                             else f"{values.dtype} values")
                         continue
                     if key not in times:
                         times[key] = Column(f"{gname}/time", np.asarray(sig.timestamps, float), "s")
@@ -40,4 +43,4 @@ def read(path: Path) -> Source:
                                        (f"{gname}/{sig.name}",), key))
         finally:
             mdf.close()
-    return Source("MDF", cols, times, flat=False, messages=messages)
+    return Source("MDF", cols, times, flat=False, messages=messages, skipped=skipped)

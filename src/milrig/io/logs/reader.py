@@ -306,6 +306,8 @@ class _Reading:
         found: dict[str, Column] = {}
         for role, name in self.columns.items():
             hits = self._find(name)
+            if not hits and name in self.src.skipped:
+                raise LogError(self._unusable(role, name))
             if not hits:
                 raise LogError(f"no column {name!r} for {role} (--column {role}={name}); "
                                f"columns: {self._names()}")
@@ -344,9 +346,21 @@ class _Reading:
                     raise LogError(self._missing(r, found))
         return found
 
+    def _unusable(self, role: str, name: str) -> str:
+        return (f"column {name!r} ({role}) holds {self.src.skipped[name]}, not real numbers; "
+                f"pass --column {role}=NAME of a numeric one")
+
     def _missing(self, role: str, found: dict) -> str:
         if role in self.ambiguous:
             return self.ambiguous[role]
+        folded = {_fold(n): n for n in self.src.skipped}
+        for name in DEFAULT_NAMES[role]:   # the role's column is there, but holds no numbers
+            if name in self.src.skipped or _fold(name) in folded:
+                return self._unusable(role, name if name in self.src.skipped else folded[_fold(name)])
+            parts = [c.name for c in self.src.columns if c.name.startswith(f"{name}:")]
+            if parts:   # a matrix: NAME:1, NAME:2, ...
+                return (f"{name!r} ({role}) is a matrix of {len(parts)} columns ({parts[0]}, ...), "
+                        f"not one signal; pass --column {role}={parts[0]} (or another)")
         looked = " or ".join(repr(n) for n in DEFAULT_NAMES[role])
         extra = ""
         if role == "e2":

@@ -44,6 +44,7 @@ class Source:
     row: Callable[[int], str] = lambda i: f"row {i + 1}"   # where sample i is, for messages
     config_text: str | None = None
     notes: list[str] = field(default_factory=list)       # why nothing usable was found
+    skipped: dict[str, str] = field(default_factory=dict)  # signal left out -> what it holds
     messages: list[str] = field(default_factory=list)    # what the library warned about
 
 

@@ -22,12 +22,14 @@ def read(path: Path) -> Source:
     cols: list[Column] = []
     times: dict[str, Column] = {}
     messages: list[str] = []
+    skipped: dict[str, str] = {}
     with library_errors("TDMS", messages):
         f = TdmsFile.read(path)
         for group in f.groups():
             for ch in group.channels():
                 values = np.asarray(ch[:])
                 if values.ndim != 1 or values.dtype.kind not in "fiubMm":
+                    skipped[ch.name] = f"{values.dtype} values"
                     continue
                 props = ch.properties
                 key = None
@@ -39,4 +41,4 @@ def read(path: Path) -> Source:
                 unit = props.get("unit_string")
                 cols.append(Column(ch.name, values, str(unit) if unit else None,
                                    (f"{group.name}/{ch.name}",), key))
-    return Source("TDMS", cols, times, flat=False, messages=messages)
+    return Source("TDMS", cols, times, flat=False, messages=messages, skipped=skipped)
