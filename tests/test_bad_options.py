@@ -358,3 +358,13 @@ def test_outputs_never_remove_the_config_they_read(tmp_path):
     _one_line(["export", "c", "--config", folder / "rig.toml", "--out", folder], "rig.toml",
               "an input")
     assert (folder / "rig.toml").read_text() == '[compensator]\nkind = "complete"\n'
+
+
+def test_an_error_is_one_line_whatever_it_names(tmp_path):
+    """A newline in a --set key, a --column name or a path is shown escaped, and a key of
+    100 000 characters is cut in the middle."""
+    _one_line(["run", "--set", "sim.dur\nation=3"], "sim.dur\\nation: unknown key")
+    _one_line(["replay", _log(tmp_path), "--column", "e2=a\nb"], "'a\\nb'")
+    _one_line(["replay", tmp_path / "a\u2028b.csv"], "no such file")
+    line = _one_line(["run", "--set", "sim." + "k" * 100_000 + "=1"], "unknown key")
+    assert len(line) < 6000

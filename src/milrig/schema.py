@@ -56,14 +56,14 @@ def coerce(key: Key, value: Any) -> Any:
     t = key.type
     if t is bool:
         if not isinstance(value, bool):
-            raise SchemaError(f"{key.path}: expected true or false, got {value!r}")
+            raise SchemaError(f"{key.path}: expected true or false, got {_short(value)}")
         return value
     if t is int:
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
             else:
-                raise SchemaError(f"{key.path}: expected an integer, got {value!r}")
+                raise SchemaError(f"{key.path}: expected an integer, got {_short(value)}")
     elif t is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise SchemaError(f"{key.path}: expected a number ({key.unit}), got {_short(value)}")
@@ -72,10 +72,10 @@ def coerce(key: Key, value: Any) -> Any:
         except OverflowError:
             raise SchemaError(f"{key.path}: {_short(value)} is too large a number") from None
         if not math.isfinite(value):
-            raise SchemaError(f"{key.path}: must be finite, got {value!r}")
+            raise SchemaError(f"{key.path}: must be finite, got {_short(value)}")
     elif t is str:
         if not isinstance(value, str):
-            raise SchemaError(f"{key.path}: expected a string, got {value!r}")
+            raise SchemaError(f"{key.path}: expected a string, got {_short(value)}")
     elif t is list:
         if not isinstance(value, list | tuple) or not all(
             isinstance(v, int | float) and not isinstance(v, bool) for v in value
@@ -92,7 +92,7 @@ def coerce(key: Key, value: Any) -> Any:
         return value
     if key.choices and value not in key.choices:
         allowed = ", ".join(repr(c) for c in key.choices)
-        raise SchemaError(f"{key.path}: {value!r} is not one of {allowed}")
+        raise SchemaError(f"{key.path}: {_short(value)} is not one of {allowed}")
     if key.lo is not None and (value < key.lo or (key.lo_open and value == key.lo)):
         op = ">" if key.lo_open else ">="
         raise SchemaError(f"{key.path}: must be {op} {key.lo:.12g} {key.unit}, got {_short(value)}")

@@ -143,6 +143,14 @@ def configs():
         ("huge_int_in_list.toml", "value", "an entry of 10^400 in the damper table",
          "[model]\ndamper_velocity = [0.0, 1" + "0" * 400 + "]\ndamper_force = [0.0, 1.0]\n",
          "model.damper_velocity: an entry is too large", "key"),
+        ("newline_in_key.toml", "key", "a quoted key with a newline (the error was two lines)",
+         '[sim]\n"dur\\nation" = 3\n', "sim.dur\\nation: unknown key", "file"),
+        ("newline_in_section.toml", "key", "a quoted section name with a newline",
+         '["si\\nm"]\nrate = 1\n', "si\\nm: unknown section", "file"),
+        ("long_key.toml", "key", "a key of 20 000 characters (the error line was as long)",
+         "[sim]\n" + "k" * 20_000 + " = 1\n", "unknown key", "file"),
+        ("long_text_value.toml", "value", "a compensator kind of 10 000 characters",
+         '[compensator]\nkind = "' + "x" * 10_000 + '"\n', "compensator.kind: 'xxx", "key"),
     ]
     for name, cat, why, text, expect, names in c:
         write(f"config/{name}", text)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import re
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -225,8 +226,23 @@ def _argument_name(p) -> str:
     return p.metavar or (p.name or "").upper()
 
 
+_BREAKS = re.compile(r"[\x00-\x1f\x7f\x85\u2028\u2029]")
+MAX_LINE = 5000
+
+
+def one_line(message: str) -> str:
+    """``message`` as one line of at most about :data:`MAX_LINE` characters: a control character
+    (a newline in a key, a column or a path) is shown escaped, and the middle of a longer text
+    (a 100 000-character key) is cut, keeping what it names first and why last."""
+    text = _BREAKS.sub(lambda m: repr(m.group())[1:-1], str(message))
+    if len(text) > MAX_LINE:
+        text = text[: MAX_LINE - 1000] + " [...] " + text[-900:]
+    return text
+
+
 def _print_error(message: str) -> None:
-    err.print(f"milrig: error: {message}", highlight=False, markup=False, soft_wrap=True)
+    err.print(f"milrig: error: {one_line(message)}", highlight=False, markup=False,
+              soft_wrap=True)
 
 
 def fail(message: str, code: int = 2) -> None:
