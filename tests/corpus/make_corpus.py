@@ -436,6 +436,11 @@ def hdf5_logs():
         f["t"], f["e2"], f["position"] = t(), np.zeros((N, 3)), pos
     case("logs/matrix_e2.h5", "log", "hdf5: layout", "e2 a matrix of three columns",
          "is a matrix of 3 columns")
+    with h5py.File(d / "text_time.h5", "w") as f:   # ignored, the log was taken at 1 kHz
+        f["t"] = np.array([f"{k / 500:.4f}".encode() for k in range(N)])
+        f["e2"], f["position"] = e2, pos
+    case("logs/text_time.h5", "log", "hdf5: time", "the time dataset holds text (sampled at 500 Hz)",
+         "column 't' (time) holds text")
     with h5py.File(d / "bool_e2.h5", "w") as f:
         f["t"], f["e2"], f["position"] = t(), e2 > 0, pos
     case("logs/bool_e2.h5", "log", "hdf5: values", "e2 is a boolean dataset", "holds true/false")

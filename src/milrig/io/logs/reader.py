@@ -335,6 +335,12 @@ class _Reading:
             pass
         elif "z" in self.columns or "x" in self.columns:
             del found["e2"]  # z and x were mapped: e2 is computed from them
+        if "time" not in found and not self.src.times:   # a time column unusable: not ignored
+            folded = {_fold(n): n for n in self.src.skipped}
+            for name in DEFAULT_NAMES["time"]:
+                if name in self.src.skipped or _fold(name) in folded:
+                    raise LogError(self._unusable("time", name if name in self.src.skipped
+                                                  else folded[_fold(name)]))
         for role in self.need:
             if role == "e2" and "e2" not in found and "z" in found and "x" in found:
                 continue
