@@ -157,6 +157,8 @@ KINDS = [
     (["compare", "--kinds", "", "--seeds", "1", "--vary", "none"], "names no compensator"),
     (["compare", "--kinds", "none,complete,none", "--seeds", "1", "--vary", "none"], "'none' given twice"),
     (["faults", "--kinds", " , ", "--seeds", "1"], "--kinds"),
+    (["faults", "--seeds", "100000"], "10,800,000 runs"),
+    (["reproduce", "all", "--seeds", "100000"], "4,400,000 runs"),
 ]
 
 

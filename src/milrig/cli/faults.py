@@ -59,6 +59,11 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     for n in names or ():
         if n not in fx.kinds():
             raise fx.FaultsError(f"--kinds: {n!r} is not one of {', '.join(fx.kinds())}")
+    from ..experiments.sweep import check_run_count
+
+    n_kinds = len(names or fx.kinds())   # three runs a case: faulty, no compensation, no fault
+    check_run_count(3 * len(fx.FAULTS) * n_kinds * seeds,
+                    f"--seeds {seeds} x {n_kinds} compensators x {len(fx.FAULTS)} faults x 3")
     with outputs.staged(out, "milrig faults") as stage:
         with progress("injecting faults", "runs") as update:
             rows = fx.run(cfg, kind_names=names, seeds=seeds, workers=workers, progress=update)

@@ -68,6 +68,12 @@ def reproduce(what: Annotated[str, typer.Argument(
         fail(f"reproduce: unknown experiment {what!r} "
              f"(expected all, {', '.join(paper.WHAT + EXTRA)})")
     cfg = load_config(config, set_)
+    if seeds is not None and what not in EXTRA:
+        from ..experiments.sweep import check_run_count
+
+        chosen = paper.WHAT if what == "all" else (what,)
+        check_run_count(seeds * sum(len(paper.jobs(w)) for w in chosen),
+                        f"--seeds {seeds} x the runs of reproduce {what}")
     summary = None
     if robustness is not None:
         from ..experiments import robustness as rb
