@@ -23,6 +23,7 @@ one line on stderr and exit status 2.
 from __future__ import annotations
 
 import dataclasses
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -290,6 +291,11 @@ def _parse_override(text: str) -> tuple[str, Any]:
     if "=" not in text:
         raise ConfigError(f"--set {text!r}: expected section.key=value")
     path, raw = (part.strip() for part in text.split("=", 1))
+    if not path:
+        raise ConfigError(f"--set {text!r}: no key before '=' (expected section.key=value)")
+    if path in SECTIONS:
+        raise ConfigError(f"--set {text!r}: {path} is a table, not a key; set its keys one by "
+                          f"one (--set {path}.KEY=VALUE)")
     if canonical(path) not in _BY_PATH:
         raise ConfigError(f"{path}: unknown key")
     return path, parse_value(raw)
@@ -326,6 +332,8 @@ def _check_consistency(c) -> None:
         raise ConfigError("model.damper_velocity: a table needs at least two points")
     if any(b <= a for a, b in zip(dv, dv[1:], strict=False)):
         raise ConfigError("model.damper_velocity: must be strictly increasing")
+    if c.scenario.kind == "road":
+        _check_model_stable(c)
     if c.faults.repeat > 0.0 and c.faults.duration >= c.faults.repeat:
         raise ConfigError("faults.duration: must be shorter than faults.repeat")
     if c.sim.warmup >= c.sim.duration:
@@ -334,6 +342,33 @@ def _check_consistency(c) -> None:
         raise ConfigError(f"sim.duration: {c.sim.duration:g} s is fewer than 2 samples at "
                           f"sim.rate = {c.sim.rate:g} Hz")
     _compensators.check(c.compensator, c.sim.rate)
+
+
+def _check_model_stable(c) -> None:
+    """The emulated sprung mass on its spring and damper, stepped once per control sample with
+    the force held (models/structure.py), must not blow up: its update matrix may grow a
+    disturbance by at most 2x per second (an undamped spring grows a little: 1.0035x at the
+    default 25 kg, 350 N/m, 1 kHz). A mass too light, a spring too stiff or a damper too hard
+    for sim.rate gave a non-finite RMS(e1)."""
+    import math
+
+    T, m, k = 1.0 / c.sim.rate, c.model.mass, c.model.stiffness
+    dv, df = c.model.damper_velocity, c.model.damper_force
+    damping = max((abs((f1 - f0) / (v1 - v0)) for v0, v1, f0, f1
+                   in zip(dv, dv[1:], df, df[1:], strict=False)), default=0.0) if dv \
+        else c.model.damping
+    a, b = 1.0 - k * T * T / (2 * m), T - damping * T * T / (2 * m)
+    cc, d = -k * T / m, 1.0 - damping * T / m
+    tr, det = a + d, a * d - b * cc
+    disc = tr * tr / 4.0 - det
+    rho = (abs(tr / 2.0) + math.sqrt(disc)) if disc >= 0.0 else math.sqrt(max(det, 0.0))
+    per_second = math.exp(min(c.sim.rate * math.log(max(rho, 1e-300)), 700.0))
+    if per_second > 2.0:
+        raise ConfigError(
+            f"model.mass: {m:g} kg on model.stiffness = {k:g} N/m and a damping of {damping:g} "
+            f"N s/m is numerically unstable at sim.rate = {c.sim.rate:g} Hz (the emulated "
+            f"suspension grows {per_second:.3g}x per second); raise model.mass or sim.rate, or "
+            "lower model.stiffness or the damping")
 
 
 def _build_section(section: str, values: dict[str, Any]):
@@ -411,7 +446,7 @@ def resolve(path: str | Path) -> Path:
     """``path`` itself, or - if there is no such file and it is a bare name - the preset of that
     name (``paper`` or ``paper.toml``), so presets load from any folder."""
     p = Path(path)
-    if p.exists() or p.parent != Path("."):
+    if os.path.exists(p) or p.parent != Path("."):  # False for a name too long, too
         return p
     return presets().get(p.stem if p.suffix == ".toml" else p.name, p)
 
@@ -435,34 +470,74 @@ def load(path: str | Path | list | tuple | None = None,
     return build(values)
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """A TOML file as a dict; ConfigError naming the file if it cannot be read or parsed."""
+MAX_TOML_BYTES = 16 << 20   # a config or sweep spec is a few kB; more is not one
+
+
+def read_text(path: str | Path, what: str = "config") -> str:
+    """The UTF-8 text of a config (or sweep spec) file; ConfigError naming the file if it is a
+    folder, not a regular file (a FIFO, a device), empty, too large, unreadable or not UTF-8."""
+    import stat
+
     p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"{p}: is a folder, not a config file")
     try:
-        text = p.read_text(encoding="utf-8")
+        if os.path.isdir(p):
+            raise ConfigError(f"{p}: is a folder, not a {what} file")
+        # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            st = os.fstat(fh.fileno())
+            if not stat.S_ISREG(st.st_mode):
+                raise ConfigError(f"{p}: is not a regular file (a pipe or a device), not a "
+                                  f"{what} file")
+            if st.st_size > MAX_TOML_BYTES:
+                raise ConfigError(f"{p}: {st.st_size:,} bytes, too large for a {what} file "
+                                  f"(at most {MAX_TOML_BYTES >> 20} MiB)")
+            raw = fh.read(MAX_TOML_BYTES + 1)
+        from .io import outputs
+
+        outputs.note_input(p)   # no command's outputs may remove or replace it
     except OSError as exc:
         hint = ""
-        if isinstance(exc, FileNotFoundError):
+        if isinstance(exc, FileNotFoundError) and what == "config":
             names = sorted(presets())
             hint = f"; presets by name: {', '.join(names)}" if names else ""
-        raise ConfigError(f"{p}: cannot read config ({exc.strerror or exc}{hint})") from None
+        raise ConfigError(f"{p}: cannot read {what} ({exc.strerror or exc}{hint})") from None
+    if len(raw) > MAX_TOML_BYTES:
+        raise ConfigError(f"{p}: too large for a {what} file (at most {MAX_TOML_BYTES >> 20} MiB)")
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML (not UTF-8 text: byte {exc.start})") from None
+    if not text.strip():
+        raise ConfigError(f"{p}: is empty, not a {what} (for the defaults, give no --config)"
+                          if what == "config" else f"{p}: is empty, not a {what}")
+    return text
+
+
+def parse_toml(text: str, origin: str, what: str = "not valid TOML") -> dict[str, Any]:
+    """TOML text as a dict; ConfigError ``origin: what (why)`` if it is not TOML (or nests too
+    deeply, or holds an integer of thousands of digits, which Python refuses to convert)."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+        why = str(exc)
+    except RecursionError:
+        why = "arrays or tables nested too deeply"
+    except ValueError as exc:   # e.g. an integer beyond Python's 4300-digit conversion limit
+        why = ("an integer of thousands of digits" if "digits" in str(exc)
+               else " ".join(str(exc).split())[:120])
+    raise ConfigError(f"{origin}: {what} ({why})")
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML file as a dict; ConfigError naming the file if it cannot be read or parsed."""
+    return parse_toml(read_text(path), str(Path(path)))
 
 
 def from_toml_text(text: str, origin: str) -> Any:
     """A config from TOML text (e.g. embedded in a trace file); errors name ``origin``."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin}: embedded config is not valid TOML ({exc})") from None
-    return build(flatten_toml(doc, origin))
+    return build(flatten_toml(parse_toml(text, origin, "embedded config is not valid TOML"),
+                              origin))
 
 
 def apply_overrides(cfg, overrides: list[str] | tuple[str, ...]) -> Any:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import re
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -35,8 +36,56 @@ Examples:
   milrig config --doc
 """
 
+
+# click's exceptions, from the click that typer uses (its own copy since typer 0.22)
+_UsageError = typer.BadParameter.__mro__[1]
+_ClickException = _UsageError.__mro__[1]
+_NoArgsIsHelp = getattr(sys.modules[_UsageError.__module__], "NoArgsIsHelpError", ())
+
+
+class UsageLine(_ClickException):
+    """A bad option or argument (click's usage error) as one line: ``milrig: error: ...``."""
+
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        _print_error(self.message)
+
+
+def _usage_line(exc) -> UsageLine:
+    names, ctx = [], exc.ctx
+    while ctx is not None and ctx.parent is not None:   # the command's path, less "milrig"
+        names.append(ctx.info_name or "")
+        ctx = ctx.parent
+    where = " ".join(reversed(names))
+    text = " ".join(exc.format_message().split())
+    return UsageLine(f"{where}: {text}" if where else text)
+
+
+class Group(typer.core.TyperGroup):
+    """A command group whose usage errors (an unknown option, a value out of its range, a
+    missing argument) are one line on stderr and exit status 2, like every user's mistake;
+    ``milrig`` alone still prints the help."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except _NoArgsIsHelp:
+            raise
+        except _UsageError as exc:
+            raise _usage_line(exc) from None
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except _NoArgsIsHelp:
+            raise
+        except _UsageError as exc:
+            raise _usage_line(exc) from None
+
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None, help=HELP,
-                  context_settings={"max_content_width": 100})
+                  context_settings={"max_content_width": 100}, cls=Group)
 
 
 class _Stderr:
@@ -77,9 +126,19 @@ JsonOpt = Annotated[bool, typer.Option("--json", metavar="",
                                        help="Print one JSON object (raw numbers, SI units).")]
 
 
-def out_option(what: str, default_help: str = "") -> typer.models.OptionInfo:
-    """The ``--out DIR`` option of a command that writes a folder."""
-    return typer.Option("--out", "-o", metavar="DIR", help=what + default_help)
+def output_path(text) -> Path:
+    """The value of an ``--out`` option; an empty one is refused (it would be ``.``: the
+    current folder, whose files a command's outputs replace)."""
+    if not str(text).strip():
+        raise typer.BadParameter("an empty path")
+    return Path(text)
+
+
+def out_option(what: str, default_help: str = "", metavar: str = "DIR") -> typer.models.OptionInfo:
+    """The ``--out DIR`` option of a command that writes a folder (or, ``metavar="FILE"``, a
+    file)."""
+    return typer.Option("--out", "-o", metavar=metavar, help=what + default_help,
+                        parser=output_path)
 
 
 def flag(name: str, help: str) -> typer.models.OptionInfo:
@@ -87,8 +146,26 @@ def flag(name: str, help: str) -> typer.models.OptionInfo:
     return typer.Option(name, metavar="", help=help)
 
 
+MAX_SEEDS = 100_000   # --seeds: more is no study a machine finishes (and would fill its memory)
+WORKERS_PER_CORE = 4   # --workers: more local processes than this per core is no speed-up
+
+
+def _workers(value: int | None) -> int | None:
+    """--workers: at most :data:`WORKERS_PER_CORE` per core (each is a process of its own:
+    ``--workers 1000`` forked a thousand)."""
+    if value is None:
+        return None
+    from ..sim.batch import available_cores
+
+    most = WORKERS_PER_CORE * available_cores()
+    if value > most:
+        raise typer.BadParameter(f"{value} workers on {available_cores()} cores; at most {most}")
+    return value
+
+
 WorkersOpt = Annotated[int | None, typer.Option(
-    "--workers", min=1, metavar="N", help="Parallel runs (default: all cores).")]
+    "--workers", min=1, metavar="N", callback=_workers,
+    help="Parallel runs (default: all cores).")]
 SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", metavar="tcp://HOST:PORT",
     help="Run on this Dask cluster instead of local processes.")]
@@ -149,9 +226,28 @@ def _argument_name(p) -> str:
     return p.metavar or (p.name or "").upper()
 
 
+_BREAKS = re.compile(r"[\x00-\x1f\x7f\x85\u2028\u2029]")
+MAX_LINE = 5000
+
+
+def one_line(message: str) -> str:
+    """``message`` as one line of at most about :data:`MAX_LINE` characters: a control character
+    (a newline in a key, a column or a path) is shown escaped, and the middle of a longer text
+    (a 100 000-character key) is cut, keeping what it names first and why last."""
+    text = _BREAKS.sub(lambda m: repr(m.group())[1:-1], str(message))
+    if len(text) > MAX_LINE:
+        text = text[: MAX_LINE - 1000] + " [...] " + text[-900:]
+    return text
+
+
+def _print_error(message: str) -> None:
+    err.print(f"milrig: error: {one_line(message)}", highlight=False, markup=False,
+              soft_wrap=True)
+
+
 def fail(message: str, code: int = 2) -> None:
     """Print ``milrig: error: message`` on stderr and exit with ``code``."""
-    err.print(f"milrig: error: {message}", highlight=False, markup=False, soft_wrap=True)
+    _print_error(message)
     raise typer.Exit(code)
 
 
@@ -161,6 +257,9 @@ def command(*args, **kwargs):
     def register(fn):
         @functools.wraps(fn)
         def guarded(*a, **k):
+            from ..io import outputs
+
+            outputs.forget_inputs()   # those of an earlier command in this process
             try:
                 return fn(*a, **k)
             except UserError as exc:
@@ -169,6 +268,20 @@ def command(*args, **kwargs):
         return app.command(*args, cls=Command, **kwargs)(guarded)
 
     return register
+
+
+def kind_list(text: str | None, option: str = "--kinds") -> list[str] | None:
+    """The names of a ``--kinds a,b,...`` option (None: not given, the default); a UserError if
+    it names none (``--kinds ,``) or one twice."""
+    if text is None:
+        return None
+    names = [k.strip() for k in text.split(",") if k.strip()]
+    if not names:
+        raise UserError(f"{option} {text!r}: names no compensator (e.g. {option} none,complete)")
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:
+        raise UserError(f"{option} {text!r}: {twice!r} given twice")
+    return names
 
 
 def load_config(config: list[Path] | Path | None, sets: list[str] | None):

@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from ..errors import UserError
-from .common import Command, ConfigOpt, JsonOpt, SetOpt, app, busy, err, fail, load_config
+from .common import Command, ConfigOpt, Group, JsonOpt, SetOpt, app, busy, err, fail, load_config, out_option
 
 EXPORT_HELP = """The compensator of a config, for a real-time target or a co-simulation.
 
@@ -24,7 +24,7 @@ Examples:
   milrig export c --config my_rig.toml --out comp_c/
   milrig export fmu --set compensator.kind=complete --out comp.fmu
 """
-export_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help=EXPORT_HELP)
+export_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help=EXPORT_HELP, cls=Group)
 app.add_typer(export_app, name="export")
 
 
@@ -34,6 +34,9 @@ def _command(name: str):
     def register(fn):
         @functools.wraps(fn)
         def guarded(*a, **k):
+            from ..io import outputs
+
+            outputs.forget_inputs()   # those of an earlier command in this process
             try:
                 return fn(*a, **k)
             except UserError as exc:
@@ -45,8 +48,7 @@ def _command(name: str):
 
 
 @_command("c")
-def export_c(out: Annotated[Path, typer.Option(
-                 "--out", "-o", metavar="DIR", help="Folder for the C sources (required).")],
+def export_c(out: Annotated[Path, out_option("Folder for the C sources (required).")],
              config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False) -> None:
     """C99 sources of the compensator, its parameters and an example loop.
 
@@ -75,9 +77,8 @@ def export_c(out: Annotated[Path, typer.Option(
 
 
 @_command("fmu")
-def export_fmu(out: Annotated[Path, typer.Option(
-                   "--out", "-o", metavar="FILE", help="The FMU file to write, NAME.fmu "
-                                                       "(required).")],
+def export_fmu(out: Annotated[Path, out_option("The FMU file to write, NAME.fmu (required).",
+                                              metavar="FILE")],
                config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
                fmi_version: Annotated[str, typer.Option(
                    "--fmi-version", metavar="VERSION",

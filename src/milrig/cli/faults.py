@@ -9,12 +9,14 @@ from typing import Annotated
 import typer
 
 from .common import (
+    MAX_SEEDS,
     ConfigOpt,
     SetOpt,
     WorkersOpt,
     busy,
     command,
     err,
+    kind_list,
     load_config,
     out_option,
     progress,
@@ -26,7 +28,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
            kinds: Annotated[str | None, typer.Option(
                "--kinds", metavar="KIND,KIND,...", help="Compensators to test (default: every "
                "kind and complete-2step).")] = None,
-           seeds: Annotated[int, typer.Option("--seeds", min=1, metavar="N",
+           seeds: Annotated[int, typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
                                               help="Seeds per case, from sim.seed on.")] = 3,
            start: Annotated[float, typer.Option("--start", metavar="SECONDS",
                                                 help="When the first fault begins.")] = 5.0,
@@ -64,10 +66,15 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     cfg = load_config(config, set_)
     schedule = fx.Schedule(start, every, duration)
     fx.check_schedule(schedule, cfg)
-    names = None if kinds is None else [k.strip() for k in kinds.split(",") if k.strip()]
+    names = kind_list(kinds)
     for n in names or ():
         if n not in fx.kinds():
             raise fx.FaultsError(f"--kinds: {n!r} is not one of {', '.join(fx.kinds())}")
+    from ..experiments.sweep import check_run_count
+
+    n_kinds = len(names or fx.kinds())   # three runs a case: faulty, no compensation, no fault
+    check_run_count(3 * len(fx.FAULTS) * n_kinds * seeds,
+                    f"--seeds {seeds} x {n_kinds} compensators x {len(fx.FAULTS)} faults x 3")
     with outputs.staged(out, "milrig faults") as stage:
         with progress("injecting faults", "runs") as update:
             rows = fx.run(cfg, kind_names=names, seeds=seeds, workers=workers, progress=update,

@@ -8,7 +8,18 @@ from typing import Annotated
 
 import typer
 
-from .common import ConfigOpt, SetOpt, WorkersOpt, command, err, fail, load_config, out_option, progress
+from .common import (
+    MAX_SEEDS,
+    ConfigOpt,
+    SetOpt,
+    WorkersOpt,
+    command,
+    err,
+    fail,
+    load_config,
+    out_option,
+    progress,
+)
 
 EXTRA = ("robustness", "convergence")
 
@@ -24,7 +35,7 @@ def reproduce(what: Annotated[str, typer.Argument(
               out: Annotated[Path, out_option("Report folder.")] = Path("out"),
               workers: WorkersOpt = None,
               seeds: Annotated[int | None, typer.Option(
-                  "--seeds", min=1, metavar="N", help="Seeds 0..N-1 (default: 10; robustness: "
+                  "--seeds", min=1, max=MAX_SEEDS, metavar="N", help="Seeds 0..N-1 (default: 10; robustness: "
                                                       "2 per grid point).")] = None,
               robustness: Annotated[Path | None, typer.Option(
                   "--robustness", metavar="FILE",
@@ -57,6 +68,12 @@ def reproduce(what: Annotated[str, typer.Argument(
         fail(f"reproduce: unknown experiment {what!r} "
              f"(expected all, {', '.join(paper.WHAT + EXTRA)})")
     cfg = load_config(config, set_)
+    if seeds is not None and what not in EXTRA:
+        from ..experiments.sweep import check_run_count
+
+        chosen = paper.WHAT if what == "all" else (what,)
+        check_run_count(seeds * sum(len(paper.jobs(w)) for w in chosen),
+                        f"--seeds {seeds} x the runs of reproduce {what}")
     summary = None
     if robustness is not None:
         from ..experiments import robustness as rb

@@ -48,7 +48,6 @@ import os
 import pickle
 import threading
 import time
-import tomllib
 from array import array
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -70,6 +69,16 @@ INFLIGHT = 2         # tasks in flight per worker slot
 WARM_UP = ("sim.duration=0.05", "sim.warmup=0.0")   # the tiny run that loads the kernels
 CONNECT_TIMEOUT = 10.0   # s to reach a Dask scheduler
 WORKER_TIMEOUT = 30.0    # s to wait for the cluster's first worker
+
+
+MAX_RUNS = 1_000_000   # runs of one sweep or compare: each is validated (~1 ms) before any runs
+
+
+def check_run_count(runs: int, what: str) -> None:
+    """SweepError if ``runs`` is more than :data:`MAX_RUNS` (``what`` names the culprit)."""
+    if runs > MAX_RUNS:
+        raise SweepError(f"{what}: {runs:,} runs, more than the {MAX_RUNS:,} one command makes; "
+                         "split the study")
 
 
 class SweepError(UserError):
@@ -140,8 +149,14 @@ def _check_distribution(key: str, d: Mapping, where: str) -> dict:
     if kind == "integers":
         if not all(isinstance(v, int) and not isinstance(v, bool) for v in (a, b)) or a > b:
             raise SweepError(f"{where} {key}: integers needs integer low <= high, got {a!r}, {b!r}")
+        if not all(-2**63 <= v < 2**63 for v in (a, b)):
+            raise SweepError(f"{where} {key}: integers needs bounds within 64-bit integers, got "
+                             f"{a!r}, {b!r}")
     elif not (_is_number(a) and _is_number(b)):
         raise SweepError(f"{where} {key}: {kind} needs finite numbers, got {a!r}, {b!r}")
+    elif kind == "uniform" and not math.isfinite(b - a):
+        raise SweepError(f"{where} {key}: uniform needs high - low to be a finite number, got "
+                         f"{a!r}, {b!r}")
     elif kind == "normal" and b < 0:
         raise SweepError(f"{where} {key}: normal std must be >= 0, got {b!r}")
     elif kind != "normal" and not a <= b:
@@ -157,6 +172,7 @@ def _seeds(value: Any, origin: str) -> tuple[int, ...] | None:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise SweepError(f"{origin}: seeds: a count must be >= 1, got {value}")
+        check_run_count(value, f"{origin}: seeds = {value}")
         return tuple(range(value))
     if (isinstance(value, list) and value
             and all(isinstance(s, int) and not isinstance(s, bool) for s in value)):
@@ -305,7 +321,7 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
         base = config_mod.load()
     elif isinstance(base, str | Path):
         p = Path(base)
-        if not p.is_absolute() and root is not None and (Path(root) / p).exists():
+        if not p.is_absolute() and root is not None and os.path.exists(Path(root) / p):
             p = Path(root) / p
         else:
             p = config_mod.resolve(p)   # a config preset by name (paper)
@@ -339,6 +355,7 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
     if rnd:
         if not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
             raise SweepError(f"{origin}: [random] samples: expected a count >= 1, got {samples!r}")
+        check_run_count(samples, f"{origin}: [random] samples = {samples}")
     elif samples is not None:
         raise SweepError(f"{origin}: [random] samples: given, but no key to draw")
     if not (isinstance(rseed, int) and not isinstance(rseed, bool) and rseed >= 0):
@@ -348,11 +365,24 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
         both = [k for k in a if k in b]
         if both:
             raise SweepError(f"{origin}: {both[0]}: given in both {na} and {nb}")
+    seen: dict[str, tuple[str, str]] = {}   # one key by its short and its full name
+    for name, table in tables.items():
+        for k in table:
+            full = config_mod.canonical(k)
+            if full in seen and seen[full][1] != k:
+                where = name if seen[full][0] == name else f"{seen[full][0]} and {name}"
+                raise SweepError(f"{origin}: {seen[full][1]} and {k} are one key ({full}), "
+                                 f"given twice in {where}")
+            seen.setdefault(full, (name, k))
     for name, table in tables.items():
         if SEED_KEY in table:
             raise SweepError(f"{origin}: {name} {SEED_KEY}: give seeds with the top-level "
                              "'seeds' entry")
     seeds = _seeds(doc.get("seeds"), origin) or (base.sim.seed,)
+    runs = math.prod(len(v) for v in grid.values()) * max(samples or 0, 1) * len(seeds)
+    check_run_count(runs, f"{origin}: " + " x ".join(
+        [f"{len(seeds)} seeds"] + [f"{len(v)} values of [grid] {k}" for k, v in grid.items()]
+        + ([f"{samples} [random] samples"] if samples else [])))
     return Spec(base=base, seeds=seeds, fixed=tuple(fixed.items()),
                 grid=tuple((k, tuple(v)) for k, v in grid.items()), random=tuple(rnd.items()),
                 samples=samples or 0, random_seed=rseed, origin=origin, base_source=source)
@@ -373,18 +403,12 @@ def load(path: str | Path) -> Spec:
     """Read and parse a TOML sweep spec: a file, or a shipped spec by name (:func:`examples`).
     A relative ``base`` is relative to the spec's folder, else a config preset by name."""
     p = Path(path)
-    if not p.exists() and p.parent == Path("."):
+    if not os.path.exists(p) and p.parent == Path("."):
         p = examples().get(p.stem if p.suffix == ".toml" else p.name, p)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepError(f"{p}: cannot read sweep spec ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise SweepError(f"{p}: not valid TOML (not UTF-8 text: byte {exc.start})") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{p}: not valid TOML ({exc})") from None
+        doc = config_mod.parse_toml(config_mod.read_text(p, "sweep spec"), str(p))
+    except config_mod.ConfigError as exc:
+        raise SweepError(str(exc)) from None
     return parse(doc, str(p), p.parent)
 
 
@@ -736,7 +760,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
         pickle.dumps(job)   # a job goes to the workers by reference: module-level functions only
     spec.config(0)                      # a typo stops here, before any process starts
     parts = None if out is None else Path(out) / results.PARTS_DIR
-    finished = results.finished_ids(parts) if parts is not None and parts.is_dir() else set()
+    finished = results.finished_ids(parts) if parts is not None and os.path.isdir(parts) else set()
     with contextlib.ExitStack() as stack:
         pools = []
 

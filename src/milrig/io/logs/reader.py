@@ -32,7 +32,9 @@ unit or row.
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +57,7 @@ RATE_TOLERANCE = 0.05     # a log's mean rate may differ this much (relative) fr
 MAX_GAP = 0.1             # s: longer gaps in the timestamps are not interpolated over
 GRID_TOLERANCE = 1e-4     # timestamps this close to the grid (fraction of a sample) are on it
 MIN_SAMPLES = 10
+PLAUSIBLE = 1e12          # SI: a larger force, stroke, voltage or current is no measurement
 NAMES_SHOWN = 12
 
 MAGIC = {b"PAR1": "Parquet", b"ARROW1": "Arrow", b"TDSm": "TDMS"}
@@ -134,11 +137,17 @@ def _factor(unit: str, role: str) -> float | None:
 
 def detect(path: Path) -> str:
     """The format of the file at ``path`` (see :data:`EXTENSIONS` for the names)."""
-    if path.is_dir():
+    if os.path.isdir(path):
         raise LogError("is a directory, not a log file")
-    try:
-        with open(path, "rb") as fh:
+    try:  # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
+        with os.fdopen(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise LogError("is not a regular file (a pipe or a device): save the log to a "
+                               "file first")
             head = fh.read(4096)
+        from .. import outputs
+
+        outputs.note_input(path)   # no command's outputs may remove or replace it
     except FileNotFoundError:
         raise LogError("no such file") from None
     except OSError as exc:
@@ -217,6 +226,9 @@ def read_log(path: str | Path, columns: dict[str, str] | None = None,
     the roles that must be there (``"e2"`` is there when z and x are); ``rate_name`` names the
     rate in messages.
     """
+    if rate is not None and not (isinstance(rate, int | float) and not isinstance(rate, bool)
+                                 and math.isfinite(rate) and rate > 0):
+        raise LogError(f"{rate_name} = {rate!r}: a control rate must be a positive number of Hz")
     columns = dict(columns or {})
     units = dict(units or {})
     parse_pairs([f"{k}={v}" for k, v in columns.items()], "--column")
@@ -238,6 +250,7 @@ class _Reading:
     # -- names -----------------------------------------------------------------------------
     def run(self) -> Log:
         fmt = detect(self.path)
+        _check_fits(self.path, fmt)
         src = _source(self.path, fmt)
         self.src = src
         if src.flat:
@@ -251,10 +264,18 @@ class _Reading:
         return self._assemble(src, fmt, found)
 
     def _index(self) -> None:
+        self.conflicts: dict[int, str] = {}   # id(column) -> its name's and stated units differ
         for c in self.src.columns:  # "position [mm]": found as "position", in mm
             m = _UNIT_IN_NAME.match(c.name)
             if m and units_mod.dimension(units_mod.clean(m.group(2)) or "") is not None:
                 c.aliases = (*c.aliases, m.group(1))
+                stated, named = units_mod.clean(c.unit), units_mod.clean(m.group(2))
+                dim = units_mod.dimension(named)
+                if stated is not None and stated != named and (
+                        units_mod.dimension(stated) != dim
+                        or units_mod.factor(stated, dim) != units_mod.factor(named, dim)):
+                    self.conflicts[id(c)] = (f"its name says {m.group(2)!r}, the file states "
+                                             f"{c.unit!r}")
                 c.unit = c.unit or m.group(2)
         self.exact: dict[str, list[int]] = {}
         self.folded: dict[str, list[int]] = {}
@@ -285,6 +306,8 @@ class _Reading:
         found: dict[str, Column] = {}
         for role, name in self.columns.items():
             hits = self._find(name)
+            if not hits and name in self.src.skipped:
+                raise LogError(self._unusable(role, name))
             if not hits:
                 raise LogError(f"no column {name!r} for {role} (--column {role}={name}); "
                                f"columns: {self._names()}")
@@ -302,10 +325,22 @@ class _Reading:
                 if len(hits) > 1:
                     self.ambiguous[role] = self._ambiguity(role, name, hits)
                     break
+        by_column: dict[int, str] = {}
+        for role, col in found.items():   # e.g. --column e2=position: one signal in two roles
+            other = by_column.setdefault(id(col), role)
+            if other != role and (other in self.columns or role in self.columns):
+                raise LogError(f"column {col.name!r} is mapped to both {other} and {role}; "
+                               f"pass --column {role}=NAME of another column")
         if "e2" in self.columns or "e2" not in found:
             pass
         elif "z" in self.columns or "x" in self.columns:
             del found["e2"]  # z and x were mapped: e2 is computed from them
+        if "time" not in found and not self.src.times:   # a time column unusable: not ignored
+            folded = {_fold(n): n for n in self.src.skipped}
+            for name in DEFAULT_NAMES["time"]:
+                if name in self.src.skipped or _fold(name) in folded:
+                    raise LogError(self._unusable("time", name if name in self.src.skipped
+                                                  else folded[_fold(name)]))
         for role in self.need:
             if role == "e2" and "e2" not in found and "z" in found and "x" in found:
                 continue
@@ -317,9 +352,21 @@ class _Reading:
                     raise LogError(self._missing(r, found))
         return found
 
+    def _unusable(self, role: str, name: str) -> str:
+        return (f"column {name!r} ({role}) holds {self.src.skipped[name]}, not real numbers; "
+                f"pass --column {role}=NAME of a numeric one")
+
     def _missing(self, role: str, found: dict) -> str:
         if role in self.ambiguous:
             return self.ambiguous[role]
+        folded = {_fold(n): n for n in self.src.skipped}
+        for name in DEFAULT_NAMES[role]:   # the role's column is there, but holds no numbers
+            if name in self.src.skipped or _fold(name) in folded:
+                return self._unusable(role, name if name in self.src.skipped else folded[_fold(name)])
+            parts = [c.name for c in self.src.columns if c.name.startswith(f"{name}:")]
+            if parts:   # a matrix: NAME:1, NAME:2, ...
+                return (f"{name!r} ({role}) is a matrix of {len(parts)} columns ({parts[0]}, ...), "
+                        f"not one signal; pass --column {role}={parts[0]} (or another)")
         looked = " or ".join(repr(n) for n in DEFAULT_NAMES[role])
         extra = ""
         if role == "e2":
@@ -334,6 +381,9 @@ class _Reading:
     def _unit(self, role: str, col: Column) -> tuple[float, str]:
         if role in self.units:
             return self.factors[role], self.units[role]
+        if id(col) in self.conflicts:
+            raise LogError(f"column {col.name!r} ({role}): {self.conflicts[id(col)]}; pass "
+                           f"--units {role}=UNIT")
         stated = units_mod.clean(col.unit)
         if stated is None:
             return 1.0, units_mod.SI[DIMENSION[role]]
@@ -348,8 +398,12 @@ class _Reading:
         """``col`` as float64; LogError for text cells or date-times."""
         v = col.values
         kind = v.dtype.kind
-        if kind in "fiub":
-            return v.astype(np.float64, copy=False) if kind != "f" else v
+        if kind == "b":
+            raise LogError(f"column {col.name!r} ({what}) holds true/false values, not numbers")
+        if kind in "fiu":
+            return v.astype(np.float64, copy=False) if v.dtype != np.float64 else v
+        if kind == "c":
+            raise LogError(f"column {col.name!r} ({what}) holds complex numbers, not real ones")
         if kind in "Mm":
             raise LogError(f"column {col.name!r} ({what}) holds date-times, not numbers")
         if kind in "OUS":
@@ -397,9 +451,22 @@ class _Reading:
             c = found[r]
             f, u = self._unit(r, c)
             v = self._numbers(c, r, row)
-            if np.all(np.isnan(v)):
-                raise LogError(f"column {c.name!r} ({r}) holds no number (all NaN or empty)")
-            values[r] = v * f if f != 1.0 else v
+            with np.errstate(over="ignore", invalid="ignore"):
+                v = v * f if f != 1.0 else v
+                finite = np.isfinite(v)
+                if not finite.any():
+                    raise LogError(f"column {c.name!r} ({r}) holds no number (all NaN, infinite "
+                                   "or empty)")
+                big = finite & (np.abs(v) > PLAUSIBLE)
+            if big.any():
+                i = int(np.argmax(big))
+                raise LogError(f"column {c.name!r} ({r}): {row(i)} holds {v[i] / f:.6g} {u}, not "
+                               f"a plausible {DIMENSION[r]} (beyond {PLAUSIBLE:g} "
+                               f"{units_mod.SI[DIMENSION[r]]}): a marker of a missing sample? "
+                               "Leave it empty or write NaN")
+            if not finite.all():   # infinite: a missing sample, as NaN (the warning counts them)
+                v = np.where(finite, v, np.nan)
+            values[r] = v
             used_units[r] = u
         sources = {r: found[r].name for r in roles}
         extras = self._extras(src, found, primary, row)
@@ -434,6 +501,9 @@ class _Reading:
             return 1.0, None
         if "time" in self.units:
             return self.factors["time"], self.units["time"]
+        if id(tb) in getattr(self, "conflicts", {}):
+            raise LogError(f"time column {tb.name!r}: {self.conflicts[id(tb)]}; pass "
+                           "--units time=UNIT")
         stated = units_mod.clean(tb.unit)
         if stated is None:
             return 1.0, "s"
@@ -462,7 +532,9 @@ class _Reading:
                 else float(v[0] / np.timedelta64(1, "s"))
             s = ns / 1e9
             resolution = 1e-9 * max(1, _unit_ns(v.dtype))
-        elif kind in "fiub":
+        elif kind == "b":
+            raise LogError(f"time column {tb.name!r} holds true/false values, not times")
+        elif kind in "fiu":
             f, _ = self._time_unit(tb)
             raw = v.astype(np.float64)
             bad = ~np.isfinite(raw)
@@ -536,7 +608,9 @@ class _Reading:
 
     def _rate_message(self, name: str, period: float, rate: float) -> str:
         r = period * rate
-        hint = f"set the control rate to the log's: --set {self.rate_name}={1.0 / period:.6g}"
+        hint = (f"set the control rate to the log's: --set {self.rate_name}={1.0 / period:.6g}"
+                if not self.rate_name.startswith("-") else
+                f"give the log's rate: {self.rate_name} {1.0 / period:.6g}")
         if 300 < r < 3000:
             hint = "is the time in ms? pass --units time=ms"
         elif 3e5 < r < 3e6:
@@ -577,8 +651,8 @@ class _Reading:
             i = int(np.argmax(bad))
             where = row(i) if row is not None else f"{t[i]:.6g} s"
             self.warnings.append(f"{self.path}: {name!r} ({role}): {int(bad.sum())} of {v.size} "
-                                 f"samples are NaN (the first at {where}); the compensator "
-                                 "holds its output there")
+                                 f"samples are NaN or infinite (the first at {where}); the "
+                                 "compensator holds its output there")
 
     def _extras(self, src: Source, found, primary, row) -> dict[str, np.ndarray]:
         if primary is None:
@@ -612,6 +686,24 @@ class _Reading:
 
 
 # --- helpers ----------------------------------------------------------------------------------
+
+# bytes of memory while reading, per byte of the file: text is held as bytes, as str and as
+# columns; a binary format's columns are about its size (more when compressed: checked by the
+# library, whose MemoryError is a LogError)
+READ_BYTES_PER_BYTE = {"text": 4}
+
+
+def _check_fits(path: Path, fmt: str) -> None:
+    """LogError if reading the file would take more memory than this machine has free."""
+    from ...sim import memory
+
+    need = path.stat().st_size * READ_BYTES_PER_BYTE.get(fmt, 1)
+    avail = memory.available_memory()
+    if avail is not None and need > memory.MEMORY_SHARE * avail:
+        raise LogError(f"{path.stat().st_size / 1e9:.1f} GB: reading it takes about "
+                       f"{need / 1e9:.1f} GB of memory, {memory.MEMORY_SHARE * avail / 1e9:.1f} GB "
+                       "can be used here; cut the log into parts")
+
 
 _UNIT_IN_NAME = re.compile(r"^(.*?\S)\s*[\[(]([^\[\]()]*)[\])]\s*$")
 _NULLS = {"", "nan", "NaN", "NAN", "NA", "N/A", "n/a", "null", "NULL", "None", "-nan", "#N/A"}
