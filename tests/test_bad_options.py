@@ -149,15 +149,29 @@ def test_a_bad_sweep_spec_is_one_line(text, expect, tmp_path):
     _one_line(["sweep", spec, "--out", out], "spec.toml", expect, out=out)
 
 
+def _compare_runs(seeds):
+    from milrig import config
+    from milrig.experiments import compare as cmp
+
+    points = sum(len(g.points) for g in cmp.builtin_grids(config.load()))
+    return f"{len(cmp.entries(None)) * seeds * (1 + points):,} runs"
+
+
+def _faults_runs(seeds):
+    from milrig.experiments import faults as fx
+
+    return f"{len(fx.kinds()) * len(fx.FAULTS) * 3 * seeds:,} runs"
+
+
 KINDS = [
-    (["compare", "--seeds", "100000"], "8,400,000 runs"),
+    (["compare", "--seeds", "100000"], _compare_runs(100000)),
     (["compare", "--seeds", "100001"], "--seeds"),
     (["faults", "--seeds", "1" + "0" * 20], "--seeds"),
     (["compare", "--kinds", ",", "--seeds", "1", "--vary", "none"], "--kinds ','"),
     (["compare", "--kinds", "", "--seeds", "1", "--vary", "none"], "names no compensator"),
     (["compare", "--kinds", "none,complete,none", "--seeds", "1", "--vary", "none"], "'none' given twice"),
     (["faults", "--kinds", " , ", "--seeds", "1"], "--kinds"),
-    (["faults", "--seeds", "100000"], "10,800,000 runs"),
+    (["faults", "--seeds", "100000"], _faults_runs(100000)),
     (["reproduce", "all", "--seeds", "100000"], "4,400,000 runs"),
 ]
 
