@@ -194,3 +194,17 @@ def test_doubling_substeps_barely_moves_the_metrics(short_cfg, short_run):
 # --------------------------------------------------------------------------------------------
 # compiled loop == plain Python loop
 # --------------------------------------------------------------------------------------------
+
+
+def test_a_rig_that_diverges_is_refused_naming_the_keys():
+    """A sprung mass far too light for its spring at the control rate makes the closed loop
+    unstable: the run is refused (exit 2 at the CLI) instead of reporting metrics of 1e23 N."""
+    import pytest
+
+    from milrig import config
+    from milrig.errors import UserError
+    from milrig.sim.run import Diverged, simulate
+
+    with pytest.raises(Diverged, match=r"diverged: .* at t = .*model\.mass") as e:
+        simulate(config.load(overrides=["model.mass=0.1", "sim.duration=3"]))
+    assert isinstance(e.value, UserError)

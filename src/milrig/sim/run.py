@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import registry
+from ..errors import UserError
 from . import build, inputs, metrics, references, rig
 from .memory import RunTooBig, available_memory, check_fits  # noqa: F401  (this module's API)
 
@@ -33,6 +34,33 @@ class Result:
     def columns(self) -> dict[str, np.ndarray]:
         """The trace as named columns, ``t`` first."""
         return {"t": self.t, **self.trace._asdict()}
+
+
+class Diverged(UserError):
+    """A config whose rig does not stay bounded: the message names the signal and the keys."""
+
+
+DIVERGED_FORCE = 1000.0   # x motor.force_limit: a force no rig of this config can carry
+DIVERGED_STROKE = 10.0    # m: no linear motor's stroke (the compensator's fault_position too)
+
+
+def check_bounded(cfg, t: np.ndarray, tr: rig.Trace) -> None:
+    """Refuse (:class:`Diverged`) a run whose rig left every physical bound: a closed loop the
+    config makes unstable (a sprung mass too light for its spring and the control rate, gains
+    too high) would otherwise give metrics of 1e23 N without a word."""
+    f_max = DIVERGED_FORCE * max(cfg.motor.force_limit, 1.0)
+    for label, arr, bound, unit in (("the load cell's true force", tr.load, f_max, "N"),
+                                    ("the force demand z", tr.z, f_max, "N"),
+                                    ("the stroke", tr.stroke, DIVERGED_STROKE, "m")):
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.abs(arr) <= bound)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise Diverged(
+                f"the simulated rig diverged: {label} reached {arr[k]:.3g} {unit} at t = "
+                f"{t[k]:.3f} s (bound {bound:g} {unit}); this config's closed loop is unstable - "
+                "check model.mass, model.stiffness, model.damping, the controller's gains and "
+                "sim.rate")
 
 
 def slice_inputs(inp: rig.Inputs, k0: int, k1: int) -> rig.Inputs:
@@ -79,7 +107,8 @@ def simulate(cfg, chunk: int | None = None,
     """One run of the rig described by ``cfg`` (a validated :mod:`milrig.config` object).
 
     A run too big for this machine's memory is refused before anything is allocated
-    (:class:`RunTooBig`).
+    (:class:`RunTooBig`); a rig that leaves every physical bound is refused after the run
+    (:class:`Diverged`).
     """
     check_fits(cfg)
     p = build.rig_params(cfg)
@@ -91,6 +120,7 @@ def simulate(cfg, chunk: int | None = None,
     s, tr = run_chunks(p, s0, inp, chunk=chunk, progress=progress)
     wall = time.perf_counter() - t0
     t = np.arange(inp.xg.size) / cfg.sim.rate
+    check_bounded(cfg, t, tr)
     return Result(cfg, t, tr, s, wall)
 
 
