@@ -28,6 +28,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from . import _inputs
 from .control import registry as _compensators
 from .schema import Key, SchemaError, attr, coerce, format_value, parse_value, table_class
 from .sim import references as _references
@@ -493,9 +494,7 @@ def read_text(path: str | Path, what: str = "config") -> str:
                 raise ConfigError(f"{p}: {st.st_size:,} bytes, too large for a {what} file "
                                   f"(at most {MAX_TOML_BYTES >> 20} MiB)")
             raw = fh.read(MAX_TOML_BYTES + 1)
-        from .io import outputs
-
-        outputs.note_input(p)   # no command's outputs may remove or replace it
+        _inputs.note(p)   # no command's outputs may remove or replace it
     except OSError as exc:
         hint = ""
         if isinstance(exc, FileNotFoundError) and what == "config":

@@ -257,9 +257,9 @@ def command(*args, **kwargs):
     def register(fn):
         @functools.wraps(fn)
         def guarded(*a, **k):
-            from ..io import outputs
+            from .. import _inputs
 
-            outputs.forget_inputs()   # those of an earlier command in this process
+            _inputs.forget()   # those of an earlier command in this process
             try:
                 return fn(*a, **k)
             except UserError as exc:

@@ -181,10 +181,10 @@ def read(path: str | Path) -> list[dict]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from ..io import outputs
+    from .. import _inputs
 
     p = Path(path)
-    outputs.note_input(p)
+    _inputs.note(p)
     try:
         table = pq.read_table(p)
     except (OSError, pa.ArrowException) as exc:

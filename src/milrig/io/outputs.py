@@ -28,6 +28,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from .. import _inputs
 from ..errors import UserError
 
 MANIFEST = "manifest.json"
@@ -63,7 +64,7 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
     if os.path.isdir(p):
         raise OutputError(f"{p}: is a folder, cannot write a file there")
     raw = data.encode("utf-8") if isinstance(data, str) else data
-    if os.path.realpath(p) in _INPUTS:
+    if _inputs.read(p):
         raise OutputError(f"{p}: an input of this command, which writing there would replace; "
                           "write to another file")
     fd, tmp = None, None
@@ -160,23 +161,7 @@ def _signals_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-# --- the inputs a command read, which its outputs must not remove or replace ---------------------
-
-_INPUTS: set[str] = set()
-
-
-def note_input(path: str | Path) -> None:
-    """Record a file the command reads (a config, a log, a spec): committing outputs will refuse
-    to remove it or to replace it with other bytes (e.g. ``milrig replay out/trace.parquet
-    --out out``, which would delete the trace it replays as a stale file of the last run)."""
-    with contextlib.suppress(OSError, ValueError):
-        _INPUTS.add(os.path.realpath(path))
-
-
-def forget_inputs() -> None:
-    """Forget the recorded inputs (a new command starts)."""
-    _INPUTS.clear()
-
+# --- the inputs a command read (milrig._inputs), which its outputs must not remove or replace ----
 
 def _same_bytes(a: Path, b: Path) -> bool:
     try:
@@ -186,18 +171,16 @@ def _same_bytes(a: Path, b: Path) -> bool:
 
 
 def _check_inputs(stage: Stage, new: list[str], old: dict | None) -> None:
-    if not _INPUTS:
-        return
     out = stage.out_dir
     gone = [n for n in (old or {}).get("files", []) if isinstance(n, str) and n not in new]
     for name in gone:
-        if os.path.realpath(out / name) in _INPUTS:
+        if _inputs.read(out / name):
             raise OutputError(f"{out / name}: an input of this command, which writing to {out} "
                               "would remove (a file of the result there before); write to "
                               "another folder")
     for name in new:
         target = out / name
-        if os.path.realpath(target) in _INPUTS and not _same_bytes(stage.root / name, target):
+        if _inputs.read(target) and not _same_bytes(stage.root / name, target):
             raise OutputError(f"{target}: an input of this command, which writing to {out} would "
                               "replace; write to another folder")
 

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ... import _inputs
 from . import units as units_mod
 from .source import Column, LogError, Source
 
@@ -145,9 +146,7 @@ def detect(path: Path) -> str:
                 raise LogError("is not a regular file (a pipe or a device): save the log to a "
                                "file first")
             head = fh.read(4096)
-        from .. import outputs
-
-        outputs.note_input(path)   # no command's outputs may remove or replace it
+        _inputs.note(path)   # no command's outputs may remove or replace it
     except FileNotFoundError:
         raise LogError("no such file") from None
     except OSError as exc:
