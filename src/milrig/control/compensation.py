@@ -68,9 +68,15 @@ def _output(p, u):
 
 
 @kernel
+def aged(age, buffer):
+    """The samples since the last trigger one sample later (saturating at ``buffer``)."""
+    return age + 1 if age < buffer else buffer
+
+
+@kernel
 def step(p, s, want, fe):
     """``want``: requested new direction (-1/0/+1). Returns ``(state, u_c, triggered)``."""
-    age = s.age + 1 if s.age < p.buffer else p.buffer
+    age = aged(s.age, p.buffer)
     direction, phase, level, extra = s.direction, s.phase, s.level, s.extra
     triggered = 0
     if want != 0 and want != direction and age >= p.buffer:
@@ -101,8 +107,7 @@ def step(p, s, want, fe):
 def hold(p, s):
     """A sample without a valid observation: the output held, time still passing for the
     re-trigger buffer (a trigger before a fault does not block one just after it)."""
-    age = s.age + 1 if s.age < p.buffer else p.buffer
-    return CompensationState(s.direction, age, s.phase, s.level, s.extra, s.u)
+    return CompensationState(s.direction, aged(s.age, p.buffer), s.phase, s.level, s.extra, s.u)
 
 
 @kernel

@@ -242,9 +242,37 @@ def contradiction(count, direction, v, v_min, want, armed, running):
 
 
 @kernel
-def _contradicted(p, s, obs, v, want, running):
-    return contradiction(s.contradicted, s.comp.direction, v, p.resync_velocity, want,
-                         1 if (obs.armed != 0 and p.act != 0) else 0, running)
+def resync_running(p, direction):
+    """On a faulty sample: 0 (the resync rule runs from here) if the rule is on and the friction
+    direction is known - a fault can only hide a reversal from a compensator that knows it -,
+    else -1. ``p``: any params with ``resync`` and ``resync_window`` (samples)."""
+    return 0 if p.resync > 0 and p.resync_window > 0 and direction != 0 else -1
+
+
+@kernel
+def resync_check(p, after, count, direction, v, want, armed):
+    """The resync rule on a sane sample, for any params with ``resync``, ``resync_velocity``,
+    ``resync_window`` and ``always``: ``after`` samples sane since a fault (-1: not running) and
+    ``count`` samples of contradiction so far. Returns ``(after, count, reset)``; reset = 1: set
+    the direction to sgn(v) now (a plain step; the caller clears ``count``)."""
+    if after < 0 and p.always == 0:
+        return after, count, 0
+    if after >= 0:
+        after += 1
+    count = contradiction(count, direction, v, p.resync_velocity, want, armed, 0)
+    if after >= p.resync_window:
+        after = -1
+    if count >= p.resync:
+        return after, count, 1
+    if after < 0 and p.always == 0:
+        count = 0
+    return after, count, 0
+
+
+@kernel
+def _armed(p, obs):
+    """1: the compensator may act on this sample (armed, and not the diagnostics-only kind)."""
+    return 1 if (obs.armed != 0 and p.act != 0) else 0
 
 
 @kernel
@@ -252,13 +280,13 @@ def step(p, s, obs):
     """One control sample. Returns ``(state, Output)``."""
     if not sane(p.guard, obs):
         det = detector.reset(s.det)
-        # a fault can only hide a reversal from a compensator that knows the direction
-        running = 0 if p.resync > 0 and p.resync_window > 0 and s.comp.direction != 0 else -1
+        running = resync_running(p, s.comp.direction)
         if position_sane(p.guard, obs):
             # a load-cell fault: the stroke is still measured, so the motion estimate goes on
             # and a direction the clear velocity contradicts is reset during the fault too
             est, v, a_pred, a_lpf = estimation.step(p.est, s.est, obs.position)
-            contra = _contradicted(p, s, obs, v, 0, running)
+            contra = contradiction(s.contradicted, s.comp.direction, v, p.resync_velocity, 0,
+                                   _armed(p, obs), running)
             if running >= 0 and contra >= p.resync:
                 comp, u, trig = compensation.reset(p.comp, s.comp, 1 if v > 0.0 else -1)
                 st = State(est, window.WindowState(0, 0), det, comp, v, a_pred, a_lpf, running, 0)
@@ -275,20 +303,14 @@ def step(p, s, obs):
     est, v, a_pred, a_lpf = estimation.step(p.est, s.est, obs.position)
     win, w = window.step(p.win, s.win, v, a_pred, a_lpf)
     det, d = detector.step(p.det, s.det, fe, w)
-    want = -d if (obs.armed != 0 and p.act != 0) else 0
-    after, contra = s.after_fault, s.contradicted
-    if after >= 0 or p.always != 0:  # a direction the clear velocity contradicts is reset
-        if after >= 0:
-            after += 1
-        contra = _contradicted(p, s, obs, v, want, 0)
-        if after >= p.resync_window:
-            after = -1
-        if contra >= p.resync:  # reset: a step answering no spike, so the buffer does not apply
-            comp, u, trig = compensation.reset(p.comp, s.comp, 1 if v > 0.0 else -1)
-            st = State(est, win, det, comp, v, a_pred, a_lpf, after, 0)
-            return st, Output(u, trig, 0, w, d, v, a_pred, a_lpf)
-        if after < 0 and p.always == 0:
-            contra = 0
+    armed = _armed(p, obs)
+    want = -d if armed != 0 else 0
+    after, contra, reset = resync_check(p, s.after_fault, s.contradicted, s.comp.direction, v,
+                                        want, armed)
+    if reset != 0:  # a step answering no spike, so the buffer does not apply
+        comp, u, trig = compensation.reset(p.comp, s.comp, 1 if v > 0.0 else -1)
+        st = State(est, win, det, comp, v, a_pred, a_lpf, after, 0)
+        return st, Output(u, trig, 0, w, d, v, a_pred, a_lpf)
     comp, u, trig = compensation.step(p.comp, s.comp, want, fe)
     st = State(est, win, det, comp, v, a_pred, a_lpf, after, contra)
     return st, Output(u, trig, 0, w, d, v, a_pred, a_lpf)

@@ -59,7 +59,7 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import detector, drive, estimation, paper, predictive, window
+from . import compensation, detector, drive, estimation, paper, predictive, window
 from .interface import Guard, Output, clamp, position_sane, sane
 from .tuples import dot, fill
 
@@ -237,12 +237,12 @@ def step(p, s, obs):
     fm, line = drive.force_model_step(p.drv, s.fm, s.line, obs.u)
     n_p = len(s.prof)
     h = p.drv.delay + 1
-    age = s.age + 1 if s.age < p.buffer else p.buffer   # time passes, faults or not
+    age = compensation.aged(s.age, p.buffer)   # time passes, faults or not
     if not sane(p.guard, obs):
         # the paper's fault rules: the event in progress abandoned; the motion estimate goes on
         # while the stroke reads, and a direction its clear velocity contradicts is reset (the
         # output, held through the fault, follows at the first sane sample)
-        running = 0 if p.resync > 0 and p.resync_window > 0 and s.direction != 0 else -1
+        running = paper.resync_running(p, s.direction)
         direction, lvl, start, contra, trig = s.direction, s.lvl, s.start, 0, 0
         if position_sane(p.guard, obs):
             est, v, a_pred, a_lpf = estimation.step(p.est, s.est, obs.position)
@@ -270,18 +270,8 @@ def step(p, s, obs):
     start, lvl, m, errs, prof = s.start, s.lvl, s.m, s.errs, s.prof
     trig = 0
     # the paper's resync after a fault (or always): a plain step to the velocity's sign
-    after, contra = s.after_fault, s.contradicted
-    reset = 0
-    if after >= 0 or p.always != 0:
-        if after >= 0:
-            after += 1
-        contra = paper.contradiction(contra, direction, v, p.resync_velocity, want, obs.armed, 0)
-        if after >= p.resync_window:
-            after = -1
-        if contra >= p.resync:
-            reset = 1
-        elif after < 0 and p.always == 0:
-            contra = 0
+    after, contra, reset = paper.resync_check(p, s.after_fault, s.contradicted, direction, v,
+                                              want, obs.armed)
     if reset != 0:
         direction, lvl, start, age, contra = _reset(p, v)
         m = n_p + h

@@ -100,7 +100,6 @@ static inline int milrig__position_sane(const milrig_guard *g, const milrig_obs 
     return isfinite(obs->position) && fabs(obs->position) <= g->pos_max;
 }
 
-/* clamp: u limited to +-limit; a non-finite value becomes 0. */
 /* The paper's fault rules: samples in a row (count so far) that the clear velocity estimate v
  * (|v| >= v_min) has contradicted the known direction, nothing else asked (want = 0) by an
  * armed compensator, while the resync rule runs (running >= 0). */
@@ -115,6 +114,41 @@ static inline int32_t milrig__contradiction(int32_t count, int32_t direction, do
     return 0;
 }
 
+/* On a faulty sample: 0 (the resync rule runs from here) if it is on and the direction is
+ * known, else -1 (paper.resync_running). */
+static inline int32_t milrig__resync_running(int32_t resync, int32_t window, int32_t direction)
+{
+    return (resync > 0 && window > 0 && direction != 0) ? 0 : -1;
+}
+
+/* The resync rule on a sane sample (paper.resync_check): *after samples sane since a fault (-1:
+ * not running), *count samples of contradiction. Returns 1 when the direction is to be set to
+ * sgn(v) now (the caller clears *count). */
+static inline int32_t milrig__resync_check(int32_t *after, int32_t *count, int32_t direction,
+                                           double v, int32_t want, int32_t armed,
+                                           int32_t resync, double v_min, int32_t window,
+                                           int32_t always)
+{
+    if (*after < 0 && always == 0) {
+        return 0;
+    }
+    if (*after >= 0) {
+        *after += 1;
+    }
+    *count = milrig__contradiction(*count, direction, v, v_min, want, armed, 0);
+    if (*after >= window) {
+        *after = -1;
+    }
+    if (*count >= resync) {
+        return 1;
+    }
+    if (*after < 0 && always == 0) {
+        *count = 0;
+    }
+    return 0;
+}
+
+/* clamp: u limited to +-limit; a non-finite value becomes 0. */
 static inline double milrig__clamp(const milrig_guard *g, double u)
 {
     if (!isfinite(u)) {

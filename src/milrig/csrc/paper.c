@@ -145,7 +145,7 @@ void milrig_paper_step(const milrig_paper_params *p, milrig_paper_state *s,
         /* the output held; time still passes for the re-trigger buffer */
         s->age = (s->age < p->buffer) ? s->age + 1 : p->buffer;
         /* a fault can only hide a reversal from a compensator that knows the direction */
-        s->after_fault = (p->resync > 0 && p->resync_window > 0 && s->direction != 0) ? 0 : -1;
+        s->after_fault = milrig__resync_running(p->resync, p->resync_window, s->direction);
         if (milrig__position_sane(&p->guard, obs)) {
             /* a load-cell fault: the motion estimate goes on, the direction may be reset */
             milrig__estimate(&p->est, &s->est, obs->position, &v, &a_pred, &a_lpf);
@@ -170,26 +170,17 @@ void milrig_paper_step(const milrig_paper_params *p, milrig_paper_state *s,
     w = milrig__window(&p->det, &s->det, v, a_pred, a_lpf);
     d = milrig__detect(&p->det, &s->det, fe, w);
     want = (obs->armed != 0 && p->act != 0) ? -d : 0;
-    if (s->after_fault >= 0 || p->always != 0) { /* reset a direction the clear velocity contradicts */
-        if (s->after_fault >= 0) {
-            s->after_fault += 1;
-        }
-        s->contradicted = contradicted(p, s, obs, v, want, 0);
-        if (s->after_fault >= p->resync_window) {
-            s->after_fault = -1;
-        }
-        if (s->contradicted >= p->resync) { /* a step answering no spike: the buffer does not apply */
-            trig = compensation_reset(p, s, v > 0.0 ? 1 : -1);
-            s->contradicted = 0;
-            s->v = v;
-            s->a_pred = a_pred;
-            s->a_lpf = a_lpf;
-            milrig__out(out, s->u, trig, 0, w, d, v, a_pred, a_lpf);
-            return;
-        }
-        if (s->after_fault < 0 && p->always == 0) {
-            s->contradicted = 0;
-        }
+    if (milrig__resync_check(&s->after_fault, &s->contradicted, s->direction, v, want,
+                             (obs->armed != 0 && p->act != 0) ? 1 : 0, p->resync,
+                             p->resync_velocity, p->resync_window, p->always)) {
+        /* a step answering no spike: the buffer does not apply */
+        trig = compensation_reset(p, s, v > 0.0 ? 1 : -1);
+        s->contradicted = 0;
+        s->v = v;
+        s->a_pred = a_pred;
+        s->a_lpf = a_lpf;
+        milrig__out(out, s->u, trig, 0, w, d, v, a_pred, a_lpf);
+        return;
     }
     trig = compensation_step(p, s, want, fe);
     s->v = v;

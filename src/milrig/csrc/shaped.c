@@ -125,7 +125,7 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
     s->age = s->age < p->buffer ? s->age + 1 : p->buffer;   /* time passes, faults or not */
     if (!milrig__sane(&p->guard, obs)) {
         const int32_t running =
-            (p->resync > 0 && p->resync_window > 0 && s->direction != 0) ? 0 : -1;
+            milrig__resync_running(p->resync, p->resync_window, s->direction);
         milrig__detector_reset(&s->det);
         s->primed = 0;
         s->m = n_p + h;
@@ -152,22 +152,10 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
     w = milrig__window(&p->det, &s->det, v, a_pred, a_lpf);
     d = milrig__detect(&p->det, &s->det, fe, w);
     want = obs->armed != 0 ? -d : 0;
-    reset = 0;
-    if (s->after_fault >= 0 || p->always != 0) { /* the paper's resync after a fault (or always) */
-        if (s->after_fault >= 0) {
-            s->after_fault += 1;
-        }
-        s->contradicted = milrig__contradiction(s->contradicted, s->direction, v,
-                                                p->resync_velocity, want, obs->armed, 0);
-        if (s->after_fault >= p->resync_window) {
-            s->after_fault = -1;
-        }
-        if (s->contradicted >= p->resync) {
-            reset = 1;
-        } else if (s->after_fault < 0 && p->always == 0) {
-            s->contradicted = 0;
-        }
-    }
+    /* the paper's resync after a fault (or always) */
+    reset = milrig__resync_check(&s->after_fault, &s->contradicted, s->direction, v, want,
+                                 obs->armed, p->resync, p->resync_velocity, p->resync_window,
+                                 p->always);
     if (reset != 0) {
         trig = shaped_reset(p, s, v);
         s->m = n_p + h;
