@@ -477,32 +477,23 @@ MAX_TOML_BYTES = 16 << 20   # a config or sweep spec is a few kB; more is not on
 def read_text(path: str | Path, what: str = "config") -> str:
     """The UTF-8 text of a config (or sweep spec) file; ConfigError naming the file if it is a
     folder, not a regular file (a FIFO, a device), empty, too large, unreadable or not UTF-8."""
-    import stat
-
     p = Path(path)
     try:
         if os.path.isdir(p):
             raise ConfigError(f"{p}: is a folder, not a {what} file")
-        # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
-        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-        with os.fdopen(fd, "rb") as fh:
-            st = os.fstat(fh.fileno())
-            if not stat.S_ISREG(st.st_mode):
-                raise ConfigError(f"{p}: is not a regular file (a pipe or a device), not a "
-                                  f"{what} file")
-            if st.st_size > MAX_TOML_BYTES:
-                raise ConfigError(f"{p}: {st.st_size:,} bytes, too large for a {what} file "
-                                  f"(at most {MAX_TOML_BYTES >> 20} MiB)")
-            raw = fh.read(MAX_TOML_BYTES + 1)
-        _inputs.note(p)   # no command's outputs may remove or replace it
+        raw, size = _inputs.read_head(p, MAX_TOML_BYTES + 1)
+    except _inputs.NotRegularFile:
+        raise ConfigError(f"{p}: is not a regular file (a pipe or a device), not a "
+                          f"{what} file") from None
     except OSError as exc:
         hint = ""
         if isinstance(exc, FileNotFoundError) and what == "config":
             names = sorted(presets())
             hint = f"; presets by name: {', '.join(names)}" if names else ""
         raise ConfigError(f"{p}: cannot read {what} ({exc.strerror or exc}{hint})") from None
-    if len(raw) > MAX_TOML_BYTES:
-        raise ConfigError(f"{p}: too large for a {what} file (at most {MAX_TOML_BYTES >> 20} MiB)")
+    if max(size, len(raw)) > MAX_TOML_BYTES:
+        raise ConfigError(f"{p}: {max(size, len(raw)):,} bytes, too large for a {what} file "
+                          f"(at most {MAX_TOML_BYTES >> 20} MiB)")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -34,7 +34,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -140,13 +139,11 @@ def detect(path: Path) -> str:
     """The format of the file at ``path`` (see :data:`EXTENSIONS` for the names)."""
     if os.path.isdir(path):
         raise LogError("is a directory, not a log file")
-    try:  # O_NONBLOCK: a FIFO does not wait for a writer; then only a regular file is read
-        with os.fdopen(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as fh:
-            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-                raise LogError("is not a regular file (a pipe or a device): save the log to a "
-                               "file first")
-            head = fh.read(4096)
-        _inputs.note(path)   # no command's outputs may remove or replace it
+    try:
+        head, _size = _inputs.read_head(path, 4096)
+    except _inputs.NotRegularFile:
+        raise LogError("is not a regular file (a pipe or a device): save the log to a "
+                       "file first") from None
     except FileNotFoundError:
         raise LogError("no such file") from None
     except OSError as exc:
