@@ -1,4 +1,5 @@
-"""``milrig identify``: the compensator (and with --plant the simulated plant) from a rig's log."""
+"""``milrig identify``: the rig facts, every compensator kind tuned from them, the simulated plant
+fitted to the log and the kind predicted best on it, from a rig's log."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from .common import JsonOpt, busy, command, err, flag, out_option
+from .common import JsonOpt, busy, command, err, out_option, progress
 from .replay import COLUMN_HELP, UNITS_HELP
 
 
@@ -26,9 +27,13 @@ def identify(log: Annotated[Path, typer.Argument(
              rate: Annotated[float | None, typer.Option(
                  "--rate", metavar="HZ", help="Control rate of the rig (Hz); default: the "
                  "log's own, from its time column.")] = None,
-             plant: Annotated[bool, flag(
-                 "--plant", "Also fit the simulated plant to the log (plant.toml) and report "
-                 "the fit.")] = False,
+             plant: Annotated[bool, typer.Option(
+                 "--plant/--no-plant", help="Fit the simulated plant to the log (plant.toml) "
+                 "and predict every kind on it (default); --no-plant: skip both, and write the "
+                 "paper's kind as its prediction over the log chose.")] = True,
+             kind: Annotated[str | None, typer.Option(
+                 "--kind", metavar="KIND", help="Write this kind (any real-time kind) instead of "
+                 "the one predicted best; every kind is still tuned and reported.")] = None,
              json_: JsonOpt = False) -> None:
     """The compensator for a rig, from a log of it running without compensation.
 
@@ -36,14 +41,17 @@ def identify(log: Annotated[Path, typer.Argument(
     one of them), the stroke position (m), the command voltage u sent to the drive (V) and a
     time column (s), and must hold at least 1 s with the stroke still (the noise floor) and at
     least 10 clean velocity reversals; 30 s or more of normal running is best. It estimates the
-    drive gain (N/V), the Coulomb friction and so the step dU (V), the spike sign, the
-    no-motion error band and so F_T (N), the envelope, the horizon and window extension, the
-    estimator cutoffs, and chooses one or two steps (or no compensation) by predicting each
-    candidate in closed loop on the identified force loop.
+    rig facts, each with a bootstrap uncertainty - the drive gain (N/V), bandwidth and delay,
+    the Coulomb and static friction, the Stribeck velocity, the pre-sliding length, the spike
+    sign, the no-motion error band, the position noise - and configures every real-time kind
+    from them; the paper's F_T, envelope, horizon and steps by predicting each candidate in
+    closed loop on the identified force loop. It fits the simulated plant to the log, predicts
+    every kind on it (and with the facts perturbed to the ends of their uncertainty), and
+    writes the kind with the best predicted worst-case share of the removable error.
 
     Writes compensator.toml, whose [compensator] table alone configures the compensator on top
-    of any rig config (milrig run --config rig.toml --config compensator.toml); without --out
-    it prints that file.
+    of any rig config (milrig run --config rig.toml --config compensator.toml), and
+    plant.toml; without --out it prints compensator.toml (the table of kinds on stderr).
 
     \b
     Examples:
@@ -52,9 +60,11 @@ def identify(log: Annotated[Path, typer.Argument(
       milrig run --config id/compensator.toml --json
     """
     from ..experiments import identify as ident_mod
+    from ..experiments import identify_kinds
     from ..experiments import identify_report as report
     from ..io import logs, outputs
 
+    identify_kinds.check_kind(kind)
     mapping = logs.parse_pairs(column, "--column")
     unit_map = logs.parse_pairs(units, "--units")
     logs.check_units(unit_map)
@@ -72,8 +82,11 @@ def identify(log: Annotated[Path, typer.Argument(
 
         with busy("fitting the simulated plant to the log"):
             fitted = plant_fit.fit(ident)
-    toml_text = report.compensator_toml(ident, log.name)
-    summary = report.summary(ident)
+    with progress("bootstrapping the rig facts, predicting every kind on the fitted plant"
+                  ) as update:
+        tuned = identify_kinds.tune(ident, fitted, kind, progress=update)
+    toml_text = report.compensator_toml(ident, log.name, tuned)
+    summary = report.summary(ident, tuned)
     if fitted is not None:
         summary["plant"] = fitted.summary()
     for w in (*data.warnings, *ident.warnings):
@@ -85,7 +98,7 @@ def identify(log: Annotated[Path, typer.Argument(
             stage.write("compensator.toml", toml_text)
             stage.write("identify.json", json.dumps(summary, indent=2) + "\n")
             names = report.figures(ident, stage.root)
-            text = report.markdown(ident, log.name, names)
+            text = report.markdown(ident, log.name, names, tuned)
             if fitted is not None:
                 stage.write("plant.toml", fitted.toml(log.name))
                 text += "\n" + fitted.markdown(stage.root)
@@ -93,13 +106,10 @@ def identify(log: Annotated[Path, typer.Argument(
     if json_:
         print(json.dumps(summary))
     elif out is None:
+        err.print(report.kinds_text(tuned), highlight=False, markup=False, soft_wrap=True)
         print(toml_text, end="")
     else:
-        c = ident.chosen
-        pred = summary["prediction"]
-        print(f"kind {ident.kind}, {c.steps} step{'s' if c.steps == 2 else ''}, "
-              f"dU {ident.step:.4g} V, F_T {c.force_threshold:.3g} N; predicted RMS(e2) "
-              f"{pred['rms_e2_chosen_n']:.3g} N against {pred['rms_e2_none_n']:.3g} N")
+        print(report.kinds_text(tuned))
         err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
 
 

@@ -379,18 +379,31 @@ class _Whitened:
             self._static[key] = (f, f.T @ f, f.T @ self.xw)
         return self._static[key]
 
-    def fit(self, d, tau, vs=None, model=None):
-        """(theta, mean squared whitened residual): theta as :func:`_design` then the ripple;
-        least squares by the normal equations in blocks (the fixed columns' Gram matrix kept)."""
+    def _lag_columns(self, d, tau, model) -> np.ndarray:
+        """The whitened columns that depend on the lag: y, then the thrust ripple's if fitted."""
         rate = self.m.rate
-        f, ff, fx = self._fixed(vs, model)
         y = lagged(self.uw, d, tau, rate)[self.keep]
         if model is not None and model[2]:
             thrust = self._w(_ripple_design(lagged(self.u, d, tau, rate), self.m.p,
                                             (model[0], (), True)))
-            var = np.column_stack((y, thrust))
-        else:
-            var = y[:, None]
+            return np.column_stack((y, thrust))
+        return y[:, None]
+
+    def design(self, d, tau, vs=None, model=None) -> tuple[np.ndarray, np.ndarray]:
+        """(A, x): the whitened regression on the kept samples, columns in the order of
+        theta of :meth:`fit` (that of :func:`_design`, then the ripple's)."""
+        var = self._lag_columns(d, tau, model)
+        f = self._fixed(vs, model)[0]
+        kv = var.shape[1]
+        a = np.column_stack((var, f))
+        order = np.concatenate(([0], np.arange(kv, kv + f.shape[1]), np.arange(1, kv)))
+        return a[:, order], self.xw
+
+    def fit(self, d, tau, vs=None, model=None):
+        """(theta, mean squared whitened residual): theta as :func:`_design` then the ripple;
+        least squares by the normal equations in blocks (the fixed columns' Gram matrix kept)."""
+        f, ff, fx = self._fixed(vs, model)
+        var = self._lag_columns(d, tau, model)
         kv = var.shape[1]
         g = np.empty((kv + f.shape[1],) * 2)
         g[:kv, :kv] = var.T @ var

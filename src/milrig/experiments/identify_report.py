@@ -63,9 +63,42 @@ def reasons(ident: Identification) -> dict[str, str]:
     }
 
 
-def compensator_toml(ident: Identification, log_name: str) -> str:
-    """The identified ``[compensator]`` table as a commented TOML file."""
-    table = ident.table()
+# where each key of the other kinds' tables comes from (identify_kinds.kind_tables)
+KIND_KEY_RULES = {
+    "force_per_volt": "K, the drive's force per volt (fact)",
+    "drive_bandwidth": "f_c, the drive's bandwidth (fact)",
+    "current_bandwidth": "f_c, the drive's bandwidth (fact)",
+    "delay": "D, the drive's delay (fact)",
+    "coulomb_step": "dU = 2 F_c / K (facts)",
+    "coulomb": "F_c (fact)",
+    "static_ratio": "F_s / F_c (facts), at least 1",
+    "stribeck_velocity": "v_s (fact)",
+    "stiffness": "sigma_0 = F_c / pre-sliding length (facts)",
+    "damping": "sigma_1 = sqrt(sigma_0) (the literature's example's ratio)",
+    "velocity_cutoff": "the paper's identified velocity_cutoff",
+    "position_noise": "the stroke sensor's noise at rest (fact)",
+    "transition": "the Dahl transition = the pre-sliding length (fact)",
+}
+
+
+def _facts_comments(tuned) -> list[str]:
+    f = tuned.facts
+    rows = [("force_per_volt", f.force_per_volt, "{:.4g} N/V"), ("bandwidth", f.bandwidth, "{:.4g} Hz"),
+            ("delay", f.delay, "{:.0f} samples"), ("coulomb", f.coulomb, "{:.4g} N"),
+            ("static", f.static, "{:.4g} N"), ("stribeck_velocity", f.stribeck_velocity, "{:.4g} m/s"),
+            ("presliding", f.presliding, "{:.4g} m"), ("spike_sign", f.spike_sign, "{:+.0f}"),
+            ("force_band", f.force_band, "{:.4g} N"), ("position_noise", f.position_noise, "{:.4g} m")]
+    out = ["# The rig facts identified from the log (value; bootstrap sd and 90 % interval; source).",
+           "# Every kind's table below is derived from them by its module's rule."]
+    out += [f"#   {name} = {fmt.format(fact.value)}  ({fact.comment()})" for name, fact, fmt in rows]
+    return out
+
+
+def compensator_toml(ident: Identification, log_name: str, tuned=None) -> str:
+    """The identified ``[compensator]`` table as a commented TOML file; with ``tuned``
+    (:class:`~milrig.experiments.identify_kinds.Tuned`) the chosen kind, the facts and every
+    kind's table."""
+    table = ident.table() if tuned is None else tuned.table(ident)
     why = reasons(ident)
     c = ident.chosen
     lines = [f"# Compensator identified by milrig identify from {log_name}",
@@ -74,7 +107,9 @@ def compensator_toml(ident: Identification, log_name: str) -> str:
              "# Use alone (milrig run --config THIS) or after the rig's own config",
              "# (milrig run --config rig.toml --config THIS; milrig replay LOG --config THIS).",
              "", "[compensator]"]
-    if ident.kind == "none":
+    if tuned is not None:
+        kind_why = tuned.choice.reason
+    elif ident.kind == "none":
         kind_why = ident.warnings[-1] if ident.warnings else "not predicted to help"
     else:
         kind_why = (f"the paper's compensator; predicted RMS(e2) {c.rms_e2:.3g} N against "
@@ -82,14 +117,43 @@ def compensator_toml(ident: Identification, log_name: str) -> str:
     lines.append(f"kind = {format_value(table['kind'])}  # {kind_why}")
     if "limit" in table:
         lines.append(f"limit = {format_value(table['limit'])}  # 1.25 x the largest |u_c| asked for")
+    if tuned is not None:
+        lines += [""] + _facts_comments(tuned)
     lines += ["", "[compensator.paper]"]
     for key, value in table["paper"].items():
         lines.append(f"{key} = {format_value(value)}  # {why.get(key, '')}")
+    for name, sub in table.items():
+        if not isinstance(sub, dict) or name == "paper":
+            continue
+        lines += ["", f"[compensator.{name}]"]
+        for key, value in sub.items():
+            rule = KIND_KEY_RULES.get(key, "the paper's identified value" if name == "shaped"
+                                      else "")
+            lines.append(f"{key} = {format_value(value)}  # {rule}")
     return "\n".join(lines) + "\n"
 
 
-def summary(ident: Identification) -> dict:
-    """The identified numbers as JSON-able values (SI units)."""
+def summary(ident: Identification, tuned=None) -> dict:
+    """The identified numbers as JSON-able values (SI units); with ``tuned`` also the facts,
+    every kind's prediction and the choice."""
+    out = _summary(ident)
+    if tuned is not None:
+        from .identify_kinds import RULE
+
+        out["compensator"] = tuned.table(ident)
+        out["facts"] = tuned.facts.summary()
+        out["facts"]["presliding"]["reason"] = tuned.presliding.reason
+        pred = tuned.prediction
+        out["kinds"] = None if pred is None else {
+            "rows": [r.summary() for r in pred.rows], "none_total_n": pred.none_total,
+            "floor_total_n": pred.floor_total, "seeds": list(pred.seeds), "runs": pred.runs,
+            "perturbations": pred.perturbations}
+        out["chosen"] = {"kind": tuned.kind, "reason": tuned.choice.reason,
+                         "forced": tuned.choice.forced, "rule": RULE}
+    return out
+
+
+def _summary(ident: Identification) -> dict:
     d, ctl, n, sh = ident.drive, ident.controller, ident.noise, ident.spike
     return {
         "log": {"source": ident.source, "rate_hz": ident.rate, "duration_s": ident.duration,
@@ -145,22 +209,112 @@ def _ripple_row(ident: Identification) -> str:
             f"{r.offset * 1e3:.3g} mm{thrust}; stroke span {r.stroke_span * 1e3:.3g} mm |")
 
 
-def markdown(ident: Identification, log_name: str, figures: dict[str, str]) -> str:
-    """The report: each number with the measurement and rule behind it, and the figures."""
+FACT_ROWS = (("drive gain K", "force_per_volt", 1.0, "N/V", "{:.4g}"),
+             ("drive bandwidth f_c", "bandwidth", 1.0, "Hz", "{:.4g}"),
+             ("drive delay D", "delay", 1.0, "samples", "{:.3g}"),
+             ("Coulomb friction F_c", "coulomb", 1.0, "N", "{:.4g}"),
+             ("static friction F_s", "static", 1.0, "N", "{:.4g}"),
+             ("Stribeck velocity v_s", "stribeck_velocity", 1e3, "mm/s", "{:.3g}"),
+             ("pre-sliding length", "presliding", 1e6, "um", "{:.3g}"),
+             ("spike sign", "spike_sign", 1.0, "", "{:+.0f}"),
+             ("no-motion band B", "force_band", 1.0, "N", "{:.3g}"),
+             ("position noise", "position_noise", 1e6, "um rms", "{:.3g}"))
+
+
+def facts_markdown(tuned) -> list[str]:
+    """The table of the rig facts with their uncertainties."""
+    out = ["## The rig facts", "",
+           "Every kind's table derives from these (`milrig.experiments.identify_kinds`); the "
+           "uncertainty is a bootstrap (`milrig.experiments.identify_facts`).", "",
+           "| fact | value | sd | 90 % interval | from |", "|---|---|---|---|---|"]
+    for label, name, scale, unit, fmt in FACT_ROWS:
+        f = getattr(tuned.facts, name)
+        lo, hi = f.interval
+        sd = fmt.format(f.sd * scale) if np.isfinite(f.sd) else "–"
+        iv = (f"{fmt.format(lo * scale)} – {fmt.format(hi * scale)}" if np.isfinite(lo) else "–")
+        out.append(f"| {label} | {fmt.format(f.value * scale)} {unit} | {sd} | {iv} | "
+                   f"{_cell(f.source)} |")
+    if not tuned.facts.presliding_estimated:
+        out += ["", f"**The pre-sliding length is milrig's default**: the log does not resolve "
+                    f"it ({tuned.presliding.reason})."]
+    return out + [""]
+
+
+def kinds_rows(tuned) -> list[tuple[str, str, str, str, str]]:
+    """(kind, predicted total, share, worst-case share (where), verdict) per kind."""
+    pred = tuned.prediction
+    rows = [("none", f"{pred.none_total:.3g} N", "0 %", "–", "the baseline"),
+            ("frictionless floor", f"{pred.floor_total:.3g} N", "100 %", "–", "the bound")]
+    for r in pred.rows:
+        if not np.isfinite(r.total):
+            rows.append((r.kind, "–", "–", "–", f"unsuitable: {r.reason}"))
+            continue
+        verdict = ("**chosen**" if r.kind == tuned.kind else
+                   "suitable" if r.suitable else f"unsuitable: {r.reason}")
+        rows.append((r.kind, f"{r.total:.3g} ± {r.total_sd:.2g} N", f"{r.share:.0%}",
+                     f"{r.worst_share:.0%} ({r.worst_case})", verdict))
+    return rows
+
+
+def kinds_markdown(tuned) -> list[str]:
+    """The table of kinds on the fitted plant, the rule and the choice."""
+    from .identify_kinds import RULE, SIGMAS
+
+    pred = tuned.prediction
+    out = ["## Every kind on the fitted plant", ""]
+    if pred is None:
+        return out + [f"Not predicted: {tuned.choice.reason}.", ""]
+    out += [f"Each kind, configured from the facts, run on the plant fitted to the log "
+            f"(`plant.toml`, milrig's road run) over seeds {', '.join(map(str, pred.seeds))}, "
+            "against no compensation and the frictionless floor; share = (none − it) / "
+            "(none − floor) of the total RMS(e1) + RMS(e2). The worst case reruns each kind with "
+            f"the facts perturbed one at a time ({len(pred.perturbations)} cases: "
+            f"{'; '.join(pred.perturbations)}; ±{SIGMAS:g} sd). {pred.runs} runs.", "",
+            "| kind | predicted total | share of removable | worst-case share | verdict |",
+            "|---|---|---|---|---|"]
+    out += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in kinds_rows(tuned)]
+    out += ["", f"Rule: {RULE}. **Written: `kind = \"{tuned.kind}\"`** ({tuned.choice.reason}).",
+            ""]
+    return out
+
+
+def kinds_text(tuned) -> str:
+    """The table of kinds for the console."""
+    if tuned.prediction is None:
+        return f"kind {tuned.kind}: {tuned.choice.reason}"
+    rows = [("kind", "total", "share", "worst share", "verdict"), *kinds_rows(tuned)]
+    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = ["  ".join(c.ljust(w[i]) if i < 4 else c for i, c in enumerate(r)).replace("**", "")
+             for r in rows]
+    return "\n".join([*lines, f"kind {tuned.kind}: {tuned.choice.reason}"])
+
+
+def markdown(ident: Identification, log_name: str, figures: dict[str, str], tuned=None) -> str:
+    """The report: each number with the measurement and rule behind it, and the figures; with
+    ``tuned`` the facts, every kind's prediction and the choice."""
     d, ctl, n, sh, c = ident.drive, ident.controller, ident.noise, ident.spike, ident.chosen
     why = reasons(ident)
-    table = ident.table()
+    table = ident.table() if tuned is None else tuned.table(ident)
     out = [f"# Identified compensator: {log_name}", "",
            f"{ident.duration:.3g} s at {ident.rate:g} Hz; {n.seconds:.3g} s at rest; "
            f"{ident.spikes.shape[0]} clean velocity reversals; RMS(e2) {ident.rms_e2_log:.3g} N "
            "(after the first second).", ""]
     for w in ident.warnings:
         out += [f"**Warning:** {w}", ""]
+    if tuned is not None:
+        out += kinds_markdown(tuned) + facts_markdown(tuned)
     out += ["## The compensator", "",
-            f"`kind = \"{table['kind']}\"`, written to `compensator.toml`.", "",
+            f"`kind = \"{table['kind']}\"`, written to `compensator.toml`; the paper's table "
+            "(the tuning of `complete`, `profile-only` and `threshold-only`):", "",
             "| key | value | from |", "|---|---|---|"]
     for key, value in table["paper"].items():
         out.append(f"| `{key}` | `{format_value(value)}` | {_cell(why.get(key, ''))} |")
+    others = {k: v for k, v in table.items() if isinstance(v, dict) and k != "paper"}
+    if others:
+        out += ["", "The other kinds' tables, from the facts:", "", "| kind | keys |", "|---|---|"]
+        out += [f"| {k} | " + _cell(", ".join(f"`{key} = {format_value(val)}`"
+                                              for key, val in v.items())) + " |"
+                for k, v in others.items()]
     out += ["", "## The rig, as identified", "",
             "| quantity | value |", "|---|---|",
             f"| drive gain K | {d.gain:.4g} N/V (s.e. {d.gain_se:.2g}; {d.gain_range[0]:.4g}-"
@@ -189,7 +343,7 @@ def markdown(ident: Identification, log_name: str, figures: dict[str, str]) -> s
             f"| no compensation (the log) | {ident.rms_e2_log:.3g} N |",
             f"| best one step | {ident.one_step.rms_e2:.3g} N |",
             f"| best two steps | {ident.two_step.rms_e2:.3g} N |",
-            f"| chosen ({table['kind']}, {c.steps} step{'s' if c.steps == 2 else ''}) | "
+            f"| the paper's choice ({ident.kind}, {c.steps} step{'s' if c.steps == 2 else ''}) | "
             f"{(c.rms_e2 if ident.kind != 'none' else ident.rms_e2_log):.3g} N |", ""]
     captions = {
         "spikes": "e2 aligned on the reversals (oriented so the spike is positive): median, "
@@ -197,7 +351,7 @@ def markdown(ident: Identification, log_name: str, figures: dict[str, str]) -> s
         "noise": "e2 at rest: histogram, the band B (p99.9) and F_T.",
         "force_velocity": "Friction implied by the drive fit (K y - x - m_a a + c) against the "
                           "stroke velocity, and the fitted steady-state curve.",
-        "prediction": "e2 of the log and e2 predicted with the chosen compensator.",
+        "prediction": "e2 of the log and e2 predicted with the paper's chosen candidate.",
         "ripple": "Force periodic in the stroke position implied by the drive fit (x - K y + "
                   "F_f + m_a a - c) against the position, and the fitted ripple.",
     }

@@ -173,6 +173,8 @@ class PlantFit:
     spike_peak_sim: float
     suspension: dict = field(default_factory=dict)
     predicted: dict = field(default_factory=dict)   # RMS(e2) of the fitted plant per compensator
+    drive: dict = field(default_factory=dict)       # the drive as fitted on the spike: gain
+    #   (N/V, the drive fit's K times the scale), delay (samples d) and tau (s)
 
     def summary(self) -> dict:
         return {"values": self.values, "rms_e2_log_n": self.rms_e2_log,
@@ -371,6 +373,16 @@ def _scaled(values: dict, lam: float, gain: float, kff: float, kf: float) -> dic
     return out
 
 
+def config_of(values: dict, rate: float, base=None, extra: dict | None = None):
+    """The config of the plant ``values`` ({"section.key": value}) at control rate ``rate`` on
+    ``base`` (default: milrig's defaults), no compensation, then the flat keys ``extra``."""
+    from .. import config as config_mod
+
+    base = config_mod.load() if base is None else base
+    return config_mod.build({**config_mod.to_flat(base), "sim.rate": rate,
+                             "compensator.kind": "none", **values, **(extra or {})})
+
+
 def fit(ident: idf.Identification, base=None) -> PlantFit:
     """Fit milrig's plant to the log of ``ident`` (module docstring); ``base``: the config whose
     other keys (motor coil, sensors' resolution, ...) are kept (default: milrig's defaults)."""
@@ -380,10 +392,8 @@ def fit(ident: idf.Identification, base=None) -> PlantFit:
     rate, d, kff = ident.rate, ident.drive, ident.controller.kff
     values, why = _first_guess(ident, base)
     kf = values.get("motor.force_constant", base.motor.force_constant)
-    flat_base = {**config_mod.to_flat(base), "sim.rate": rate, "compensator.kind": "none"}
-
     def cfg_of(vals: dict):
-        return config_mod.build({**flat_base, **vals})
+        return config_of(vals, rate, base)
 
     lag, _, _ = idf.spike_ensemble(ident.signals["e2"], ident.motion)
     log_spike = _median_spike(ident.signals["e2"], ident)
@@ -451,4 +461,5 @@ def fit(ident: idf.Identification, base=None) -> PlantFit:
     act_lag, k_s, c_s, r2 = actuator_lag(ident)
     return PlantFit(values, why, lag, log_spike, sim_spike, rms(ident.signals["e2"]), rms(e2_sim),
                     float(np.max(log_spike[lag >= 0])), float(np.max(sim_spike[lag >= 0])),
-                    {"lag": act_lag, "stiffness": k_s, "damping": c_s, "r2": r2}, predicted)
+                    {"lag": act_lag, "stiffness": k_s, "damping": c_s, "r2": r2}, predicted,
+                    {"gain": lam * d.gain, "delay": int(delay), "tau": float(tau)})

@@ -1,0 +1,451 @@
+"""The rig facts that ``milrig identify`` measures, each with its uncertainty, and the
+``[compensator]`` table that configures every real-time kind from them.
+
+The facts are what is known of the real rig, whatever compensator runs on it: the drive's force
+per volt K, its bandwidth f_c = 1 / (2 pi tau) and delay D (samples from computing a command to
+its output: the drive fit's whole-sample delay d less the zero-order hold, D = d - 1), the
+Coulomb and static friction levels F_c, F_s, the Stribeck velocity v_s, the pre-sliding length
+(the displacement over which friction reverses), the spike sign, the no-motion force band B and
+the stroke sensor's noise. :func:`estimate` takes them from an
+:class:`~milrig.experiments.identify.Identification`:
+
+* **K, F_c, F_s, D and f_c: a block bootstrap of the drive fit.** The samples of steady motion
+  are cut into blocks of ``BLOCK`` s (the load-cell noise is correlated within a block, not
+  across), ``REPLICATES`` resamples of the blocks (with replacement) each refit the prewhitened
+  regression of the drive fit (its noise model and ripple model held) over the delays d - 1,
+  d, d + 1 and time constants near the same total lag, each resample choosing its own delay
+  and time constant by the smallest prediction error. v_s: the same over the fit's Stribeck
+  grid at the fitted lag.
+* **B and the position noise: a block bootstrap of the rest segments** (blocks of
+  ``REST_BLOCK`` s). The position noise is the rms of the stroke's deviation from its
+  zero-phase low-pass (the analysis filter, cutoff f_a) at rest, divided by
+  sqrt(1 - 2 f_a / rate), the share of a white noise's power above f_a.
+* **The spike sign: a bootstrap over the reversals** (the share of resamples that agree).
+* **The pre-sliding length lambda**: around each reversal, the friction the drive fit implies
+  (oriented by the new direction) against the displacement since the stroke's turning point;
+  the median over the reversals crosses the midpoint of its levels before and after at
+  x_1/2, and lambda = x_1/2 / ln 2 (a Dahl transition F = F_c (1 - 2 exp(-x / lambda)));
+  bootstrap over the reversals. Kept only if the log resolves it (:func:`presliding`); else
+  the default, and the report says so.
+
+Each fact is a :class:`Fact`: the value (the identification's own estimate), the bootstrap's
+standard deviation and its 90 % interval.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from . import identify as idf
+
+BLOCK = 0.5              # s: bootstrap block of steady motion
+REST_BLOCK = 0.2         # s: bootstrap block at rest
+REPLICATES = 200
+SEED = 0                 # the bootstrap's generator (the result is reproducible)
+TAU_FACTORS = np.geomspace(0.5, 2.0, 9)   # time constants tried around each delay's
+INTERVAL = (5.0, 95.0)   # percentiles: the 90 % interval
+PRESLIDING_DEFAULT = 4e-5   # m: milrig's default (predictive.transition)
+PRESLIDING_SPAN = 0.03   # s after the turning point searched for the transition
+PRESLIDING_BASE = (-0.03, -0.01)   # s before it: the level before the reversal
+PRESLIDING_GRID = 200    # points of the displacement grid
+PRESLIDING_MAX_REL_SD = 0.5   # the log resolves lambda if its bootstrap sd is below this share
+PRESLIDING_MIN_NOISE = 3.0    # ... and x_1/2 is above this many position-noise rms
+
+
+@dataclass(frozen=True)
+class Fact:
+    value: float
+    sd: float = float("nan")              # bootstrap standard deviation
+    interval: tuple = (float("nan"), float("nan"))   # 90 % bootstrap interval
+    unit: str = ""
+    source: str = ""
+
+    def comment(self, digits: int = 3) -> str:
+        """'sd S, 90 % L..H UNIT: source' for a TOML comment."""
+        lo, hi = self.interval
+        if not math.isfinite(self.sd):
+            return self.source
+        return (f"sd {self.sd:.{digits}g}, 90 % {lo:.{digits}g}..{hi:.{digits}g} {self.unit}: "
+                f"{self.source}").replace("  ", " ")
+
+    def summary(self) -> dict:
+        return {"value": self.value, "sd": _num(self.sd), "interval": [_num(x) for x in self.interval],
+                "unit": self.unit, "source": self.source}
+
+
+def _num(x: float):
+    return float(x) if math.isfinite(x) else None
+
+
+def _fact(value, samples, unit: str, source: str) -> Fact:
+    s = np.asarray(samples, float)
+    s = s[np.isfinite(s)]
+    if s.size < 2:
+        return Fact(float(value), unit=unit, source=source)
+    lo, hi = np.percentile(s, INTERVAL)
+    return Fact(float(value), float(np.std(s, ddof=1)), (float(lo), float(hi)), unit, source)
+
+
+@dataclass(frozen=True)
+class RigFacts:
+    force_per_volt: Fact        # K, N/V
+    bandwidth: Fact             # f_c, Hz
+    delay: Fact                 # D = d - 1, samples (value an int)
+    coulomb: Fact               # F_c, N
+    static: Fact                # F_s, N
+    stribeck_velocity: Fact     # v_s, m/s (0: no Stribeck term)
+    presliding: Fact            # lambda, m
+    presliding_estimated: bool  # False: the default (the log does not resolve it)
+    spike_sign: Fact            # +-1; sd: the share of bootstrap resamples that disagree
+    force_band: Fact            # B, N
+    position_noise: Fact        # m rms
+    delays: tuple = ()          # the delays D the drive-fit bootstrap chose, each with its share
+
+    def replace(self, **values: float) -> RigFacts:
+        """These facts with some values changed (a perturbation for the worst case)."""
+        return dataclasses.replace(self, **{k: dataclasses.replace(getattr(self, k), value=v)
+                                            for k, v in values.items()})
+
+    def summary(self) -> dict:
+        out = {f.name: getattr(self, f.name).summary() for f in dataclasses.fields(self)
+               if isinstance(getattr(self, f.name), Fact)}
+        out["presliding"]["estimated"] = self.presliding_estimated
+        out["delay"]["chosen_by_bootstrap"] = [list(x) for x in self.delays]
+        return out
+
+    @property
+    def step(self) -> float:
+        """dU = 2 F_c / K (V): the command that moves the force by the Coulomb step."""
+        return 2.0 * self.coulomb.value / self.force_per_volt.value
+
+
+# --- the drive: a block bootstrap of the prewhitened regression ---------------------------------
+
+def _blocks(index: np.ndarray, rate: float, block: float) -> np.ndarray:
+    """Block labels 0..n-1 of sample indices ``index`` (blocks of ``block`` s of the log)."""
+    raw = index // max(1, int(round(block * rate)))
+    return np.unique(raw, return_inverse=True)[1]
+
+
+def _block_sums(a: np.ndarray, x: np.ndarray, labels: np.ndarray, nb: int):
+    """Per block: A'A, A'x, x'x and the sample count."""
+    p = a.shape[1]
+    gram = np.zeros((nb, p, p))
+    np.add.at(gram, labels, a[:, :, None] * a[:, None, :])
+    hx = np.zeros((nb, p))
+    np.add.at(hx, labels, a * x[:, None])
+    xx = np.bincount(labels, x * x, minlength=nb)
+    return gram, hx, xx
+
+
+def _solve(counts, gram, hx, xx):
+    """theta and the residual sum of squares of each resample (rows of block ``counts``)."""
+    g = np.einsum("rb,bij->rij", counts, gram)
+    h = counts @ hx
+    s = counts @ xx
+    ridge = 1e-12 * np.trace(g, axis1=1, axis2=2)[:, None, None] * np.eye(g.shape[1])
+    theta = np.linalg.solve(g + ridge, h[:, :, None])[:, :, 0]
+    return theta, s - np.einsum("ri,ri->r", theta, h)
+
+
+def _model(d: idf.DriveFit):
+    r = d.ripple
+    return None if r is None else (r.pitch, r.harmonics, bool(r.thrust))
+
+
+def drive_bootstrap(ident: idf.Identification, replicates: int = REPLICATES,
+                    seed: int = SEED) -> dict:
+    """Resampled drive fits: arrays ``gain``, ``coulomb``, ``static``, ``delay`` (d, whole
+    samples), ``tau`` (s) and ``stribeck_velocity`` (m/s), one value per resample."""
+    d, m, rate = ident.drive, ident.motion, ident.rate
+    keep = idf.steady_mask(m)
+    keep_w = ndimage.binary_erosion(keep, structure=np.ones(2 * idf.AR_ORDER + 1), border_value=0)
+    w = idf._Whitened(ident.signals["x"], ident.signals["u"], m, np.asarray(d.noise_ar), keep_w)
+    vs = d.stribeck_velocity or None
+    model = _model(d)
+    labels = _blocks(np.flatnonzero(keep_w), rate, BLOCK)
+    nb = int(labels.max()) + 1
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=replicates).astype(float)
+    lag = d.delay / rate + d.tau
+    grid = []
+    for dd in (d.delay - 1, d.delay, d.delay + 1):
+        t0 = lag - dd / rate
+        if dd < 1 or t0 < idf.TAU_GRID[0]:
+            continue
+        grid += [(dd, t0 * f) for f in TAU_FACTORS]
+    thetas, sse = [], []
+    for dd, tau in grid:
+        a, x = w.design(dd, tau, vs, model)
+        th, s = _solve(counts, *_block_sums(a, x, labels, nb))
+        thetas.append(th)
+        sse.append(s)
+    thetas, sse = np.array(thetas), np.array(sse)     # (grid, R, p), (grid, R)
+    best = np.argmin(sse, axis=0)
+    r = np.arange(replicates)
+    theta = thetas[best, r]
+    delays = np.array([grid[i][0] for i in best])
+    taus = np.array([_parabolic_tau(grid, sse[:, j], best[j]) for j in r])
+    out = {"gain": theta[:, 0], "coulomb": theta[:, 1],
+           "static": theta[:, 1] + (theta[:, 2] if vs else 0.0),
+           "delay": delays, "tau": taus}
+    # the Stribeck velocity on the fit's grid, at the fitted lag
+    if vs:
+        costs = []
+        for v in idf.VS_GRID:
+            a, x = w.design(d.delay, d.tau, float(v), model)
+            costs.append(_solve(counts, *_block_sums(a, x, labels, nb))[1])
+        out["stribeck_velocity"] = idf.VS_GRID[np.argmin(np.array(costs), axis=0)]
+    else:
+        out["stribeck_velocity"] = np.zeros(replicates)
+    return out
+
+
+def _parabolic_tau(grid, sse, i) -> float:
+    """The time constant at the vertex of a parabola (in log tau) through the smallest error
+    of a resample and its neighbours at the same delay (the grid point if at an edge)."""
+    dd, tau = grid[i]
+    same = sorted((t, s) for (g, t), s in zip(grid, sse, strict=True) if g == dd)
+    ts = [t for t, _ in same]
+    k = ts.index(tau)
+    if k == 0 or k == len(ts) - 1:
+        return float(tau)
+    (t0, s0), (t1, s1), (t2, s2) = same[k - 1:k + 2]
+    x0, x1, x2 = math.log(t0), math.log(t1), math.log(t2)
+    den = (x0 - x1) * (x0 - x2) * (x1 - x2)
+    if den == 0:
+        return float(tau)
+    a = (x2 * (s1 - s0) + x1 * (s0 - s2) + x0 * (s2 - s1)) / den
+    b = (x2 * x2 * (s0 - s1) + x1 * x1 * (s2 - s0) + x0 * x0 * (s1 - s2)) / den
+    if a <= 0:
+        return float(tau)
+    return float(math.exp(min(max(-b / (2 * a), x0), x2)))
+
+
+# --- rest: the noise band and the position noise ------------------------------------------------
+
+def _rest_parts(ident: idf.Identification, values: np.ndarray) -> list[np.ndarray]:
+    labels, _ = ndimage.label(ident.motion.rest)
+    return [values[sl] for (sl,) in ndimage.find_objects(labels)]
+
+
+def _rest_blocks(parts: list[np.ndarray], rate: float) -> list[np.ndarray]:
+    n = max(1, int(round(REST_BLOCK * rate)))
+    return [p[i:i + n] for p in parts for i in range(0, p.size, n) if p[i:i + n].size]
+
+
+def _block_resamples(blocks: list[np.ndarray], stat, replicates: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    nb = len(blocks)
+    out = []
+    for _ in range(replicates):
+        pick = rng.integers(0, nb, nb)
+        out.append(stat(np.concatenate([blocks[i] for i in pick])))
+    return np.array(out)
+
+
+def position_noise(ident: idf.Identification) -> tuple[float, np.ndarray]:
+    """The stroke sensor's noise (m rms) at rest and its bootstrap resamples."""
+    rate = ident.rate
+    fa = idf.analysis_cutoff(rate)
+    share = max(1e-3, 1.0 - 2.0 * fa / rate)   # of a white noise's power above f_a
+    dev = ident.signals["position"] - ident.motion.p
+    parts = [p - np.mean(p) for p in _rest_parts(ident, dev)]
+
+    def stat(e):
+        return float(np.sqrt(np.mean(e * e) / share))
+
+    return stat(np.concatenate(parts)), _block_resamples(_rest_blocks(parts, rate), stat,
+                                                         REPLICATES, SEED + 1)
+
+
+def force_band(ident: idf.Identification) -> np.ndarray:
+    """Bootstrap resamples of B = p99.9 |e2 - median| at rest (as identify's NoiseFloor)."""
+    parts = [p - np.median(p) for p in _rest_parts(ident, ident.signals["e2"])]
+
+    def stat(e):
+        return float(np.percentile(np.abs(e), 99.9))
+
+    return _block_resamples(_rest_blocks(parts, ident.rate), stat, REPLICATES, SEED + 2)
+
+
+# --- the spike sign and the pre-sliding length --------------------------------------------------
+
+def spike_sign_agreement(ident: idf.Identification) -> float:
+    """The share of bootstrap resamples of the reversals whose spike sign is the identified one."""
+    _, rows, _ = idf.spike_ensemble(ident.signals["e2"], ident.motion)
+    rng = np.random.default_rng(SEED + 3)
+    n = rows.shape[0]
+    agree = [idf.spike_sign(ident.lag, rows[rng.integers(0, n, n)]) == ident.spike_sign
+             for _ in range(REPLICATES)]
+    return float(np.mean(agree))
+
+
+@dataclass(frozen=True)
+class Presliding:
+    value: float           # lambda (m)
+    samples: np.ndarray    # bootstrap resamples
+    resolved: bool         # the log resolves it
+    reason: str            # why not, if not
+    displacement: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # m
+    curve: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))   # N, median
+
+
+def _transition_rows(ident: idf.Identification, grid: np.ndarray) -> np.ndarray:
+    """Per clean reversal: the friction implied by the drive fit, oriented by the new direction
+    and less its level before the reversal, at the displacements ``grid`` since the turning
+    point (NaN beyond the reversal's span)."""
+    m, rate = ident.motion, ident.rate
+    f = ident.friction_estimate()
+    pos = m.p
+    span = int(round(PRESLIDING_SPAN * rate))
+    b0, b1 = (int(round(t * rate)) for t in PRESLIDING_BASE)
+    rows = []
+    for c, n in zip(m.rev_index, m.rev_dir, strict=True):
+        lo, hi = c - span, c + span
+        if lo + b0 < 0 or hi > pos.size:
+            continue
+        k = lo + int(np.argmin(n * pos[lo:c + 1]))          # the turning point
+        disp = n * (pos[k:hi] - pos[k])
+        disp = np.maximum.accumulate(disp)                 # monotonic after the turn
+        base = float(np.median(n * f[c + b0:c + b1]))
+        fr = n * f[k:hi] - base
+        ok = np.flatnonzero(np.diff(disp) > 0) + 1
+        if ok.size < 3:
+            continue
+        row = np.interp(grid, disp[ok], fr[ok], left=np.nan, right=np.nan)
+        rows.append(row)
+    return np.array(rows).reshape(-1, grid.size)
+
+
+def _half_crossing(grid: np.ndarray, curve: np.ndarray, rise: float) -> float:
+    """The first displacement at which ``curve`` reaches half of ``rise`` (NaN if never)."""
+    above = np.flatnonzero(np.nan_to_num(curve, nan=-np.inf) >= 0.5 * rise)
+    if not above.size or above[0] == 0:
+        return float("nan")
+    i = above[0]
+    x0, x1, y0, y1 = grid[i - 1], grid[i], curve[i - 1], curve[i]
+    return float(x0 + (0.5 * rise - y0) / (y1 - y0) * (x1 - x0)) if y1 != y0 else float(x1)
+
+
+def presliding(ident: idf.Identification, noise: float) -> Presliding:
+    """The pre-sliding length (module docstring), and whether the log resolves it: the median
+    transition must reach its half within the span, its bootstrap sd be below
+    ``PRESLIDING_MAX_REL_SD`` of it, and x_1/2 exceed ``PRESLIDING_MIN_NOISE`` x the position
+    noise ``noise``."""
+    d = ident.drive
+    rise = 2.0 * d.coulomb                      # from -F_c to +F_c (oriented)
+    top = 20.0 * PRESLIDING_DEFAULT
+    grid = np.linspace(0.0, top, PRESLIDING_GRID)
+    rows = _transition_rows(ident, grid)
+    if rows.shape[0] < idf.MIN_REVERSALS:
+        return Presliding(PRESLIDING_DEFAULT, np.zeros(0), False,
+                          f"only {rows.shape[0]} reversals give a transition")
+
+    def lam(r):
+        return _half_crossing(grid, np.nanmedian(r, axis=0), rise) / math.log(2.0)
+
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN columns at the far end
+        value = lam(rows)
+        curve = np.nanmedian(rows, axis=0)
+        rng = np.random.default_rng(SEED + 4)
+        n = rows.shape[0]
+        samples = np.array([lam(rows[rng.integers(0, n, n)]) for _ in range(REPLICATES)])
+    if not math.isfinite(value):
+        return Presliding(PRESLIDING_DEFAULT, samples, False,
+                          f"the median transition does not reach half of 2 F_c within "
+                          f"{top * 1e6:.3g} um", grid, curve)
+    good = samples[np.isfinite(samples)]
+    sd = float(np.std(good, ddof=1)) if good.size > 1 else float("inf")
+    if good.size < 0.9 * samples.size or sd > PRESLIDING_MAX_REL_SD * value:
+        return Presliding(PRESLIDING_DEFAULT, samples, False,
+                          f"too uncertain (x_1/2 / ln 2 = {value * 1e6:.3g} um, bootstrap sd "
+                          f"{sd * 1e6:.3g} um)", grid, curve)
+    if value * math.log(2.0) < PRESLIDING_MIN_NOISE * noise:
+        return Presliding(PRESLIDING_DEFAULT, samples, False,
+                          f"the transition ({value * math.log(2.0) * 1e6:.3g} um to half) is "
+                          f"within {PRESLIDING_MIN_NOISE:g} x the position noise", grid, curve)
+    return Presliding(value, samples, True, "", grid, curve)
+
+
+# --- all the facts -------------------------------------------------------------------------------
+
+def _widened(f: Fact, other: float, what: str) -> Fact:
+    """``f`` with a systematic term: half its distance to ``other``, an independent estimate of
+    the same fact, combined with the bootstrap's sd; the interval reaches both estimates."""
+    if not (math.isfinite(other) and math.isfinite(f.sd)):
+        return f
+    sd = math.hypot(f.sd, 0.5 * (other - f.value))
+    lo, hi = f.interval
+    return Fact(f.value, sd, (min(lo, other), max(hi, other)), f.unit,
+                f"{f.source}; {what} {other:.4g} {f.unit} (half the difference added to the sd)")
+
+
+def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Presliding]:
+    """The rig facts of ``ident`` with their uncertainties (module docstring); with the plant
+    fitted to the log (``fitted``, :class:`~milrig.experiments.plant_fit.PlantFit`), the drive's
+    lag is split into delay and time constant as the spike fit split it (the steady motion tells
+    the total lag well, its split weakly), and the gain's uncertainty includes the spike fit's
+    gain."""
+    d, rate = ident.drive, ident.rate
+    boot = drive_bootstrap(ident)
+    src = f"drive fit; block bootstrap ({REPLICATES} x {BLOCK:g} s blocks)"
+    lag_boot = boot["delay"] / rate + boot["tau"]
+    delay_d, tau = d.delay, d.tau
+    split = "drive fit"
+    if fitted is not None and fitted.drive:
+        delay_d, tau = fitted.drive["delay"], fitted.drive["tau"]
+        split = "the plant's spike fit"
+    # the time constant's spread: the bootstrap's, at the chosen split of the same total lag
+    taus = tau + (lag_boot - (d.delay / rate + d.tau))
+    fc = 1.0 / (2.0 * math.pi * np.maximum(taus, 1e-5))
+    delays = boot["delay"] - (d.delay - delay_d)
+    seen = set(int(v) for v in delays) | {d.delay}
+    delay_vals, delay_counts = np.unique(delays - 1, return_counts=True)
+    pos_value, pos_samples = position_noise(ident)
+    pre = presliding(ident, pos_value)
+    agree = spike_sign_agreement(ident)
+    lam_fact = (_fact(pre.value, pre.samples, "m", "the friction transition against the "
+                      "displacement after the turning point; bootstrap over the reversals")
+                if pre.resolved else
+                Fact(pre.value, unit="m", source=f"default: not resolved by the log ({pre.reason})"))
+    delay_fact = _fact(delay_d - 1, delays - 1, "samples",
+                       f"{split}: {delay_d} samples to the force less the hold; {src}")
+    if len(seen) > 1:
+        lo, hi = min(seen) - 1, max(seen) - 1
+        delay_fact = Fact(delay_fact.value, max(delay_fact.sd, 0.5 * (hi - lo)), (lo, hi),
+                          "samples", f"{delay_fact.source}; the drive fit's own split "
+                          f"{d.delay - 1} samples")
+    gain = _fact(d.gain, boot["gain"], "N/V", src)
+    if fitted is not None and fitted.drive:
+        gain = _widened(gain, fitted.drive["gain"], "the plant's spike fit")
+    facts = RigFacts(
+        force_per_volt=gain,
+        bandwidth=_fact(1.0 / (2.0 * math.pi * tau), fc, "Hz",
+                        f"1 / (2 pi tau), tau = {tau * 1e3:.3g} ms ({split}); {src}"),
+        delay=delay_fact,
+        coulomb=_fact(d.coulomb, boot["coulomb"], "N", src),
+        static=_fact(max(d.static, d.coulomb), np.maximum(boot["static"], boot["coulomb"]), "N",
+                     src if d.stribeck_velocity else "no Stribeck term fitted: F_s = F_c"),
+        stribeck_velocity=_fact(d.stribeck_velocity, boot["stribeck_velocity"], "m/s",
+                                "drive fit (grid); bootstrap over the grid"
+                                if d.stribeck_velocity else "no Stribeck term fitted"),
+        presliding=lam_fact, presliding_estimated=pre.resolved,
+        spike_sign=Fact(float(ident.spike_sign), 1.0 - agree, (float(ident.spike_sign),) * 2, "",
+                        f"{agree:.0%} of {REPLICATES} resamples of the reversals agree"),
+        force_band=_fact(ident.noise.band, force_band(ident), "N",
+                         f"p99.9 of |e2| at rest; block bootstrap ({REST_BLOCK:g} s blocks)"),
+        position_noise=_fact(pos_value, pos_samples, "m",
+                             "rms of the stroke less its low-pass at rest; block bootstrap"),
+        delays=tuple((int(v), float(c) / delays.size)
+                     for v, c in zip(delay_vals, delay_counts, strict=True)),
+    )
+    return facts, pre

@@ -1,0 +1,346 @@
+"""Every real-time kind configured from the identified rig facts, predicted in closed loop on the
+plant fitted to the log, and the choice of ``milrig identify``.
+
+* :func:`compensator_table`: the whole ``[compensator]`` table - the kind, the paper's table as
+  identify tuned it (F_T, envelope, horizon, steps: the tuning of ``complete``, by
+  :mod:`.prediction` over the log) and every other kind's table from the facts
+  (:mod:`.identify_facts`), each by the rule of its own module; no kind is tuned per rig.
+* :func:`predict`: each kind, with that table, on the fitted plant (:mod:`.plant_fit`: the
+  plant's values over the rig's scenario, milrig's road run) over ``SEEDS``, against no
+  compensation and the frictionless floor (``friction.model = none``) on the same seeds, through
+  the sweep engine (:func:`milrig.experiments.sweep.run_configs`). The share of the removable
+  error is (none - it) / (none - floor) of the total RMS(e1) + RMS(e2), seed by seed, averaged.
+  Then again with the facts perturbed, one at a time, to the ends of their uncertainty
+  (:func:`perturbations`): the predicted worst case is the smallest share over those runs.
+* :func:`choose`: a kind predicted worse than none on any seed of any of those runs is
+  unsuitable (the reason says where); of the others, the one with the best predicted worst-case
+  share is chosen (:data:`RULE`); none if every kind is unsuitable.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control import registry
+from ..errors import UserError
+from ..schema import SchemaError
+from . import identify as idf
+from .identify_facts import RigFacts
+
+KINDS = tuple(k for k in registry.KINDS if k != "none")   # the kinds predicted
+SEEDS = (0, 1, 2)
+SIGMAS = 2.0           # the facts are perturbed to value +- SIGMAS sd
+UNKNOWN_FACTOR = 2.0   # a fact left at its default (not resolved by the log): x / this factor
+RULE = ("the kind with the best predicted worst-case share of the removable error, among the "
+        "kinds never predicted worse than none (on any seed, with the facts as identified or "
+        "perturbed to the ends of their uncertainty); none if there is no such kind")
+# the paper's detection keys that shaped (the paper's trigger) takes from the paper's table
+SHAPED_DETECTION = ("force_threshold", "horizon", "buffer", "envelope", "envelope_duration",
+                    "spike_sign", "extension", "velocity_cutoff", "accel_cutoff")
+
+
+def check_kind(name: str | None) -> None:
+    """``--kind``: a real-time kind of the registry, else a UserError naming them."""
+    if name is not None and name not in registry.KINDS:
+        raise UserError(f"--kind: {name!r} is not a real-time compensator kind (one of "
+                        f"{', '.join(registry.KINDS)})")
+
+
+# --- the table -----------------------------------------------------------------------------------
+
+def _r(x: float) -> float:
+    return idf._r(float(x), idf.DIGITS)
+
+
+def compensator_table(ident: idf.Identification, facts: RigFacts, kind: str) -> dict:
+    """The ``[compensator]`` table that configures ``kind`` - and every other kind - from the
+    facts, with the paper's tuned table (:func:`~.identify.compensator_table` of the chosen
+    candidate); the values rounded as written. The one place the facts become kinds' keys."""
+    table = idf.compensator_table(ident, ident.chosen, kind, digits=idf.DIGITS)
+    table.pop("limit", None)
+    paper = table["paper"]
+    step = facts.step
+    paper.update(step=_r(step), step1=_r(2.0 * step), spike_sign=int(facts.spike_sign.value))
+    peak = (1.5 if paper["steps"] == 2 else 0.5) * step   # the largest |u_c| the paper asks for
+    if peak > idf._limit_default():
+        table["limit"] = _r(1.25 * peak)
+    table.update(kind_tables(facts, paper))
+    first = [k for k in ("kind", "apply", "limit", "paper") if k in table]
+    return {**{k: table[k] for k in first}, **{k: v for k, v in table.items() if k not in first}}
+
+
+def kind_tables(facts: RigFacts, paper: dict) -> dict:
+    """The tables of coulomb, lugre, dob, shaped and predictive from the facts, by the rule of
+    each module (their docstrings): K, f_c, D, F_c, F_s / F_c, v_s, sigma_0 = F_c / lambda,
+    sigma_1 = sqrt(sigma_0) (the literature's ratio), the Dahl transition lambda, dU = 2 F_c / K,
+    the position noise for coulomb's dead-band; shaped detects as the paper's table."""
+    k = _r(facts.force_per_volt.value)
+    fc = _r(facts.bandwidth.value)
+    delay = int(round(facts.delay.value))
+    coulomb = _r(facts.coulomb.value)
+    lam = facts.presliding.value
+    vcut = paper["velocity_cutoff"]
+    drive = {"force_per_volt": k, "drive_bandwidth": fc, "delay": delay,
+             "coulomb_step": _r(facts.step)}
+    sigma0 = facts.coulomb.value / lam
+    vs = facts.stribeck_velocity.value
+    lugre = {"coulomb": coulomb,
+             "static_ratio": _r(max(1.0, facts.static.value / facts.coulomb.value)),
+             "stiffness": _r(sigma0), "damping": _r(math.sqrt(sigma0)),
+             "force_per_volt": k, "velocity_cutoff": vcut}
+    if vs > 0:
+        lugre["stribeck_velocity"] = _r(vs)
+    return {
+        "coulomb": {"coulomb": coulomb, "force_per_volt": k, "velocity_cutoff": vcut,
+                    "position_noise": _r(facts.position_noise.value)},
+        "lugre": lugre,
+        "dob": {"force_per_volt": k, "current_bandwidth": fc, "delay": delay},
+        "shaped": {**{key: paper[key] for key in SHAPED_DETECTION}, **drive},
+        "predictive": {**drive, "transition": _r(lam)},
+    }
+
+
+# --- the perturbations --------------------------------------------------------------------------
+
+def perturbations(facts: RigFacts, rate: float) -> list[tuple[str, RigFacts]]:
+    """The facts perturbed one at a time to the ends of their uncertainty: K, f_c, F_c (F_s
+    with it) at +- SIGMAS sd, the delay +- 1 sample (the total lag D / rate + 1 / (2 pi f_c)
+    kept: the split is what is uncertain) if the identification was not sure of it, the
+    pre-sliding length +- SIGMAS sd, or x / UNKNOWN_FACTOR if the log did not resolve it."""
+    f = facts
+    res = []
+    for name, key, bound in (("K", "force_per_volt", 0.0),
+                             ("f_c", "bandwidth", 0.05 * f.bandwidth.value)):
+        fact = getattr(f, key)
+        if math.isfinite(fact.sd) and fact.sd > 0:
+            for s in (-1, 1):
+                v = fact.value + s * SIGMAS * fact.sd
+                if v > bound:
+                    res.append((f"{name} {v:.4g} {fact.unit} ({s * SIGMAS:+g} sd)",
+                                f.replace(**{key: v})))
+    c = f.coulomb
+    if math.isfinite(c.sd) and c.sd > 0:
+        for s in (-1, 1):
+            v = c.value + s * SIGMAS * c.sd
+            if v > 0:
+                res.append((f"F_c {v:.4g} N ({s * SIGMAS:+g} sd)",
+                            f.replace(coulomb=v, static=f.static.value * v / c.value)))
+    d = f.delay
+    lo, hi = d.interval
+    if (math.isfinite(d.sd) and d.sd > 0) or (math.isfinite(lo) and lo != hi):
+        tau = 1.0 / (2.0 * math.pi * f.bandwidth.value)
+        for s in (-1, 1):
+            dd = int(round(d.value)) + s
+            t2 = tau - s / rate
+            if dd < 0 or t2 <= 0:
+                continue
+            res.append((f"delay {dd} samples, f_c {1 / (2 * math.pi * t2):.4g} Hz (same lag)",
+                        f.replace(delay=float(dd), bandwidth=1.0 / (2.0 * math.pi * t2))))
+    lam = f.presliding
+    if f.presliding_estimated and math.isfinite(lam.sd) and lam.sd > 0:
+        for s in (-1, 1):
+            v = lam.value + s * SIGMAS * lam.sd
+            if v > 0:
+                res.append((f"pre-sliding {v * 1e6:.3g} um ({s * SIGMAS:+g} sd)",
+                            f.replace(presliding=v)))
+    elif not f.presliding_estimated:
+        for q in (1.0 / UNKNOWN_FACTOR, UNKNOWN_FACTOR):
+            res.append((f"pre-sliding {lam.value * q * 1e6:.3g} um (default x {q:g}, unknown)",
+                        f.replace(presliding=lam.value * q)))
+    return res
+
+
+# --- the prediction ------------------------------------------------------------------------------
+
+@dataclass
+class KindPrediction:
+    kind: str
+    total: float = float("nan")          # N, mean over the seeds (facts as identified)
+    total_sd: float = float("nan")
+    share: float = float("nan")          # of the removable error, mean over the seeds
+    worst_share: float = float("nan")    # the smallest share over the perturbations
+    worst_case: str = ""                 # which perturbation gives it
+    suitable: bool = True
+    reason: str = ""                     # why not suitable
+    runs: int = 0
+
+    def summary(self) -> dict:
+        return {"kind": self.kind, "total_n": _num(self.total), "total_sd_n": _num(self.total_sd),
+                "share": _num(self.share), "worst_share": _num(self.worst_share),
+                "worst_case": self.worst_case, "suitable": self.suitable, "reason": self.reason}
+
+
+def _num(x):
+    return float(x) if isinstance(x, float | int) and math.isfinite(x) else None
+
+
+@dataclass
+class Prediction:
+    rows: list                         # KindPrediction per kind of KINDS
+    none_total: float
+    floor_total: float
+    seeds: tuple
+    runs: int                          # runs made (identical configs once)
+    perturbations: list = field(default_factory=list)   # their labels
+
+    def row(self, kind: str) -> KindPrediction | None:
+        return next((r for r in self.rows if r.kind == kind), None)
+
+
+def _flat(table: dict, prefix: str = "compensator") -> dict:
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}.{k}"))
+        else:
+            out[f"{prefix}.{k}"] = v
+    return out
+
+
+def _own(table: dict, kind: str) -> dict:
+    """The part of ``table`` that ``kind`` reads (the common keys and its module's table), so
+    that runs of a kind whose facts did not change are one run."""
+    own = registry.KINDS[kind].module.TABLE
+    return {k: v for k, v in table.items() if not isinstance(v, dict) or k == own}
+
+
+def n_runs(facts: RigFacts, rate: float, seeds=SEEDS) -> int:
+    """At most how many runs :func:`predict` makes (before identical configs are merged)."""
+    return len(seeds) * (2 + len(KINDS) * (1 + len(perturbations(facts, rate))))
+
+
+def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
+            progress: Callable[[int, int], None] | None = None,
+            workers: int | None = None) -> Prediction:
+    """Every kind of :data:`KINDS` on the fitted plant (module docstring)."""
+    from ..sim.batch import metrics_of
+    from . import plant_fit, sweep
+
+    rate = ident.rate
+    base = plant_fit.config_of(fitted.values, rate)
+    cases = [("as identified", facts), *perturbations(facts, rate)]
+    cfgs, index = [], []
+    for s in seeds:
+        cfgs.append(plant_fit.config_of(fitted.values, rate, extra={"sim.seed": s}))
+        index.append(("none", None, s))
+        cfgs.append(plant_fit.config_of(fitted.values, rate, extra={
+            "sim.seed": s, "friction.model": "none"}))
+        index.append(("floor", None, s))
+    bad: dict[str, str] = {}
+    for kind in KINDS:
+        for label, fs in cases:
+            try:
+                table = compensator_table(ident, fs, kind)
+                registry.from_table(table, rate, origin="identify")
+                flat = _flat(_own(table, kind))
+                made = [plant_fit.config_of(fitted.values, rate, extra={**flat, "sim.seed": s})
+                        for s in seeds]
+            except (SchemaError, UserError) as exc:
+                where = "" if label == cases[0][0] else f" with {label}"
+                bad.setdefault(kind, f"cannot be configured{where} from the facts: {exc}")
+                continue
+            for s, cfg in zip(seeds, made, strict=True):
+                cfgs.append(cfg)
+                index.append((kind, label, s))
+    if progress is not None:
+        progress(0, len(cfgs))
+    rows = sweep.run_configs(base, cfgs, metrics_of, workers=workers, progress=progress)
+    total = {key: r["rms_total"] for key, r in zip(index, rows, strict=True)}
+    none = np.array([total[("none", None, s)] for s in seeds])
+    floor = np.array([total[("floor", None, s)] for s in seeds])
+    out = []
+    for kind in KINDS:
+        kp = KindPrediction(kind)
+        per_case = {}
+        for label, _ in cases:
+            got = [total.get((kind, label, s)) for s in seeds]
+            if any(g is None for g in got):
+                continue
+            per_case[label] = np.array(got, float)
+        if cases[0][0] not in per_case:
+            kp.suitable, kp.reason = False, bad.get(kind, "not predicted")
+            out.append(kp)
+            continue
+        base_t = per_case[cases[0][0]]
+        kp.total, kp.total_sd = float(base_t.mean()), float(base_t.std(ddof=1)) if len(seeds) > 1 else 0.0
+        kp.share = float(np.mean((none - base_t) / (none - floor)))
+        shares = {label: float(np.mean((none - t) / (none - floor))) for label, t in per_case.items()}
+        kp.worst_case = min(shares, key=shares.get)
+        kp.worst_share = shares[kp.worst_case]
+        kp.runs = len(per_case) * len(seeds)
+        worse = [(label, s, t[i] / none[i] - 1.0) for label, t in per_case.items()
+                 for i, s in enumerate(seeds) if t[i] > none[i]]
+        if worse:
+            label, s, by = max(worse, key=lambda w: w[2])
+            kp.suitable = False
+            n_all = len(per_case) * len(seeds)
+            kp.reason = (f"predicted worse than none: {by:+.1%} total on seed {s} ({label}); "
+                         f"{len(worse)} of {n_all} runs worse")
+        elif kind in bad:
+            kp.suitable, kp.reason = False, bad[kind]
+        out.append(kp)
+    return Prediction(out, float(none.mean()), float(floor.mean()), tuple(seeds),
+                      len({sweep.run_id(c) for c in cfgs}), [label for label, _ in cases[1:]])
+
+
+@dataclass
+class Choice:
+    kind: str
+    reason: str
+    forced: bool = False
+
+
+def choose(pred: Prediction | None, forced: str | None = None,
+           fallback: str = "complete") -> Choice:
+    """The kind to write (:data:`RULE`); ``forced`` (``--kind``) wins; without a prediction
+    (no plant fitted) ``fallback``, the paper's kind as its prediction over the log chose."""
+    if forced is not None:
+        row = pred.row(forced) if pred is not None else None
+        why = "forced by --kind"
+        if row is not None and not row.suitable:
+            why += f" (predicted unsuitable: {row.reason})"
+        return Choice(forced, why, True)
+    if pred is None:
+        return Choice(fallback, "no plant fitted (--no-plant): the paper's compensator as its "
+                                "closed-loop prediction over the log chose; the other kinds not "
+                                "predicted")
+    ok = [r for r in pred.rows if r.suitable]
+    if not ok:
+        return Choice("none", "every kind is predicted unsuitable on the fitted plant")
+    best = max(ok, key=lambda r: (r.worst_share, r.share))
+    return Choice(best.kind, f"best predicted worst-case share {best.worst_share:.0%} "
+                             f"({best.worst_case}) among {len(ok)} suitable kinds")
+
+
+@dataclass
+class Tuned:
+    """What identify adds to the paper's tuning: the facts, every kind's prediction, the choice."""
+    facts: RigFacts
+    presliding: object                 # identify_facts.Presliding
+    prediction: Prediction | None      # None without a fitted plant
+    choice: Choice
+
+    @property
+    def kind(self) -> str:
+        return self.choice.kind
+
+    def table(self, ident: idf.Identification) -> dict:
+        """The ``[compensator]`` table written: the chosen kind, every kind's table."""
+        return compensator_table(ident, self.facts, self.choice.kind)
+
+
+def tune(ident: idf.Identification, fitted=None, kind: str | None = None,
+         progress: Callable[[int, int], None] | None = None,
+         workers: int | None = None) -> Tuned:
+    """The facts of ``ident`` (with the plant ``fitted`` to the log, or None), every kind
+    predicted on that plant, and the kind chosen (or ``kind``, forced)."""
+    from . import identify_facts
+
+    check_kind(kind)
+    facts, pre = identify_facts.estimate(ident, fitted)
+    pred = predict(ident, facts, fitted, progress=progress, workers=workers) if fitted else None
+    return Tuned(facts, pre, pred, choose(pred, kind, fallback=ident.kind))
