@@ -88,7 +88,8 @@ def _fact(value, samples, unit: str, source: str) -> Fact:
     if s.size < 2:
         return Fact(float(value), unit=unit, source=source)
     lo, hi = np.percentile(s, INTERVAL)
-    return Fact(float(value), float(np.std(s, ddof=1)), (float(lo), float(hi)), unit, source)
+    sd = float(np.std(s, ddof=1)) if np.ptp(s) > 0 else 0.0   # every resample alike: 0
+    return Fact(float(value), sd, (float(lo), float(hi)), unit, source)
 
 
 @dataclass(frozen=True)
@@ -390,26 +391,22 @@ def _widened(f: Fact, other: float, what: str) -> Fact:
 
 
 def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Presliding]:
-    """The rig facts of ``ident`` with their uncertainties (module docstring); with the plant
-    fitted to the log (``fitted``, :class:`~milrig.experiments.plant_fit.PlantFit`), the drive's
-    lag is split into delay and time constant as the spike fit split it (the steady motion tells
-    the total lag well, its split weakly), and the gain's uncertainty includes the spike fit's
-    gain."""
+    """The rig facts of ``ident`` with their uncertainties (module docstring). With the plant
+    fitted to the log (``fitted``, :class:`~milrig.experiments.plant_fit.PlantFit`), the spike
+    fit is a second estimate: half the distance to its gain and Coulomb level is added to their
+    sd, and its split of the drive's lag into delay and time constant (the steady motion tells
+    the total lag well, its split weakly) widens the delay's and the bandwidth's intervals."""
     d, rate = ident.drive, ident.rate
     boot = drive_bootstrap(ident)
     src = f"drive fit; block bootstrap ({REPLICATES} x {BLOCK:g} s blocks)"
-    lag_boot = boot["delay"] / rate + boot["tau"]
-    delay_d, tau = d.delay, d.tau
-    split = "drive fit"
-    if fitted is not None and fitted.drive:
-        delay_d, tau = fitted.drive["delay"], fitted.drive["tau"]
-        split = "the plant's spike fit"
-    # the time constant's spread: the bootstrap's, at the chosen split of the same total lag
-    taus = tau + (lag_boot - (d.delay / rate + d.tau))
+    lag = d.delay / rate + d.tau
+    # the time constant at each resample's own total lag, at the fit's delay
+    taus = d.tau + (boot["delay"] / rate + boot["tau"] - lag)
     fc = 1.0 / (2.0 * math.pi * np.maximum(taus, 1e-5))
-    delays = boot["delay"] - (d.delay - delay_d)
-    seen = set(int(v) for v in delays) | {d.delay}
-    delay_vals, delay_counts = np.unique(delays - 1, return_counts=True)
+    seen = set(int(v) for v in boot["delay"])
+    if fitted is not None and fitted.drive:
+        seen.add(int(fitted.drive["delay"]))
+    delay_vals, delay_counts = np.unique(boot["delay"] - 1, return_counts=True)
     pos_value, pos_samples = position_noise(ident)
     pre = presliding(ident, pos_value)
     agree = spike_sign_agreement(ident)
@@ -417,22 +414,34 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
                       "displacement after the turning point; bootstrap over the reversals")
                 if pre.resolved else
                 Fact(pre.value, unit="m", source=f"default: not resolved by the log ({pre.reason})"))
-    delay_fact = _fact(delay_d - 1, delays - 1, "samples",
-                       f"{split}: {delay_d} samples to the force less the hold; {src}")
+    delay_fact = _fact(d.delay - 1, boot["delay"] - 1, "samples",
+                       f"the drive fit's {d.delay} samples to the force less the hold; {src}")
+    bandwidth = _fact(1.0 / (2.0 * math.pi * d.tau), fc, "Hz",
+                      f"1 / (2 pi tau), tau = {d.tau * 1e3:.3g} ms; {src}")
     if len(seen) > 1:
+        # the split of the lag into delay and time constant is uncertain: the intervals span
+        # every split seen (same total lag); the bandwidth's sd stays that at this split
         lo, hi = min(seen) - 1, max(seen) - 1
+        alt = [1.0 / (2.0 * math.pi * (lag - s_ / rate)) for s_ in seen if lag - s_ / rate > 1e-5]
+        why = "" if fitted is None else f"; the plant's spike fit: {fitted.drive['delay'] - 1}"
         delay_fact = Fact(delay_fact.value, max(delay_fact.sd, 0.5 * (hi - lo)), (lo, hi),
-                          "samples", f"{delay_fact.source}; the drive fit's own split "
-                          f"{d.delay - 1} samples")
+                          "samples", f"{delay_fact.source}{why}")
+        blo, bhi = bandwidth.interval
+        bandwidth = Fact(bandwidth.value, bandwidth.sd, (min(blo, *alt), max(bhi, *alt)), "Hz",
+                         f"{bandwidth.source}; the interval spans the delays {lo}-{hi} at the "
+                         "same total lag")
     gain = _fact(d.gain, boot["gain"], "N/V", src)
+    coulomb = _fact(d.coulomb, boot["coulomb"], "N", src)
     if fitted is not None and fitted.drive:
+        # the spike fit scales the gain and the friction levels together (plant_fit.SCALED)
+        scale = fitted.drive["gain"] / d.gain
         gain = _widened(gain, fitted.drive["gain"], "the plant's spike fit")
+        coulomb = _widened(coulomb, scale * d.coulomb, "the plant's spike fit")
     facts = RigFacts(
         force_per_volt=gain,
-        bandwidth=_fact(1.0 / (2.0 * math.pi * tau), fc, "Hz",
-                        f"1 / (2 pi tau), tau = {tau * 1e3:.3g} ms ({split}); {src}"),
+        bandwidth=bandwidth,
         delay=delay_fact,
-        coulomb=_fact(d.coulomb, boot["coulomb"], "N", src),
+        coulomb=coulomb,
         static=_fact(max(d.static, d.coulomb), np.maximum(boot["static"], boot["coulomb"]), "N",
                      src if d.stribeck_velocity else "no Stribeck term fitted: F_s = F_c"),
         stribeck_velocity=_fact(d.stribeck_velocity, boot["stribeck_velocity"], "m/s",
@@ -445,7 +454,7 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
                          f"p99.9 of |e2| at rest; block bootstrap ({REST_BLOCK:g} s blocks)"),
         position_noise=_fact(pos_value, pos_samples, "m",
                              "rms of the stroke less its low-pass at rest; block bootstrap"),
-        delays=tuple((int(v), float(c) / delays.size)
+        delays=tuple((int(v), float(c) / boot["delay"].size)
                      for v, c in zip(delay_vals, delay_counts, strict=True)),
     )
     return facts, pre

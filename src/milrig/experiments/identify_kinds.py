@@ -278,7 +278,7 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
             label, s, by = max(worse, key=lambda w: w[2])
             kp.suitable = False
             n_all = len(per_case) * len(seeds)
-            kp.reason = (f"predicted worse than none: {by:+.1%} total on seed {s} ({label}); "
+            kp.reason = (f"predicted worse than none: {by * 100:+.1f} % total on seed {s} ({label}); "
                          f"{len(worse)} of {n_all} runs worse")
         elif kind in bad:
             kp.suitable, kp.reason = False, bad[kind]
@@ -312,7 +312,7 @@ def choose(pred: Prediction | None, forced: str | None = None,
     if not ok:
         return Choice("none", "every kind is predicted unsuitable on the fitted plant")
     best = max(ok, key=lambda r: (r.worst_share, r.share))
-    return Choice(best.kind, f"best predicted worst-case share {best.worst_share:.0%} "
+    return Choice(best.kind, f"best predicted worst-case share {best.worst_share * 100:.0f} % "
                              f"({best.worst_case}) among {len(ok)} suitable kinds")
 
 

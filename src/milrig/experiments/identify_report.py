@@ -25,6 +25,10 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _pct(x: float) -> str:
+    return f"{x * 100:.0f} %"
+
+
 def _ms(s: float) -> str:
     return f"{s * 1e3:.3g} ms"
 
@@ -251,8 +255,8 @@ def kinds_rows(tuned) -> list[tuple[str, str, str, str, str]]:
             continue
         verdict = ("**chosen**" if r.kind == tuned.kind else
                    "suitable" if r.suitable else f"unsuitable: {r.reason}")
-        rows.append((r.kind, f"{r.total:.3g} ± {r.total_sd:.2g} N", f"{r.share:.0%}",
-                     f"{r.worst_share:.0%} ({r.worst_case})", verdict))
+        rows.append((r.kind, f"{r.total:.3g} ± {r.total_sd:.2g} N", _pct(r.share),
+                     f"{_pct(r.worst_share)} ({r.worst_case})", verdict))
     return rows
 
 
