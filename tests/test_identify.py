@@ -294,7 +294,7 @@ def test_cli_prints_a_compensator_that_run_and_replay_take(paper_csv, tmp_path):
     assert res.exit_code == 0, res.output
     comp = tmp_path / "compensator.toml"
     comp.write_text(res.stdout)
-    assert config.load(comp).compensator.kind in ("complete", "none")
+    assert config.load(comp).compensator.kind in registry.KINDS
     run = RUNNER.invoke(cli.app, ["run", "--config", str(comp), "--set", "sim.duration=3",
                                   "--json"])
     assert run.exit_code == 0, run.output
@@ -359,8 +359,9 @@ def test_cli_renamed_columns_and_units_give_the_same_compensator(paper_log, pape
     path = _csv(tmp_path / "renamed.csv", {"t": t, **log}, names, {"position": 1e3})
     opts = [a for role, col in (("time", "clock"), ("z", "Fz"), ("x", "Fx"),
                                 ("position", "stroke"), ("u", "cmd")) for a in ("--column", f"{role}={col}")]
-    a = RUNNER.invoke(cli.app, ["identify", str(path), *opts, "--units", "position=mm", "--json"])
-    b = RUNNER.invoke(cli.app, ["identify", str(paper_csv), "--json"])
+    a = RUNNER.invoke(cli.app, ["identify", str(path), *opts, "--units", "position=mm", "--json",
+                                "--no-plant"])
+    b = RUNNER.invoke(cli.app, ["identify", str(paper_csv), "--json", "--no-plant"])
     assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
     ca, cb = json.loads(a.stdout)["compensator"], json.loads(b.stdout)["compensator"]
     assert ca["kind"] == cb["kind"] and ca["paper"]["steps"] == cb["paper"]["steps"]

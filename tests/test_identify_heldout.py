@@ -77,9 +77,9 @@ def test_identified_drive_gain_is_near_the_truth(results_no_ripple):
 
 def test_the_chosen_number_of_steps_is_not_worse_than_the_other(results_no_ripple):
     for name, r in results_no_ripple.items():
-        comp = config.load([r["rig_toml"], r["comp_toml"]])
-        if comp.compensator.kind == "none":
-            continue
+        # the paper's kind, whichever kind identify chose (its steps are the paper's tuning)
+        comp = config.replace(config.load([r["rig_toml"], r["comp_toml"]]),
+                              compensator__kind="complete")
         other = config.replace(comp, compensator__steps=3 - comp.compensator.paper.steps)
         chosen = np.mean([simulate(config.replace(comp, sim__seed=s)).metrics()["rms_total"]
                           for s in STEPS_SEEDS])

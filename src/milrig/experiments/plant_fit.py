@@ -47,7 +47,7 @@ SIGMA0_BOUNDS = (1e3, 1e8)   # N/m, search range of the bristle stiffness
 SPIKE_FIT_SPAN = (-0.01, 0.12)  # s around the reversals compared: the spike and its recovery
 SCALE_BOUNDS = (0.5, 2.0)       # the drive-gain scale searched
 MIN_TAU = 2e-4                  # s, the shortest current-loop time constant tried
-_SECTION_ORDER = ("motor", "controller", "friction", "ripple", "sensors", "actuator")
+_SECTION_ORDER = ("sim", "motor", "controller", "friction", "ripple", "sensors", "actuator")
 LAG_GRID = np.arange(0.0, 0.05, 0.0005)  # s, the actuator lag searched
 NOISE_SEED = 12345
 
@@ -185,8 +185,9 @@ class PlantFit:
     def toml(self, log_name: str) -> str:
         from ..schema import format_value
 
-        lines = [f"# Plant fitted by milrig identify --plant to {log_name}.",
-                 "# A rig config of its own plant keys only: put it after your rig's config",
+        lines = [f"# Plant fitted by milrig identify to {log_name}.",
+                 "# A rig config of its own plant keys (and the log's control rate) only: put it after",
+                 "# your rig's config",
                  "# (milrig run --config rig.toml --config plant.toml --config compensator.toml).",
                  f"# Fit: RMS(e2) {self.rms_e2_sim:.3g} N against {self.rms_e2_log:.3g} N in the "
                  f"log; median spike peak {self.spike_peak_sim:.3g} N against "
@@ -307,7 +308,7 @@ def _first_guess(ident: idf.Identification, base) -> tuple[dict, dict]:
     d, ctl = ident.drive, ident.controller
     kf, kf_why = _force_constant(ident, base)
     rms, corner = noise_at_rest(ident)
-    values, why = {}, {}
+    values, why = {"sim.rate": ident.rate}, {"sim.rate": "the log's control rate"}
     if kf_why:
         values["motor.force_constant"], why["motor.force_constant"] = kf, kf_why
     values.update(_gain_values(d.gain, ctl.kff, kf))

@@ -1,0 +1,194 @@
+"""``milrig identify`` tunes every kind and chooses: on a simulated rig that is not the default
+(another drive gain, current-loop bandwidth, computation delay, Coulomb level and bristle
+stiffness), logged as a rig's logger would (tests/heldout.py: a rest lead-in, then the road),
+the identified rig facts against the rig's truth, every kind's table against the facts, the
+chosen kind against the predicted table of kinds, ``--kind``, and ``milrig compare`` on the
+fitted plant. No verdict is pinned: which kind wins is whatever the prediction says."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import heldout
+import pytest
+from typer.testing import CliRunner
+
+from milrig import cli, config
+from milrig.control import registry
+from milrig.experiments import identify_kinds
+from milrig.sim import build
+
+RUNNER = CliRunner()
+# the rig: not the default (drive gain 3.3 A/V against 4.0, current loop 70 Hz against 30 Hz,
+# controller delay 2 samples against 1, Coulomb 14 N against 11.25 N, sigma_0 2.5e5 N/m against 3e5)
+RIG = {"model.mass": 25.0, "friction.coulomb": 14.0, "friction.static": 19.0,
+       "friction.stiffness": 2.5e5, "motor.amplifier_gain": 3.3, "controller.delay": 2,
+       "loop_hz": 70.0}
+SIGMAS = 2.0          # a fact with a bootstrap sd: within this many sd of the truth
+STATIC_TOL = 0.25     # F_s (weakly determined by the steady-state Stribeck fit): relative
+STRIBECK_TOL = 1.7    # v_s (chosen on a grid, one step = x 1.63): a factor
+BAND_TOL = 0.25       # B against an independent rest recording of the rig: relative
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("kinds")
+    cfg = heldout.rig_config("test", {"test": (RIG, "csv")})
+    log = heldout.no_compensation_log(cfg)
+    path, opts = heldout.export(log, cfg, "test", "csv", folder)
+    out = folder / "ident"
+    res = RUNNER.invoke(cli.app, ["identify", str(path), *opts, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rig_toml = folder / "rig.toml"
+    rig_toml.write_text(config.to_toml(cfg))
+    return {"cfg": cfg, "path": path, "opts": opts, "out": out, "stdout": res.stdout,
+            "summary": json.loads((out / "identify.json").read_text()), "rig_toml": rig_toml}
+
+
+def _truth(cfg) -> dict:
+    se = cfg.sensors
+    return {"force_per_volt": build.true_force_per_volt(cfg),
+            "bandwidth": cfg.motor.current_ki / cfg.motor.resistance / (2 * math.pi),
+            "delay": cfg.controller.delay, "coulomb": cfg.friction.coulomb,
+            "static": cfg.friction.static, "stribeck_velocity": cfg.friction.stribeck_velocity,
+            "presliding": cfg.friction.coulomb / cfg.friction.stiffness,
+            "spike_sign": cfg.compensator.paper.spike_sign,
+            "position_noise": math.hypot(se.position_noise, se.position_resolution / math.sqrt(12))}
+
+
+def test_the_rig_is_not_the_default(rig):
+    t, d = _truth(rig["cfg"]), _truth(config.load(overrides=heldout.NO_RIPPLE))
+    for key in ("force_per_volt", "bandwidth", "delay", "coulomb", "presliding"):
+        assert abs(t[key] / d[key] - 1.0) > 0.1, key
+
+
+def test_the_facts_are_within_their_uncertainty_of_the_truth(rig):
+    facts, truth = rig["summary"]["facts"], _truth(rig["cfg"])
+    for key in ("force_per_volt", "coulomb", "position_noise"):
+        f = facts[key]
+        assert f["sd"] > 0, key
+        assert abs(f["value"] - truth[key]) <= SIGMAS * f["sd"], (key, f, truth[key])
+    # the pre-sliding length: estimated (the log resolves it), within its uncertainty
+    f = facts["presliding"]
+    assert f["estimated"], f
+    assert abs(f["value"] - truth["presliding"]) <= SIGMAS * f["sd"], (f, truth["presliding"])
+    # delay and bandwidth: the truth inside the interval (the split of the drive's lag into
+    # the two is what is uncertain; the interval spans the splits seen)
+    for key in ("delay", "bandwidth"):
+        lo, hi = facts[key]["interval"]
+        assert lo <= truth[key] <= hi, (key, facts[key], truth[key])
+    assert facts["static"]["value"] == pytest.approx(truth["static"], rel=STATIC_TOL)
+    ratio = facts["stribeck_velocity"]["value"] / truth["stribeck_velocity"]
+    assert 1 / STRIBECK_TOL <= ratio <= STRIBECK_TOL
+    assert facts["spike_sign"]["value"] == truth["spike_sign"]
+
+
+def test_the_noise_band_is_that_of_another_rest_recording(rig):
+    from milrig.experiments import identify as idf
+
+    other = heldout.no_compensation_log(rig["cfg"], seed=heldout.LOG_SEED + 7)
+    rate = rig["cfg"].sim.rate
+    m = idf.motion(other["position"], rate)
+    band = idf.noise_floor(other["z"] - other["x"], m).band
+    f = rig["summary"]["facts"]["force_band"]
+    assert f["value"] == pytest.approx(band, rel=BAND_TOL)
+    assert f["sd"] > 0
+
+
+def _expected_tables(facts: dict, paper: dict) -> dict:
+    """Each kind's keys as its module's rule derives them from the facts."""
+    k, fc, d = (facts[n]["value"] for n in ("force_per_volt", "bandwidth", "delay"))
+    c, lam = facts["coulomb"]["value"], facts["presliding"]["value"]
+    drive = {"force_per_volt": k, "drive_bandwidth": fc, "delay": d, "coulomb_step": 2 * c / k}
+    return {"coulomb": {"coulomb": c, "force_per_volt": k,
+                        "position_noise": facts["position_noise"]["value"]},
+            "lugre": {"coulomb": c, "force_per_volt": k, "stiffness": c / lam,
+                      "static_ratio": max(1.0, facts["static"]["value"] / c)},
+            "dob": {"force_per_volt": k, "current_bandwidth": fc, "delay": d},
+            "shaped": {**drive, **{key: paper[key] for key in ("force_threshold", "horizon",
+                                                               "spike_sign")}},
+            "predictive": {**drive, "transition": lam},
+            "paper": {"step": 2 * c / k, "step1": 4 * c / k,
+                      "spike_sign": facts["spike_sign"]["value"]}}
+
+
+def test_every_kinds_table_is_configured_from_the_facts(rig):
+    comp = config.load(rig["out"] / "compensator.toml")
+    facts = rig["summary"]["facts"]
+    paper = rig["summary"]["compensator"]["paper"]
+    for table, keys in _expected_tables(facts, paper).items():
+        got = getattr(comp.compensator, table)
+        for key, want in keys.items():
+            assert getattr(got, key) == pytest.approx(want, rel=1e-3), (table, key)
+    for kind in registry.KINDS:   # every kind builds from the written file
+        cfg = config.replace(comp, compensator__kind=kind)
+        registry.build(cfg.compensator, cfg.sim.rate)
+    # the rig's own (true) plant keys change no compensator parameter
+    assert config.load([rig["rig_toml"], rig["out"] / "compensator.toml"]).compensator == \
+        comp.compensator
+
+
+def test_the_chosen_kind_is_the_best_predicted(rig):
+    s = rig["summary"]
+    rows = s["kinds"]["rows"]
+    assert [r["kind"] for r in rows] == list(identify_kinds.KINDS)
+    for r in rows:
+        if r["total_n"] is None:
+            assert not r["suitable"] and r["reason"], r
+            continue
+        assert r["worst_share"] <= r["share"] + 1e-12, r
+        assert r["suitable"] == (r["reason"] == ""), r
+    suitable = [r for r in rows if r["suitable"]]
+    best = (max(suitable, key=lambda r: (r["worst_share"], r["share"]))["kind"]
+            if suitable else "none")
+    assert s["chosen"]["kind"] == best and not s["chosen"]["forced"]
+    assert config.load(rig["out"] / "compensator.toml").compensator.kind == best
+    # the share is that of the predicted totals against none and the floor
+    none, floor = s["kinds"]["none_total_n"], s["kinds"]["floor_total_n"]
+    assert floor < none
+    for r in suitable:
+        assert r["share"] > 0 and r["total_n"] < none
+
+
+def test_the_table_of_kinds_is_reported(rig):
+    report = (rig["out"] / "report.md").read_text()
+    for kind in identify_kinds.KINDS:
+        assert f"| {kind} |" in report, kind
+        assert kind in rig["stdout"], kind
+    assert "Rule:" in report and "## The rig facts" in report
+    assert (rig["out"] / "plant.toml").exists()   # the plant is fitted by default
+
+
+def test_kind_forces_a_kind(rig, tmp_path):
+    res = RUNNER.invoke(cli.app, ["identify", str(rig["path"]), *rig["opts"], "--kind", "dob",
+                                  "--no-plant", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert config.load(tmp_path / "compensator.toml").compensator.kind == "dob"
+    s = json.loads((tmp_path / "identify.json").read_text())
+    assert s["chosen"] == {**s["chosen"], "kind": "dob", "forced": True}
+    assert s["kinds"] is None and not (tmp_path / "plant.toml").exists()
+
+
+def test_a_bad_kind_exits_2_with_one_line(rig):
+    res = RUNNER.invoke(cli.app, ["identify", str(rig["path"]), *rig["opts"], "--kind", "pid"])
+    assert res.exit_code == 2
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("milrig: error: --kind"), res.output
+    assert "predictive" in lines[0]
+
+
+def test_compare_on_the_fitted_plant_runs_every_kind_as_identify_predicted(rig, tmp_path):
+    out = rig["out"]
+    seeds = len(identify_kinds.SEEDS)
+    res = RUNNER.invoke(cli.app, ["compare", "--config", str(out / "plant.toml"), "--config",
+                                  str(out / "compensator.toml"), "--seeds", str(seeds),
+                                  "--vary", "none", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    rows = {r["name"]: r for r in json.loads((tmp_path / "compare.json").read_text())["rows"]}
+    s = rig["summary"]["kinds"]
+    assert rows["none"]["rms_total"]["mean"] == pytest.approx(s["none_total_n"], rel=1e-9)
+    assert rows["floor"]["rms_total"]["mean"] == pytest.approx(s["floor_total_n"], rel=1e-9)
+    for r in s["rows"]:
+        if r["total_n"] is not None:
+            assert rows[r["kind"]]["rms_total"]["mean"] == pytest.approx(r["total_n"], rel=1e-9)
