@@ -12,9 +12,10 @@ Two experiments, every run a 44 s road run of the default scenario:
 * **robustness grid**, seeds 0-2: the full factorial of current-loop bandwidth f_c (30, 100,
   300, 1000 Hz: ``motor.current_kp = L 2 pi f_c``, ``motor.current_ki = R 2 pi f_c``), load-cell
   noise corner (white, 10, 30, 100 Hz) and Coulomb level (x0.5, 0.75, 1, 1.5, 2: ``friction.coulomb``
-  and ``friction.static`` scaled together). A kind with a ``drive_bandwidth`` key is told the
-  rig's f_c (the datasheet rule); nothing else is told. Per kind: the fraction of (rig, seed)
-  pairs where it beats none, its worst pair (largest it - none), and its mean share.
+  and ``friction.static`` scaled together). A kind of ``INFORMED`` is told the rig's f_c
+  (``compensator.drive.bandwidth``, the datasheet rule); nothing else is told. Per kind: the
+  fraction of (rig, seed) pairs where it beats none, its worst pair (largest it - none), and
+  its mean share.
 * **beyond the grid**, seeds 0-2: rigs and scenarios nothing was designed on (position-sensor
   noise, an uninformed fast drive, a stiffer force loop, other friction models, ...).
 
@@ -89,13 +90,14 @@ NOISE_CORNERS = (0.0, 10.0, 30.0, 100.0)
 COULOMB = (0.5, 0.75, 1.0, 1.5, 2.0)
 
 
-def informs_drive(overrides: list[str]) -> str | None:
-    """The table of the chosen kind if it has a ``drive_bandwidth`` key (told the rig's f_c)."""
+INFORMED = ("shaped", "predictive")  # the kinds this benchmark tells the rig's f_c
+
+
+def informs_drive(overrides: list[str]) -> bool:
+    """True if the chosen kind is one told the rig's current-loop bandwidth
+    (``compensator.drive.bandwidth``)."""
     kind = next(o.split("=", 1)[1] for o in overrides if o.startswith("compensator.kind="))
-    if kind not in registry.KINDS:
-        return None
-    m = registry.KINDS[kind].module
-    return m.TABLE if any(k.name == "drive_bandwidth" for k in m.KEYS) else None
+    return kind in INFORMED
 
 
 def rig_overrides(bw: float, corner: float, coulomb: float) -> list[str]:
@@ -106,8 +108,8 @@ def rig_overrides(bw: float, corner: float, coulomb: float) -> list[str]:
 
 
 def kind_overrides(kind: list[str], bw: float) -> list[str]:
-    table = informs_drive(kind) if kind[0].startswith("compensator.kind=") else None
-    return kind + ([f"compensator.{table}.drive_bandwidth={bw!r}"] if table else [])
+    told = informs_drive(kind) if kind[0].startswith("compensator.kind=") else False
+    return kind + ([f"compensator.drive.bandwidth={bw!r}"] if told else [])
 
 
 def job(cfg) -> dict:

@@ -262,6 +262,8 @@ def _valid_change(key: config.Key) -> dict:
         return {key.path: v}
     if key.path == "faults.repeat":  # must exceed faults.duration
         return {key.path: 2.0}
+    if key.path == "compensator.friction.static":  # 0 (not known) or at least the Coulomb level
+        return {key.path: 15.0}
     v = 0.01 if d == 0 else d * 1.1
     if key.hi is not None and v > key.hi:
         v = d * 0.9

@@ -24,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import _jit, config
-from milrig.control import detector, dob, drive, interface, paper, predictive, registry, shaped
+from milrig.control import detector, dob, drive, facts, interface, paper, predictive, registry, shaped
 from milrig.control.interface import Observation
 from milrig.export import clib, cparams
 from milrig.sim.run import simulate
@@ -157,8 +157,8 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
     # every drive delay
     assert cparams.MAX_WEIGHTS == paper.MAX_PREDICT_SAMPLES
     assert cparams.MAX_ENVELOPE == paper.MAX_ENVELOPE_SAMPLES
-    delay_hi = {k.hi for m in (shaped, predictive) for k in m.KEYS if k.name == "delay"}
-    assert cparams.MAX_DELAY >= max(dob.MAX_DELAY, *delay_hi)
+    delay_hi = next(k.hi for k in facts.KEYS if k.path == "compensator.drive.delay")
+    assert cparams.MAX_DELAY >= max(dob.MAX_DELAY, delay_hi)
     # the C structs carry the interface's fields, in its order
     assert cparams.OBS_DTYPE.names == Observation._fields
     assert cparams.OUT_DTYPE.names == Output._fields
@@ -178,8 +178,8 @@ def test_references_and_oversized_params_are_refused_naming_the_key(monkeypatch)
              ("MAX_WEIGHTS", 8, "shaped", r"compensator\.shaped\.predict_window: "),
              ("MAX_FIT", 16, "shaped", r"compensator\.shaped\.fit_window: "),
              ("MAX_PROFILE", 16, "shaped", r"compensator\.shaped\.profile_time: "),
-             ("MAX_DELAY", 0, "shaped", r"compensator\.shaped\.delay: "),
-             ("MAX_DELAY", 0, "dob", r"compensator\.dob\.delay: "),
+             ("MAX_DELAY", 0, "shaped", r"compensator\.drive\.delay: "),
+             ("MAX_DELAY", 0, "dob", r"compensator\.drive\.delay: "),
              ("MAX_FIT", 30, "predictive", r"compensator\.predictive\.fit_windows: "),
              ("MAX_FIT_WEIGHTS", 100, "predictive", r"compensator\.predictive\.fit_windows "),
              ("MAX_FITS", 2, "predictive", r"compensator\.predictive\.fit_windows: "),
@@ -258,8 +258,8 @@ CONFIG_CASES = [
     ("compensator.kind=profile-only", "compensator.steps=2", "compensator.force_threshold=3.3",
      "compensator.paper.predict_ahead=0.0027"),
     ("compensator.kind=coulomb", "compensator.coulomb.deadband=2.5"),
-    ("compensator.kind=lugre", "compensator.lugre.static_ratio=1.7"),
-    ("compensator.kind=dob", "compensator.dob.delay=3"),
+    ("compensator.kind=lugre", "compensator.friction.static=19.125"),
+    ("compensator.kind=dob", "compensator.drive.delay=3"),
     ("compensator.kind=shaped", "compensator.shaped.learn_gain=0.35"),
     ("compensator.kind=predictive", "compensator.predictive.models=3"),
 ]
@@ -298,7 +298,7 @@ ROAD_CASES = [(k, f"compensator.steps={s}") for k in PAPER_KINDS for s in (1, 2)
     ("complete", "compensator.steps=2", "sim.rate=5000", "sim.duration=4"),  # N = 25, M = 50
     *((k,) for k in OTHER_KINDS),
     ("coulomb", "compensator.apply=false", "compensator.coulomb.deadband=0.5"),
-    ("lugre", "compensator.lugre.static_ratio=1.5", "compensator.lugre.viscous=20.0"),
+    ("lugre", "compensator.friction.static=16.875", "compensator.lugre.viscous=20.0"),
     ("dob", "compensator.dob.bandwidth_ratio=3.0", "model.feedback=measured"),
     ("shaped", "compensator.shaped.learn_gain=0.6", "compensator.shaped.adapt_speed=0.003"),
     ("shaped", "compensator.shaped.adapt_time=0.0", "compensator.limit=0.1"),
@@ -579,6 +579,9 @@ def _f(draw, lo, hi):
     return repr(draw(st.floats(lo, hi)))
 
 
+F, D, N = "compensator.friction.", "compensator.drive.", "compensator.noise."
+
+
 def _common(draw, limit_lo=0.075):  # (the paper table's check: limit >= its step / 2)
     return [f"compensator.apply={draw(st.sampled_from(['true', 'false']))}",
             f"compensator.limit={limit_lo + draw(st.floats(0.0, 0.5)) + 1e-6!r}",
@@ -589,7 +592,7 @@ def paper_overrides(draw):
     kind = draw(st.sampled_from(PAPER_KINDS))
     steps = draw(st.sampled_from([1, 2]))
     buffer = draw(st.floats(0.0, 0.08))
-    step = draw(st.floats(0.0, 0.5))
+    step = draw(st.floats(1e-3, 0.5))   # set by hand (0 would take the facts' 0.15 V)
     P = "compensator.paper."
     ov = [f"compensator.kind={kind}", f"{P}steps={steps}",
           f"{P}force_threshold={_f(draw, 0.0, 15.0)}", f"{P}horizon={_f(draw, 0.002, 0.08)}",
@@ -597,7 +600,7 @@ def paper_overrides(draw):
           f"{P}step1={step + draw(st.floats(0.0, 0.5))!r}",
           f"{P}step2_threshold={_f(draw, 0.0, 10.0)}",
           f"{P}step2_delay={draw(st.floats(0.0, 1.0)) * buffer!r}",
-          f"{P}spike_sign={draw(st.sampled_from([-1, 1]))}",
+          f"{F}spike_sign={draw(st.sampled_from([-1, 1]))}",
           f"{P}extension={_f(draw, 0.0, 0.03)}", f"{P}predict_ahead={_f(draw, 0.0, 0.01)}",
           *_common(draw, step / 2)]
     if draw(st.booleans()):  # a second shape of the tuples (weights 4, envelope 3)
@@ -609,54 +612,56 @@ def paper_overrides(draw):
 
 def coulomb_overrides(draw):
     C = "compensator.coulomb."
-    return ["compensator.kind=coulomb", f"{C}coulomb={_f(draw, 0.0, 60.0)}",
-            f"{C}force_per_volt={_f(draw, 10.0, 1000.0)}",
+    return ["compensator.kind=coulomb", f"{F}coulomb={_f(draw, 0.0, 60.0)}",
+            f"{D}force_per_volt={_f(draw, 10.0, 1000.0)}",
             f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}",
-            f"{C}position_noise={_f(draw, 0.0, 1e-4)}", f"{C}deadband={_f(draw, 0.0, 10.0)}",
+            f"{N}position={_f(draw, 0.0, 1e-4)}", f"{C}deadband={_f(draw, 0.0, 10.0)}",
             *_common(draw)]
 
 
 def lugre_overrides(draw):
     C = "compensator.lugre."
-    return ["compensator.kind=lugre", f"{C}coulomb={_f(draw, 0.0, 60.0)}",
-            f"{C}static_ratio={_f(draw, 1.0, 5.0)}",
-            f"{C}stribeck_velocity={_f(draw, 1e-4, 0.1)}",
-            f"{C}stiffness={_f(draw, 1e3, 1e7)}", f"{C}damping={_f(draw, 0.0, 3000.0)}",
-            f"{C}viscous={_f(draw, 0.0, 100.0)}", f"{C}force_per_volt={_f(draw, 10.0, 1000.0)}",
+    fc = draw(st.floats(0.0, 60.0))
+    return ["compensator.kind=lugre", f"{F}coulomb={fc!r}",
+            f"{F}static={fc * draw(st.floats(1.0, 5.0))!r}",
+            f"{F}stribeck_velocity={_f(draw, 1e-4, 0.1)}",
+            f"{F}presliding={_f(draw, 1e-6, 1e-2)}", f"{C}damping={_f(draw, 0.0, 3000.0)}",
+            f"{C}viscous={_f(draw, 0.0, 100.0)}", f"{D}force_per_volt={_f(draw, 10.0, 1000.0)}",
             f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}", *_common(draw)]
 
 
 def dob_overrides(draw):
     C = "compensator.dob."
-    return ["compensator.kind=dob", f"{C}force_per_volt={_f(draw, 10.0, 1000.0)}",
-            f"{C}current_bandwidth={_f(draw, 1.0, 200.0)}",
+    return ["compensator.kind=dob", f"{D}force_per_volt={_f(draw, 10.0, 1000.0)}",
+            f"{D}bandwidth={_f(draw, 1.0, 200.0)}",
             f"{C}bandwidth_ratio={_f(draw, 0.1, 10.0)}",
-            f"{C}delay={draw(st.sampled_from([0, 1, 3]))}", *_common(draw)]
+            f"{D}delay={draw(st.sampled_from([0, 1, 3]))}", *_common(draw)]
 
 
 def shaped_overrides(draw):
     C = "compensator.shaped."
     adapt = draw(st.sampled_from([0.0, 0.3, 5.0]))
+    k, level = draw(st.floats(30.0, 600.0)), draw(st.floats(0.0, 0.25))  # level = F_c / K (V)
     return ["compensator.kind=shaped", f"{C}force_threshold={_f(draw, 0.0, 15.0)}",
             f"{C}horizon={_f(draw, 0.002, 0.08)}", f"{C}buffer={_f(draw, 0.033, 0.1)}",
             f"{C}extension={_f(draw, 0.0, 0.03)}", f"{C}predict_ahead={_f(draw, 0.0, 0.01)}",
-            f"{C}spike_sign={draw(st.sampled_from([-1, 1]))}",
-            f"{C}force_per_volt={_f(draw, 30.0, 600.0)}",
-            f"{C}drive_bandwidth={_f(draw, 5.0, 400.0)}",
-            f"{C}coulomb_step={_f(draw, 0.0, 0.5)}", f"{C}adapt_time={adapt!r}",
+            f"{F}spike_sign={draw(st.sampled_from([-1, 1]))}",
+            f"{D}force_per_volt={k!r}", f"{D}bandwidth={_f(draw, 5.0, 400.0)}",
+            f"{F}coulomb={level * k!r}", f"{C}adapt_time={adapt!r}",
             f"{C}adapt_speed={_f(draw, 0.0, 0.05)}", f"{C}learn_gain={_f(draw, 0.0, 1.0)}",
-            *_common(draw)]
+            *_common(draw, level)]  # (the paper's check: limit >= F_c / K, half its step)
 
 
 def predictive_overrides(draw):
     C = "compensator.predictive."
     adapt = draw(st.sampled_from([0.0, 0.2, 5.0]))
-    return ["compensator.kind=predictive", f"{C}transition={_f(draw, 1e-6, 1e-3)}",
+    k = draw(st.floats(30.0, 600.0))
+    return ["compensator.kind=predictive", f"{F}presliding={_f(draw, 1e-6, 1e-3)}",
             f"{C}transition_span={_f(draw, 1.0, 20.0)}", f"{C}highpass={_f(draw, 0.0, 200.0)}",
             f"{C}direction_hysteresis={_f(draw, 0.0, 1.0)}",
-            f"{C}force_per_volt={_f(draw, 30.0, 600.0)}",
-            f"{C}drive_bandwidth={_f(draw, 5.0, 400.0)}",
-            f"{C}coulomb_step={_f(draw, 0.0, 0.5)}", f"{C}adapt_time={adapt!r}", *_common(draw)]
+            f"{D}force_per_volt={k!r}", f"{D}bandwidth={_f(draw, 5.0, 400.0)}",
+            f"{F}coulomb={draw(st.floats(0.0, 0.25)) * k!r}", f"{C}adapt_time={adapt!r}",
+            *_common(draw)]
 
 
 OVERRIDES = {"paper": paper_overrides, "coulomb": coulomb_overrides, "lugre": lugre_overrides,

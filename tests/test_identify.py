@@ -196,9 +196,8 @@ def test_prediction_of_one_step_in_an_open_loop_is_the_drive_step_response():
     n = 200
     e2 = np.zeros(n)
     e2[100:] = 5.0   # one threshold crossing: threshold-only triggers at sample 100
-    params = registry.from_table({"kind": "threshold-only",
-                                  "paper": {"force_threshold": 4.0, "spike_sign": 1,
-                                            "step": 0.2}}, RATE)
+    params = registry.from_table({"kind": "threshold-only", "friction": {"spike_sign": 1},
+                                  "paper": {"force_threshold": 4.0, "step": 0.2}}, RATE)
     pr = prediction.closed_loop(_loop(), params, e2, np.zeros(n))
     k = int(np.flatnonzero(pr.trigger)[0])
     assert k == 100
@@ -230,7 +229,7 @@ def test_identifies_the_paper_rig_near_its_truth(paper_ident, paper_log):
     k_true = build.true_force_per_volt(cfg)  # the drive's true gain, with its gain error
     assert ident.drive.gain == pytest.approx(k_true, rel=0.15)
     assert ident.step == pytest.approx(2 * cfg.friction.coulomb / k_true, rel=0.1)
-    assert ident.spike_sign == cfg.compensator.paper.spike_sign
+    assert ident.spike_sign == cfg.compensator.friction.spike_sign
     assert 10.0 <= ident.velocity_cutoff <= 30.0   # the paper's 20 Hz for 0.1-5 Hz motion
     assert ident.horizon < cfg.compensator.paper.buffer
     # the chosen candidate is the best predicted of its number of steps
@@ -364,8 +363,10 @@ def test_cli_renamed_columns_and_units_give_the_same_compensator(paper_log, pape
     assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
     ca, cb = json.loads(a.stdout)["compensator"], json.loads(b.stdout)["compensator"]
     assert ca["kind"] == cb["kind"] and ca["paper"]["steps"] == cb["paper"]["steps"]
-    for key in ("step", "force_threshold", "horizon", "velocity_cutoff"):
+    for key in ("force_threshold", "horizon", "velocity_cutoff"):
         assert ca["paper"][key] == pytest.approx(cb["paper"][key], rel=1e-3), key
+    for table, key in (("friction", "coulomb"), ("drive", "force_per_volt")):
+        assert ca[table][key] == pytest.approx(cb[table][key], rel=1e-3), key
 
 
 def test_cli_plant_fits_the_simulated_plant_to_the_log(paper_csv, paper_log, tmp_path):

@@ -64,9 +64,11 @@ def test_cuts_the_total_error_on_average_and_on_the_hardest(results):
 def test_identified_step_and_spike_sign_are_the_truth(results):
     for name, r in results.items():
         t, s = r["true"], r["summary"]
-        assert s["compensator"]["paper"]["step"] == pytest.approx(t["step"], rel=0.1), name
+        c = s["compensator"]
+        step = 2.0 * c["friction"]["coulomb"] / c["drive"]["force_per_volt"]  # dU = 2 F_c / K
+        assert step == pytest.approx(t["step"], rel=0.1), name
         # the simulated rig's convention: a + to - reversal drives e2 negative
-        assert s["compensator"]["paper"]["spike_sign"] == -1, name
+        assert c["friction"]["spike_sign"] == -1, name
 
 
 def test_identified_drive_gain_is_near_the_truth(results_no_ripple):

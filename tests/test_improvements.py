@@ -30,7 +30,7 @@ def totals():
         for seed in SEEDS:
             specs.append(((rig, "none", seed), [*ov, f"sim.seed={seed}"]))
             for kind in KINDS:
-                tell = [f"compensator.{kind}.drive_bandwidth={FAST}"] if rig == "fast drive" else []
+                tell = [f"compensator.drive.bandwidth={FAST}"] if rig == "fast drive" else []
                 specs.append(((rig, kind, seed),
                               [*ov, f"compensator.kind={kind}", *tell, f"sim.seed={seed}"]))
     cfgs = [config.load(overrides=[*ov, "sim.duration=12"]) for _, ov in specs]

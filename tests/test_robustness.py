@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
+from milrig.control import paper as cpaper
 from milrig.experiments import calibration, claims, paper, robustness
 
 GRID = robustness.Grid(bandwidth_hz=(30.0,), noise_corner_hz=(10.0,), detent_factor=(0.0, 1.0),
@@ -68,10 +69,14 @@ def test_steps_follow_the_friction_level(base):
                          friction__static=2 * base.friction.static)
     job = next(j for j in paper.jobs("twostep") if j.row["label"] == "0.3 V single step")
     scaled = robustness._step_rule(paper.config_of(cfg, job), 2.0)
-    assert scaled.compensator.paper.step == pytest.approx(0.6)
-    assert scaled.compensator.paper.step1 == pytest.approx(2 * base.compensator.paper.step1)
+    assert scaled.compensator.paper.step == pytest.approx(0.6)   # a step set by hand, scaled
+    assert scaled.compensator.friction.coulomb == 2 * base.compensator.friction.coulomb
     same = robustness._step_rule(paper.config_of(base, job), 1.0)
     assert same.compensator.paper.step == pytest.approx(0.3)
+    # a step from the facts follows the compensator's Coulomb level (dU = 2 F_c / K)
+    plain = robustness._step_rule(cfg, 2.0)
+    assert cpaper.steps_of(plain.compensator) == pytest.approx(
+        tuple(2 * s for s in cpaper.steps_of(base.compensator)))
 
 
 def test_outputs_and_closing_note(built):

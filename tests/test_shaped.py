@@ -109,7 +109,7 @@ def test_profile_longer_than_the_buffer_is_refused():
 
 def test_drive_inverse_uses_the_configured_bandwidth():
     slow = registry.from_table({"kind": "shaped"}, RATE)
-    fast = registry.from_table({"kind": "shaped", "shaped": {"drive_bandwidth": 1000.0}}, RATE)
+    fast = registry.from_table({"kind": "shaped", "drive": {"bandwidth": 1000.0}}, RATE)
     assert slow.drv.a == pytest.approx(math.exp(-2 * math.pi * 30 / RATE))
     assert fast.drv.a < 0.01
     assert drive.horizon(fast.drv) == 2

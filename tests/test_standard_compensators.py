@@ -20,9 +20,13 @@ T = 1.0 / RATE
 STANDARD = ("coulomb", "lugre", "dob")
 
 
-def p_of(kind, limit=None, **keys):
-    """Params of ``kind`` with keys of its own table (and the common limit)."""
+def p_of(kind, limit=None, drive=None, friction=None, noise=None, **keys):
+    """Params of ``kind`` with keys of its own table, the rig facts' tables and the common
+    limit."""
     table = {"kind": kind, kind: keys}
+    for name, facts in (("drive", drive), ("friction", friction), ("noise", noise)):
+        if facts:
+            table[name] = facts
     if limit is not None:
         table["limit"] = limit
     return registry.from_table(table, RATE)
@@ -56,7 +60,7 @@ def test_coulomb_relay_has_hysteresis():
 
 
 def test_coulomb_feeds_the_coulomb_level_forward_with_the_sign_of_velocity():
-    p = p_of("coulomb", coulomb=12.0, force_per_volt=100.0)
+    p = p_of("coulomb", friction={"coulomb": 12.0}, drive={"force_per_volt": 100.0})
     v = np.r_[np.full(300, 0.02), np.full(300, -0.02)]
     s, rt = run(p, ramp_position(v))
     assert rt.u_c[250] == pytest.approx(0.12) and rt.u_c[-1] == pytest.approx(-0.12)
@@ -78,7 +82,7 @@ def test_coulomb_deadband_holds_through_noise_inside_the_band():
 
 
 def test_coulomb_deadband_is_three_sigma_of_the_velocity_noise():
-    p = p_of("coulomb", position_noise=1e-5, deadband=3.0)
+    p = p_of("coulomb", noise={"position": 1e-5}, deadband=3.0)
     rng = np.random.default_rng(2)
     _, rt = run(p, rng.normal(0.0, 1e-5, 100_000))
     sigma = np.std(rt.velocity[200:])
@@ -98,8 +102,8 @@ def test_coulomb_unarmed_outputs_nothing_but_tracks_direction():
 
 @pytest.mark.parametrize("v", [-0.2, -0.003, -0.0005, 0.0005, 0.002, 0.05, 0.3])
 def test_lugre_observer_settles_to_the_steady_state_friction(v):
-    p = p_of("lugre", coulomb=10.0, static_ratio=1.5, stribeck_velocity=0.002, viscous=4.0,
-             force_per_volt=100.0)
+    p = p_of("lugre", friction={"coulomb": 10.0, "static": 15.0, "stribeck_velocity": 0.002},
+             viscous=4.0, drive={"force_per_volt": 100.0})
     z = 0.0
     for _ in range(20_000):
         z, f = lugre.observe(p, z, v)
@@ -115,8 +119,8 @@ def test_lugre_observer_settles_to_the_steady_state_friction(v):
 @settings(max_examples=200, deadline=None)
 @given(z0=st.floats(-2e-3, 2e-3), v=st.floats(-1.0, 1.0), sigma0=st.sampled_from([1e3, 1e5, 1e7]))
 def test_lugre_observer_equals_the_plant_model_and_never_overshoots(z0, v, sigma0):
-    p = p_of("lugre", stiffness=sigma0, static_ratio=14.0 / 11.25, stribeck_velocity=0.01, damping=50.0,
-             viscous=3.0)
+    p = p_of("lugre", friction={"presliding": 11.25 / sigma0, "static": 14.0,
+                                "stribeck_velocity": 0.01}, damping=50.0, viscous=3.0)
     z1, f = lugre.observe(p, z0, v)
     fp = friction.FrictionParams(friction.LUGRE, p.fc, p.fs, p.vs, p.sigma2, p.sigma0, p.sigma1)
     zs, fs = friction.step(fp, friction.FrictionState(z0), v, T)
@@ -165,7 +169,7 @@ def closed_loop(p, d_true, excitation, delay=None, gain=None, a=None):
 
 @pytest.mark.parametrize("delay", [0, 1, 3])
 def test_dob_cancels_a_constant_and_a_step_disturbance_through_its_nominal_plant(delay):
-    p = p_of("dob", delay=delay, limit=5.0)
+    p = p_of("dob", drive={"delay": delay}, limit=5.0)
     n = 3000
     d = np.where(np.arange(n) >= 1500, -12.0, 20.0)
     exc = 0.1 * np.sin(2 * np.pi * 2.0 * np.arange(n) * T)

@@ -8,12 +8,12 @@ zero velocity so that velocity noise does not make the feed-forward chatter. Her
 is a hysteresis (a relay): the estimated friction direction changes only when the velocity
 estimate leaves the band on the other side, and is held inside it.
 
-Symbols -> names
-    F_c_hat  -> ``coulomb``         Coulomb level fed forward (N)
-    K_f G_a  -> ``force_per_volt``  the drive's force per command volt (N/V)
+Symbols -> names (the rig facts, :mod:`.facts`, and this kind's ``[compensator.coulomb]``)
+    F_c_hat  -> ``compensator.friction.coulomb``        Coulomb level fed forward (N)
+    K_f G_a  -> ``compensator.drive.force_per_volt``    the drive's force per command volt (N/V)
     v_hat    velocity estimate: the filtered derivative of the stroke position
              (:mod:`milrig.control.estimation`, cutoff ``velocity_cutoff``)
-    sigma_v  rms of v_hat from the position sensor's noise alone (``position_noise``)
+    sigma_v  rms of v_hat from the position sensor's noise alone (``compensator.noise.position``)
     v_db     = ``deadband`` * sigma_v, the half-width of the dead-band (m/s)
     s_hat    -> ``State.direction``  estimated friction direction (-1, 0 unknown, +1)
 
@@ -27,11 +27,11 @@ A positive velocity makes friction resist with +F_c, which the load cell sees as
 (x = F_m - F_f - m_rod a), so the feed-forward adds +F_c to the motor force. ``s_hat`` starts
 unknown (0, no feed-forward) and a change of it after arming is reported as a ``trigger``.
 
-Parameters by rule, none tuned on a compensated run: F_c_hat and K_f G_a are the paper's
-calibration (0.15 V = 2 F_c at 150 N/V; section 4), the velocity estimate is the paper
-compensator's (20 Hz), sigma_v follows from the position sensor's noise (its rms,
-``position_noise``) through the estimator (:func:`milrig.control.estimation.velocity_noise`),
-and the band is 3 sigma_v wide on each side.
+Parameters by rule, none tuned on a compensated run: F_c_hat and K_f G_a are the rig facts
+(by default the paper's calibration, 0.15 V = 2 F_c at 150 N/V; section 4), the velocity
+estimate is the paper compensator's (20 Hz), sigma_v follows from the position sensor's noise
+(the fact ``compensator.noise.position``) through the estimator
+(:func:`milrig.control.estimation.velocity_noise`), and the band is 3 sigma_v wide on each side.
 
 Faults (:func:`milrig.control.interface.sane`): the output is held, the state does not advance
 and the velocity estimator is re-primed, so the compensator recovers without a derivative kick.
@@ -44,6 +44,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import estimation
+from .facts import Facts
 from .interface import Guard, Output, clamp, sane
 
 TABLE = "coulomb"
@@ -51,16 +52,8 @@ NEEDS = ("e2", "position")
 
 _S = "compensator." + TABLE
 KEYS: tuple[Key, ...] = (
-    Key(_S, "coulomb", float, 11.25, "N", "Coulomb level F_c fed forward", 0.0, 1e5,
-        source="paper (section 4: the 0.15 V step = 2 F_c at 150 N/V)"),
-    Key(_S, "force_per_volt", float, 150.0, "N/V", "the drive's force per command volt K_f G_a",
-        0.0, 1e7, lo_open=True,
-        source="datasheet K_f = 37 N/A x the paper's amplifier calibration (0.15 V = 2 F_c)"),
     Key(_S, "velocity_cutoff", float, 20.0, "Hz", "velocity estimate: filtered-derivative cutoff",
         0.0, 1e5, lo_open=True, source="choice: the paper compensator's estimate"),
-    Key(_S, "position_noise", float, 2e-6, "m",
-        "rms noise of the stroke position sensor (sets the dead-band)", 0.0, 1.0,
-        source="estimate: the rig's position sensor (sensors.position_noise)"),
     Key(_S, "deadband", float, 3.0, "-",
         "dead-band half-width in rms of the velocity estimate's noise", 0.0, 1e6,
         source="rule: 3 sigma"),
@@ -81,15 +74,15 @@ class State(NamedTuple):
     v: float          # last velocity estimate (m/s)
 
 
-def check(t, rate: float) -> None:
+def check(t, f: Facts, rate: float) -> None:
     estimation.check_cutoffs(_S, t, ("velocity_cutoff",), rate)
 
 
-def params(t, g: Guard, rate: float) -> Params:
-    check(t, rate)
+def params(t, f: Facts, g: Guard, rate: float) -> Params:
+    check(t, f, rate)
     est = estimation.velocity_params(t.velocity_cutoff, rate)
-    vdb = t.deadband * estimation.velocity_noise(est, t.position_noise)
-    return Params(est, t.coulomb / t.force_per_volt, vdb, g)
+    vdb = t.deadband * estimation.velocity_noise(est, f.noise.position)
+    return Params(est, f.friction.coulomb / f.drive.force_per_volt, vdb, g)
 
 
 def initial_state(p: Params) -> State:

@@ -19,9 +19,10 @@ The real rod delivers x = F_m - F_f - m_rod a: friction and the rod's inertia ar
 *lost* between the motor and the load cell, so the disturbance d = P_n(u) - x is +F_f (plus
 m_rod a and whatever else is unmodelled) and the compensation *adds* it back through the drive.
 
-Symbols -> names
-    K_f G_a  -> ``force_per_volt`` (N/V);   f_c -> ``current_bandwidth`` (Hz)
-    D        -> ``delay`` (samples from a command to the drive)
+Symbols -> names (the rig facts, :mod:`.facts`, and this kind's ``[compensator.dob]``)
+    K_f G_a  -> ``compensator.drive.force_per_volt`` (N/V)
+    f_c      -> ``compensator.drive.bandwidth`` (Hz)
+    D        -> ``compensator.drive.delay`` (samples from a command to the drive)
     Q(s)     = 1 / (1 + s / w_q)^2, w_q = 2 pi ``bandwidth_ratio`` f_c
     a        = exp(-2 pi f_c T) (the lag, exact for a zero-order-held command);  b = exp(-w_q T)
 
@@ -38,9 +39,9 @@ follow d_hat one sample (and D samples of delay) later. The command u includes u
 exact nominal plant d does not depend on the compensation: the observer's loop is closed
 around the nominal model, not around the rig.
 
-Parameters by rule, none tuned on a compensated run: K_f G_a = 150 N/V (datasheet K_f x the
-paper's amplifier calibration), f_c = 30 Hz (the current loop's design bandwidth), D = 1
-(the rig's one-sample computation delay), and Q as fast as the current loop it inverts
+Parameters by rule, none tuned on a compensated run: K_f G_a, f_c and D are the rig facts
+(by default 150 N/V, datasheet K_f x the paper's amplifier calibration; 30 Hz, the current
+loop's design bandwidth; the rig's one-sample computation delay), and Q as fast as the current loop it inverts
 (``bandwidth_ratio`` = 1): the drive cannot act faster, and a faster Q only feeds more
 load-cell noise through the inverted lag.
 
@@ -56,25 +57,18 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key
+from .facts import MAX_DELAY, Facts  # noqa: F401  (MAX_DELAY: the delay line this kind holds)
 from .interface import Guard, Output, clamp, sane
 
 TABLE = "dob"
 NEEDS = ("e2", "x", "u")
 
-MAX_DELAY = 64
 
 _S = "compensator." + TABLE
 KEYS: tuple[Key, ...] = (
-    Key(_S, "force_per_volt", float, 150.0, "N/V", "nominal plant: force per command volt K_f G_a",
-        0.0, 1e7, lo_open=True,
-        source="datasheet K_f = 37 N/A x the paper's amplifier calibration (0.15 V = 2 F_c)"),
-    Key(_S, "current_bandwidth", float, 30.0, "Hz", "nominal plant: current-loop bandwidth f_c",
-        0.0, 1e6, lo_open=True,
-        source="calibrated estimate: the rig's current loop (motor.current_kp = L 2 pi 30 Hz)"),
-    Key(_S, "delay", int, 1, "samples", "nominal plant: samples from a command to the drive",
-        0, MAX_DELAY, source="estimate: the rig's computation delay (controller.delay)"),
     Key(_S, "bandwidth_ratio", float, 1.0, "-",
-        "Q filter's cutoff as a multiple of current_bandwidth", 0.0, 1e3, lo_open=True,
+        "Q filter's cutoff as a multiple of the drive's bandwidth (compensator.drive.bandwidth)",
+        0.0, 1e3, lo_open=True,
         source="rule: Q as fast as the current loop it inverts"),
 )
 
@@ -96,16 +90,17 @@ class State(NamedTuple):
     u: float          # last output (V)
 
 
-def check(t, rate: float) -> None:
+def check(t, f: Facts, rate: float) -> None:
     """No cross-key rules: any positive bandwidths give poles in [0, 1)."""
 
 
-def params(t, g: Guard, rate: float) -> Params:
-    check(t, rate)
+def params(t, f: Facts, g: Guard, rate: float) -> Params:
+    check(t, f, rate)
     T = 1.0 / rate
-    a = math.exp(-2.0 * math.pi * t.current_bandwidth * T)
-    b = math.exp(-2.0 * math.pi * t.bandwidth_ratio * t.current_bandwidth * T)
-    return Params(t.force_per_volt, a, b, t.delay, g)
+    d = f.drive
+    a = math.exp(-2.0 * math.pi * d.bandwidth * T)
+    b = math.exp(-2.0 * math.pi * t.bandwidth_ratio * d.bandwidth * T)
+    return Params(d.force_per_volt, a, b, d.delay, g)
 
 
 def initial_state(p: Params) -> State:

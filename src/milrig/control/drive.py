@@ -1,12 +1,11 @@
 """The drive as the compensator knows it: its model, its inverse, and the friction it reveals.
 
 Shared parts of the compensators that compensate the drive's lag (:mod:`.predictive`,
-:mod:`.shaped`), and their datasheet keys (:func:`keys`). The drive - computation delay,
-amplifier and current loop - is modelled from datasheet values only: the force per command
-volt K = K_f G_a (N/V), the current-loop bandwidth
-f_c (Hz) of a pole-zero-cancelling PI current loop (closed loop ~ first order) and the
-computation delay d (samples: the command computed at sample k is output over
-[t_{k+d}, t_{k+d+1})). Sampled with a zero-order hold at period T:
+:mod:`.shaped`). The drive - computation delay, amplifier and current loop - is modelled from
+the rig facts of ``[compensator.drive]`` (:mod:`.facts`) only: the force per command volt
+K = K_f G_a (N/V), the current-loop bandwidth f_c (Hz) of a pole-zero-cancelling PI current
+loop (closed loop ~ first order) and the computation delay d (samples: the command computed
+at sample k is output over [t_{k+d}, t_{k+d+1})). Sampled with a zero-order hold at period T:
 
     F(t_{j+1}) = a F(t_j) + (1 - a) K u[j - d],      a = exp(-2 pi f_c T)           (drive)
 
@@ -52,25 +51,11 @@ from .._jit import kernel
 from ..schema import Key
 
 
-def keys(section: str) -> tuple[Key, ...]:
-    """The drive's datasheet keys and the Coulomb-level keys, for a compensator's table."""
-    return (
-        Key(section, "force_per_volt", float, 150.0, "N/V",
-            "drive's force per command volt K_f G_a (datasheet: 37 N/A x 150/37 A/V)", 0.0, 1e6,
-            lo_open=True, source="datasheet"),
-        Key(section, "drive_bandwidth", float, 30.0, "Hz",
-            "current-loop bandwidth of the drive (datasheet; the rig's motor.current_kp = "
-            "L 2 pi f)", 0.0, 1e6, lo_open=True, source="datasheet"),
-        Key(section, "delay", int, 1, "samples",
-            "computation delay before a command is output (the controller's, controller.delay)",
-            0, 100, source="rule"),
-        Key(section, "coulomb_step", float, 0.15, "V",
-            "initial Coulomb step dU = 2 F_c / K (paper section 4: 0.15 V)", 0.0, 10.0,
-            source="paper"),
-        Key(section, "adapt_time", float, 5.0, "s",
-            "forgetting time of the online Coulomb estimate; 0: keep dU", 0.0, 1e6,
-            source="choice"),
-    )
+def adapt_key(section: str) -> Key:
+    """The forgetting time of the online Coulomb estimate, for a compensator's table."""
+    return Key(section, "adapt_time", float, 5.0, "s",
+               "forgetting time of the online Coulomb estimate; 0: keep the facts' F_c", 0.0,
+               1e6, source="choice")
 
 
 class DriveParams(NamedTuple):

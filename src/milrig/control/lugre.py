@@ -13,11 +13,13 @@ correction -k e of the *position* tracking error; a force-controlled rig has non
 the observer is the model driven by the velocity estimate (an open-loop observer, which the
 paper shows converges for any k >= 0).
 
-Symbols -> names
+Symbols -> names (the rig facts, :mod:`.facts`, and this kind's ``[compensator.lugre]``)
     z_hat            -> ``State.z``  estimated bristle deflection (m)
-    F_c, F_s, v_s    -> ``coulomb``, ``static_ratio`` F_c, ``stribeck_velocity``
-    sigma_0..2       -> ``stiffness``, ``damping``, ``viscous``
-    K_f G_a          -> ``force_per_volt``
+    F_c, F_s, v_s    -> ``compensator.friction.coulomb``, ``.static``, ``.stribeck_velocity``
+    sigma_0          = F_c / lambda, lambda = ``compensator.friction.presliding`` (the
+                       bristle's steady deflection F_c / sigma_0 is the pre-sliding length)
+    sigma_1, sigma_2 -> ``damping``, ``viscous``
+    K_f G_a          -> ``compensator.drive.force_per_volt``
     v_hat            velocity estimate (:mod:`milrig.control.estimation`, ``velocity_cutoff``)
 
 Difference equations, per control sample k (T the period), the observer integrated *exactly*
@@ -33,11 +35,10 @@ z_hat moves monotonically to z_ss and never overshoots it, so the update cannot 
 constant velocity F_hat settles to the model's steady friction g(v) sgn(v) + sigma_2 v. A change
 of sgn(z_hat) after arming is reported as a ``trigger`` (the estimated friction direction).
 
-Parameters by rule, none tuned on a compensated run: F_c and K_f G_a are the paper's
-calibration (0.15 V = 2 F_c at 150 N/V); nothing in the paper or the datasheet gives a
-stiction level, so F_s = F_c (``static_ratio`` = 1: no Stribeck hump); sigma_0, sigma_1 and
-v_s are the values of the example in Canudas de Wit et al. (1995) (sigma_0 = 1e5 N/m,
-sigma_1 = sqrt(1e5) N s/m, v_s = 0.001 m/s); sigma_2 = 0, because the force loop's
+Parameters by rule, none tuned on a compensated run: F_c, F_s, v_s, the pre-sliding length
+and K_f G_a are the rig facts (by default the paper's calibration, 0.15 V = 2 F_c at 150 N/V;
+no stiction level known, so F_s = F_c: no Stribeck hump); sigma_1 is the value of the example
+in Canudas de Wit et al. (1995) (sqrt(1e5) N s/m); sigma_2 = 0, because the force loop's
 integrator already removes the slow viscous part (paper Fig. 8). The velocity estimate is
 the paper compensator's (20 Hz).
 
@@ -53,6 +54,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import estimation
+from .facts import Facts
 from .interface import Guard, Output, clamp, sane
 
 TABLE = "lugre"
@@ -61,21 +63,10 @@ NEEDS = ("e2", "position")
 _S = "compensator." + TABLE
 _SRC = "literature (Canudas de Wit et al. 1995, the paper's example)"
 KEYS: tuple[Key, ...] = (
-    Key(_S, "coulomb", float, 11.25, "N", "Coulomb level F_c", 0.0, 1e5,
-        source="paper (section 4: the 0.15 V step = 2 F_c at 150 N/V)"),
-    Key(_S, "static_ratio", float, 1.0, "-", "static level F_s / F_c", 1.0, 100.0,
-        source="rule: no stiction known, F_s = F_c"),
-    Key(_S, "stribeck_velocity", float, 0.001, "m/s", "Stribeck velocity v_s", 0.0, 10.0,
-        lo_open=True, source=_SRC),
-    Key(_S, "stiffness", float, 1e5, "N/m", "bristle stiffness sigma_0", 0.0, 1e12,
-        lo_open=True, source=_SRC),
     Key(_S, "damping", float, 316.2, "N s/m", "bristle damping sigma_1", 0.0, 1e9,
         source=_SRC + ": sqrt(1e5)"),
     Key(_S, "viscous", float, 0.0, "N s/m", "viscous coefficient sigma_2", 0.0, 1e6,
         source="rule: the force loop's integrator removes the viscous part (paper Fig. 8)"),
-    Key(_S, "force_per_volt", float, 150.0, "N/V", "the drive's force per command volt K_f G_a",
-        0.0, 1e7, lo_open=True,
-        source="datasheet K_f = 37 N/A x the paper's amplifier calibration (0.15 V = 2 F_c)"),
     Key(_S, "velocity_cutoff", float, 20.0, "Hz", "velocity estimate: filtered-derivative cutoff",
         0.0, 1e5, lo_open=True, source="choice: the paper compensator's estimate"),
 )
@@ -101,16 +92,19 @@ class State(NamedTuple):
     v: float          # last velocity estimate (m/s)
 
 
-def check(t, rate: float) -> None:
+def check(t, f: Facts, rate: float) -> None:
     estimation.check_cutoffs(_S, t, ("velocity_cutoff",), rate)
 
 
-def params(t, g: Guard, rate: float) -> Params:
-    check(t, rate)
-    return Params(estimation.velocity_params(t.velocity_cutoff, rate), t.coulomb,
-                  t.coulomb * t.static_ratio,
-                  t.stribeck_velocity, t.stiffness, t.damping, t.viscous, 1.0 / rate,
-                  1.0 / t.force_per_volt, g)
+def params(t, f: Facts, g: Guard, rate: float) -> Params:
+    check(t, f, rate)
+    fc = f.friction.coulomb
+    # sigma_0 = F_c / lambda; with no friction known (F_c = 0) the observer's force is 0 for
+    # any bristle, and a unit one keeps its update finite
+    sigma0 = (fc if fc > 0.0 else 1.0) / f.friction.presliding
+    return Params(estimation.velocity_params(t.velocity_cutoff, rate), fc, f.static,
+                  f.friction.stribeck_velocity, sigma0, t.damping,
+                  t.viscous, 1.0 / rate, 1.0 / f.drive.force_per_volt, g)
 
 
 def initial_state(p: Params) -> State:

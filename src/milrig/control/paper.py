@@ -14,7 +14,10 @@ paper's Table 1): ``complete`` (window + threshold + envelope), ``profile-only``
 ``threshold-only`` (no window, no envelope), and ``none`` (everything computed as diagnostics,
 u_c = 0).
 
-Config table ``[compensator.paper]``; every time-like parameter is in seconds (the gradient
+Rig facts (:mod:`.facts`): the Coulomb step dU = 2 F_c / K (the paper's "integrator level
+change caused by Coulomb friction", section 4: 0.15 V for 2 x 11.25 N at 150 N/V), unless
+``step`` sets it by hand, dU1 = 2 dU (section 7: 0.3 V), unless ``step1`` does, and the
+spike sign s. Config table ``[compensator.paper]``; every time-like parameter is in seconds (the gradient
 envelope in N/s) and converted to samples of the control period T = 1 / rate when the params
 are built, so a rig sampled at 2 kHz behaves as one at 1 kHz:
 
@@ -53,7 +56,8 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import compensation, detector, estimation, window
+from . import compensation, detector, estimation, facts, window
+from .facts import Facts
 from .interface import Guard, Output, position_sane, sane
 
 TABLE = "paper"
@@ -71,10 +75,13 @@ KEYS: tuple[Key, ...] = (
         0.0, 10.0, lo_open=True, source="paper"),
     Key(_S, "buffer", float, 0.04, "s", "minimum time between triggers (paper section 6: 40 ms)",
         0.0, 10.0, source="paper"),
-    Key(_S, "step", float, 0.15, "V", "Coulomb step dU (paper section 4)", 0.0, 10.0,
-        source="paper"),
-    Key(_S, "step1", float, 0.3, "V", "first step dU1 of two-step mode (paper section 7)",
-        0.0, 10.0, source="paper"),
+    Key(_S, "step", float, 0.0, "V",
+        "Coulomb step dU set by hand (the step-size experiments, Figs 17-19); 0: from the rig "
+        "facts, 2 compensator.friction.coulomb / compensator.drive.force_per_volt (paper "
+        "section 4: 0.15 V)", 0.0, 10.0, source="paper"),
+    Key(_S, "step1", float, 0.0, "V",
+        "first step dU1 of two-step mode set by hand; 0: 2 dU (paper section 7: 0.3 V on "
+        "0.15 V)", 0.0, 10.0, source="paper"),
     Key(_S, "step2_threshold", float, 4.0, "N",
         "two-step: |e2| level whose downward crossing fires step 2 (paper section 7)", 0.0, 1e4,
         source="paper"),
@@ -88,9 +95,6 @@ KEYS: tuple[Key, ...] = (
     Key(_S, "envelope_duration", float, 0.005, "s",
         "time the gradient envelope covers (paper Fig. 11: N = 5 samples of 1 ms)",
         0.0, 1.0, lo_open=True, source="paper"),
-    Key(_S, "spike_sign", int, -1, "-",
-        "sign of e2 produced by a positive-to-negative reversal (docs/compensator.md)",
-        choices=(-1, 1), source="derived from the sign conventions"),
     Key(_S, "extension", float, 0.005, "s",
         "window held this long after the estimated velocity changes sign", 0.0, 1.0,
         source="estimate"),
@@ -175,12 +179,30 @@ def envelope_per_step(envelope: tuple, duration: float, rate: float) -> tuple:
     return tuple(float(g) * stride / rate for g in envelope)
 
 
-def check(t, rate: float, section: str = _S) -> None:
+def coulomb_step(t, f: Facts) -> float:
+    """dU (V): the table's step, or 2 F_c / K from the rig facts."""
+    return t.step if t.step > 0.0 else f.coulomb_step
+
+
+def first_step(t, f: Facts) -> float:
+    """dU1 (V) of two-step mode: the table's step1, or 2 dU (the paper's 0.3 V on 0.15 V)."""
+    return t.step1 if t.step1 > 0.0 else 2.0 * coulomb_step(t, f)
+
+
+def steps_of(section) -> tuple[float, float]:
+    """(dU, dU1) in V of a validated ``[compensator]`` table: its paper table's steps, or the
+    steps its rig facts give."""
+    f = facts.of(section)
+    return coulomb_step(section.paper, f), first_step(section.paper, f)
+
+
+def check(t, f: Facts, rate: float, section: str = _S) -> None:
     """Cross-key rules of the table at control rate ``rate``; SchemaError names the key (in
     ``section``: another kind's table that carries the paper's keys names its own)."""
     estimation.check_cutoffs(section, t, ("velocity_cutoff", "accel_cutoff"), rate)
-    if t.steps == 2 and t.step1 < t.step:
-        raise SchemaError(f"{section}.step1: must be >= {section}.step in two-step mode")
+    if t.steps == 2 and first_step(t, f) < coulomb_step(t, f):
+        raise SchemaError(f"{section}.step1: must be >= the Coulomb step dU "
+                          f"({coulomb_step(t, f):g} V) in two-step mode")
     if t.resync_always and samples(t.resync_delay, rate) < 1:
         raise SchemaError(f"{section}.resync_always: needs {section}.resync_delay of at least "
                           f"one sample (1 / sim.rate = {1.0 / rate:g} s)")
@@ -198,15 +220,18 @@ def check(t, rate: float, section: str = _S) -> None:
                           f"{rate:g} Hz, more than {MAX_PREDICT_SAMPLES}")
 
 
-def check_guard(t, g: Guard) -> None:
-    if t.step / 2.0 > g.limit:
-        raise SchemaError(f"compensator.limit: must be at least {_S}.step / 2")
+def check_guard(t, f: Facts, g: Guard) -> None:
+    if coulomb_step(t, f) / 2.0 > g.limit:
+        raise SchemaError(f"compensator.limit: must be at least half the Coulomb step dU "
+                          f"({coulomb_step(t, f):g} V: {_S}.step, or 2 "
+                          "compensator.friction.coulomb / compensator.drive.force_per_volt)")
 
 
-def params(t, g: Guard, rate: float, mode: str = "complete") -> Params:
-    """The kernel's params from the ``[compensator.paper]`` table ``t``, the guard and the rate."""
-    check(t, rate)
-    check_guard(t, g)
+def params(t, f: Facts, g: Guard, rate: float, mode: str = "complete") -> Params:
+    """The kernel's params from the ``[compensator.paper]`` table ``t``, the rig facts ``f``,
+    the guard and the rate."""
+    check(t, f, rate)
+    check_guard(t, f, g)
     return Params(
         act=int(mode != "none"),
         est=estimation.estimator_params(t.velocity_cutoff, t.accel_cutoff,
@@ -215,10 +240,11 @@ def params(t, g: Guard, rate: float, mode: str = "complete") -> Params:
         win=window.WindowParams(t.horizon, samples(t.extension, rate)),
         det=detector.DetectorParams(MODES[mode], t.force_threshold,
                                     envelope_per_step(t.envelope, t.envelope_duration, rate),
-                                    float(t.spike_sign),
+                                    float(f.friction.spike_sign),
                                     envelope_stride(len(t.envelope), t.envelope_duration, rate)),
         comp=compensation.CompensationParams(
-            t.steps, t.step, t.step1, t.step2_threshold, samples(t.buffer, rate), g.limit,
+            t.steps, coulomb_step(t, f), first_step(t, f), t.step2_threshold,
+            samples(t.buffer, rate), g.limit,
             g.apply, max(1, samples(t.step2_delay, rate)) if t.step2_delay > 0 else 0),
         guard=g, resync=samples(t.resync_delay, rate) if t.resync_delay > 0 else 0,
         resync_velocity=t.resync_velocity, resync_window=samples(t.resync_window, rate),

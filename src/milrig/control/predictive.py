@@ -30,8 +30,9 @@ the measured force at k + H, :mod:`.drive`).
    a few microns changes the friction only a little, in the model as on the rig. phi[k] is the
    friction direction predicted for t_{k+H}.
 3. **A bank of models, identified online.** One model per (fit window w, transition length
-   lambda_i), lambda_i log-spaced over ``transition`` / ``transition_span`` ..
-   ``transition`` * ``transition_span`` (``models`` of them). The force observer
+   lambda_i), lambda_i log-spaced over lambda_0 / ``transition_span`` ..
+   lambda_0 * ``transition_span`` (``models`` of them), lambda_0 the rig's pre-sliding length
+   ``compensator.friction.presliding``. The force observer
    y[k] = F_m_hat(t_k) - x[k] (:mod:`.drive`: the drive model driven by the whole command
    u[k-1], minus the load cell) is the friction the rig shows. Both y and each model's
    prediction for t_k (made H samples earlier) are high-passed at f_h (``highpass``; slower
@@ -50,9 +51,9 @@ the measured force at k + H, :mod:`.drive`).
    F_c phi[k] of the chosen model at t_{k+H} (one sample of overdrive on a fast change, then
    the level).
 
-Parameters by rule: ``force_per_volt`` K = K_f G_a and ``drive_bandwidth`` f_c from the drive's
-datasheet (the rig's config), ``delay`` d = the controller's computation delay, ``coulomb_step``
-dU from the paper's calibration; ``transition``, ``transition_span``, ``models``,
+Parameters by rule, from the rig facts (:mod:`.facts`): K = K_f G_a, f_c and d are
+``[compensator.drive]``, F_c0 is ``compensator.friction.coulomb`` (the paper's calibration
+dU K / 2), lambda_0 is ``compensator.friction.presliding``; ``transition_span``, ``models``,
 ``fit_windows``, ``fit_order``, ``highpass`` and ``adapt_time`` are design constants
 (docs/compensator.md says how each was chosen; none is set per rig or per seed).
 
@@ -77,6 +78,7 @@ import numpy as np
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import drive
+from .facts import Facts
 from .interface import Guard, Output, clamp, sane
 from .tuples import dot, fill, mapper, pick, select
 
@@ -85,15 +87,13 @@ NEEDS = ("x", "e2", "position", "u")
 
 _S = "compensator." + TABLE
 KEYS: tuple[Key, ...] = (
-    *drive.keys(_S),
-    Key(_S, "transition", float, 4e-5, "m",
-        "Dahl transition length lambda: the centre of the bank of models", 0.0, 1.0,
-        lo_open=True, source="estimate"),
+    drive.adapt_key(_S),
     Key(_S, "transition_span", float, 4.0, "-",
-        "the bank's lambdas span transition / span .. transition * span", 1.0, 1e3,
+        "the bank's Dahl transition lengths span presliding / span .. presliding * span "
+        "(compensator.friction.presliding: the centre)", 1.0, 1e3,
         source="choice"),
     Key(_S, "models", int, 5, "-",
-        "number of Dahl models in the bank (log-spaced lambdas); 1: lambda = transition",
+        "number of Dahl models in the bank (log-spaced lambdas); 1: lambda = presliding",
         1, 32, source="choice"),
     Key(_S, "fit_windows", list, (0.02, 0.04, 0.08), "s",
         "spans of the positions in the polynomial fits; each is a bank of models", hi=8,
@@ -192,7 +192,7 @@ def bank(centre: float, span: float, n: int) -> tuple:
     return tuple(float(centre * span ** (2.0 * i / (n - 1) - 1.0)) for i in range(n))
 
 
-def check(t, rate: float) -> None:
+def check(t, f: Facts, rate: float) -> None:
     if len(t.fit_windows) == 0:
         raise SchemaError(f"{_S}.fit_windows: needs at least one window")
     for w in t.fit_windows:
@@ -204,28 +204,30 @@ def check(t, rate: float) -> None:
                               f"more than {MAX_FIT_SAMPLES}")
 
 
-def params(t, g: Guard, rate: float) -> Params:
-    """The kernel's params from the ``[compensator.predictive]`` table, the guard and the rate."""
-    check(t, rate)
-    drv = drive.drive_params(t.force_per_volt, t.drive_bandwidth, t.delay, rate)
+def params(t, f: Facts, g: Guard, rate: float) -> Params:
+    """The kernel's params from the ``[compensator.predictive]`` table, the rig facts, the
+    guard and the rate."""
+    check(t, f, rate)
+    k = f.drive.force_per_volt
+    drv = drive.drive_params(k, f.drive.bandwidth, f.drive.delay, rate)
     h = drive.horizon(drv)
     ns = [fit_samples(w, t.fit_order, rate) for w in t.fit_windows]
     T = 1.0 / rate
     q = t.fit_order
     fits = tuple(Fit(fit_weights(m, q, h, 0, T)) for m in ns)
     m0 = ns[0]
-    lams = bank(t.transition, t.transition_span, t.models)
+    lams = bank(f.friction.presliding, t.transition_span, t.models)
     models = tuple(Model(lam, w) for w in range(len(fits)) for lam in lams)
     return Params(
         drv=drv, fits=fits,
         wv=fit_weights(m0, q, 0, 1, T),
         wa=fit_weights(m0, q, 0, 2, T) if q >= 2 else (0.0,) * m0,
         models=models, first=len(lams) // 2,
-        fc0=t.coulomb_step * t.force_per_volt / 2.0,
+        fc0=f.friction.coulomb,
         mu=math.exp(-T / t.adapt_time) if t.adapt_time > 0 else 1.0,
         alpha=math.exp(-2.0 * math.pi * t.highpass * T),
         adapt=int(t.adapt_time > 0),
-        fc_max=g.limit * t.force_per_volt,
+        fc_max=g.limit * k,
         hyst=t.direction_hysteresis,
         guard=g)
 

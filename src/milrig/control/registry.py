@@ -3,8 +3,11 @@
 A kind is a compensator module (see :mod:`milrig.control.interface`) and, for modules with
 variants, the variant's name. Adding a compensator is its own module and one line in
 :data:`KINDS`. The ``[compensator]`` table holds ``kind`` and the common :data:`COMMON_KEYS`
-(the fault bounds and output limit of :class:`~milrig.control.interface.Guard`); each module
-has a sub-table of its own (``[compensator.paper]``, ...), declared by its ``KEYS``.
+(the fault bounds and output limit of :class:`~milrig.control.interface.Guard`), the rig
+facts every kind is built from (``[compensator.drive]``, ``[compensator.friction]``,
+``[compensator.noise]``: :mod:`.facts`), and for each module a sub-table of its own design
+knobs (``[compensator.paper]``, ...), declared by its ``KEYS``. A module's
+``params(table, facts, guard, rate)`` derives the kernel's params from its table and the facts.
 
 :func:`build` makes the kernel's params from a validated table and the control rate;
 :func:`from_table` does the same from a plain mapping (a TOML ``[compensator]`` table), with
@@ -19,7 +22,7 @@ from types import ModuleType
 from typing import Any, NamedTuple
 
 from ..schema import Key, SchemaError, table_class, validate_table
-from . import coulomb, dob, interface, lugre, paper, predictive, shaped
+from . import coulomb, dob, facts, interface, lugre, paper, predictive, shaped
 
 
 class Kind(NamedTuple):
@@ -63,8 +66,8 @@ COMMON_KEYS: tuple[Key, ...] = (
 
 
 def table_keys() -> tuple[Key, ...]:
-    """The keys of every compensator module's own table."""
-    return tuple(k for m in MODULES for k in m.KEYS)
+    """The keys of the rig facts' tables and of every compensator module's own table."""
+    return (*facts.KEYS, *(k for m in MODULES for k in m.KEYS))
 
 
 def guard(section) -> interface.Guard:
@@ -88,17 +91,21 @@ def build_kind(name: str, section, rate: float):
                           f"(one of {', '.join(KINDS)})")
     kind = KINDS[name]
     table = getattr(section, kind.module.TABLE)
-    return kind.module.params(table, guard(section), rate, **kind.variant)
+    return kind.module.params(table, facts.of(section), guard(section), rate, **kind.variant)
 
 
 def check(section, rate: float) -> None:
-    """Validate every module's table at ``rate`` (cross-key rules), whatever kind is chosen."""
+    """Validate the facts and every module's table at ``rate`` (cross-key rules), whatever
+    kind is chosen; the output limit against what the chosen kind asks for (the facts are
+    shared, so another kind's step may need more than this kind's limit)."""
     g = guard(section)
+    f = facts.of(section)
+    chosen = KINDS[section.kind].module if section.kind in KINDS else None
     for m in MODULES:
         t = getattr(section, m.TABLE)
-        m.check(t, rate)
-        if hasattr(m, "check_guard"):
-            m.check_guard(t, g)
+        m.check(t, f, rate)
+        if m is chosen and hasattr(m, "check_guard"):
+            m.check_guard(t, f, g)
 
 
 def needs(kind: str) -> tuple[str, ...]:
@@ -119,10 +126,12 @@ def _module_of(params_type: type) -> ModuleType:
 
 # --- tables from plain mappings (no milrig.config needed) -----------------------------------
 
-KINDS_TABLE_KEYS = {m.TABLE: m.KEYS for m in MODULES}
+KINDS_TABLE_KEYS = {**{t: tuple(k for k in facts.KEYS if k.section == f"{_C}.{t}")
+                       for t in facts.TABLES},
+                    **{m.TABLE: m.KEYS for m in MODULES}}
 
-_TableClasses = {m.TABLE: table_class(f"{m.TABLE.capitalize()}Table", m.KEYS, module=__name__)
-                 for m in MODULES}
+_TableClasses = {name: table_class(f"{name.capitalize()}Table", keys, module=__name__)
+                 for name, keys in KINDS_TABLE_KEYS.items()}
 _Section = table_class("CompensatorTable", COMMON_KEYS, children=tuple(_TableClasses),
                        module=__name__)
 for _cls in (*_TableClasses.values(), _Section):

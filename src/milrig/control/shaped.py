@@ -33,9 +33,10 @@ same samples). Three things change in what follows a trigger:
    calibration dU K / 2 and needs no correct trigger, so missed or false triggers do not bias
    it.
 
-Parameters by rule: the detection keys are the paper's; ``force_per_volt``, ``drive_bandwidth``
-and ``delay`` are the drive's datasheet values (the rig's config); ``coulomb_step`` is the
-paper's dU; ``adapt_speed``, ``fit_window``, ``profile_time``, ``learn_gain`` and
+Parameters by rule: the detection keys are the paper's; from the rig facts (:mod:`.facts`),
+the drive model's K, f_c and d are ``[compensator.drive]``, the first Coulomb level is
+``compensator.friction.coulomb`` (the paper's dU K / 2) and the spike sign is
+``compensator.friction.spike_sign``; ``adapt_speed``, ``fit_window``, ``profile_time``, ``learn_gain`` and
 ``adapt_time`` are design constants (docs/compensator.md).
 
 Output: ``trigger``, ``window``, ``detect``, ``velocity``, ``accel_pred`` as for the paper's
@@ -60,6 +61,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import compensation, detector, drive, estimation, paper, predictive, window
+from .facts import Facts
 from .interface import Guard, Output, clamp, position_sane, sane
 from .tuples import dot, fill
 
@@ -68,13 +70,13 @@ NEEDS = ("x", "e2", "position", "u")
 
 _S = "compensator." + TABLE
 DETECTION = ("force_threshold", "horizon", "buffer", "envelope", "envelope_duration",
-             "spike_sign", "extension", "velocity_cutoff", "accel_cutoff", "predict_window",
+             "extension", "velocity_cutoff", "accel_cutoff", "predict_window",
              "predict_order", "predict_ahead")
 # the paper's fault rules: the velocity reset during and after faults (or always)
 RESYNC = ("resync_delay", "resync_window", "resync_velocity", "resync_always")
 KEYS: tuple[Key, ...] = (
     *(dataclasses.replace(k, section=_S) for k in paper.KEYS if k.name in DETECTION + RESYNC),
-    *drive.keys(_S),
+    drive.adapt_key(_S),
     Key(_S, "adapt_speed", float, 0.01, "m/s",
         "Coulomb estimate: only samples with |centred velocity| at least this", 0.0, 100.0,
         source="estimate"),
@@ -157,15 +159,15 @@ def fit_samples(window_s: float, rate: float) -> int:
     return n if n % 2 == 1 else n + 1
 
 
-def profile_samples(t, rate: float) -> int:
+def profile_samples(t, f: Facts, rate: float) -> int:
     """Samples of the learnt profile: profile_time, at most the buffer less the horizon (the
     event's last error is seen before the next trigger can come), at least 1."""
     return max(1, min(paper.samples(t.profile_time, rate),
-                      paper.samples(t.buffer, rate) - (t.delay + 1)))
+                      paper.samples(t.buffer, rate) - (f.drive.delay + 1)))
 
 
-def check(t, rate: float) -> None:
-    paper.check(_PaperView(t), rate, _S)
+def check(t, f: Facts, rate: float) -> None:
+    paper.check(_PaperView(t), f, rate, _S)
     if t.profile_time > t.buffer:
         raise SchemaError(f"{_S}.profile_time: must not exceed {_S}.buffer")
     n = fit_samples(t.fit_window, rate)
@@ -187,27 +189,29 @@ class _PaperView:
         return getattr(self._t, name)
 
 
-def params(t, g: Guard, rate: float) -> Params:
-    """The kernel's params from the ``[compensator.shaped]`` table, the guard and the rate."""
-    check(t, rate)
+def params(t, f: Facts, g: Guard, rate: float) -> Params:
+    """The kernel's params from the ``[compensator.shaped]`` table, the rig facts, the guard
+    and the rate."""
+    check(t, f, rate)
     T = 1.0 / rate
     n = fit_samples(t.fit_window, rate)
-    det = paper.params(_PaperView(t), g, rate, mode="complete")
+    det = paper.params(_PaperView(t), f, g, rate, mode="complete")
+    k = f.drive.force_per_volt
     return Params(
         est=det.est,
         win=det.win,
         det=det.det,
         buffer=det.comp.buffer,
-        prof0=(1.0,) * profile_samples(t, rate),
-        drv=drive.drive_params(t.force_per_volt, t.drive_bandwidth, t.delay, rate),
+        prof0=(1.0,) * profile_samples(t, f, rate),
+        drv=drive.drive_params(k, f.drive.bandwidth, f.drive.delay, rate),
         wc=predictive.fit_weights(n, 2, -(n // 2), 1, T),
-        fc0=t.coulomb_step * t.force_per_volt / 2.0,
+        fc0=f.friction.coulomb,
         mu=math.exp(-T / t.adapt_time) if t.adapt_time > 0 else 1.0,
         adapt=int(t.adapt_time > 0),
         speed=t.adapt_speed,
-        fc_max=g.limit * t.force_per_volt,
+        fc_max=g.limit * k,
         learn=t.learn_gain,
-        rho=math.exp(-1.0 / profile_samples(t, rate)),
+        rho=math.exp(-1.0 / profile_samples(t, f, rate)),
         guard=g, resync=det.resync, resync_velocity=det.resync_velocity,
         resync_window=det.resync_window, always=det.always)
 

@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import config as config_mod
+from ..control import paper as cpaper
 from ..control import registry, scoring
 from ..errors import UserError
 from ..plant import faults as faults_mod
@@ -180,7 +181,7 @@ def measure(faulty, none_faulty, clean) -> dict:
     actual = _replay(faulty.cfg, tr, tr.x, tr.position)
     cf = counterfactual(faulty)
     forgot = _replay(faulty.cfg, tr, cf["x"], cf["position"])
-    tol = RECOVERY_TOLERANCE * faulty.cfg.compensator.paper.step
+    tol = RECOVERY_TOLERANCE * cpaper.steps_of(faulty.cfg.compensator)[0]
     same = np.abs(actual - forgot) <= tol
     hold = max(1, int(round(HOLD * rate)))
     clear = _clear(t, tr.velocity_true)

@@ -39,7 +39,7 @@ Steps (symbols -> names):
 4. **Noise floor at rest**: the band B = p99.9 |e2| at rest and the sample-to-sample spread of e2.
 5. **Spikes** (:func:`spike_ensemble`): e2 aligned on the reversals, oriented by the new
    direction n: the spike sign s is the sign of the median of -n e2 over the spike (a reversal
-   from + to - gives e2 of sign s, the convention of ``compensator.paper.spike_sign``).
+   from + to - gives e2 of sign s, the convention of ``compensator.friction.spike_sign``).
 6. **Detector and window** (:func:`select_detection`). The estimator cutoffs follow the motion
    (the velocity filter's cutoff ``CUTOFF_FACTOR`` times the frequency below which 95 % of the
    velocity's power lies, the acceleration filter's half of it, as the paper's 20 Hz and 10 Hz
@@ -901,15 +901,35 @@ def _r(x: float, digits: int = 4) -> float:
     return float(f"{x:.{digits}g}")
 
 
+def facts_tables(ident: Identification, digits: int | None = None) -> dict:
+    """The rig facts (``[compensator.drive]``, ``.friction``, ``.noise``) the log gives.
+
+    The drive fit's delay d counts from the logged command to the force, one sample more than
+    the compensator's computation delay (a command computed at k first shows at k + delay + 1);
+    its time constant tau is the current loop's bandwidth 1 / (2 pi tau)."""
+    r = (lambda x: x) if digits is None else (lambda x: _r(x, digits))
+    d = ident.drive
+    friction = {"coulomb": r(d.coulomb), "spike_sign": ident.spike_sign}
+    if d.static > d.coulomb:
+        friction["static"] = r(d.static)
+        friction["stribeck_velocity"] = r(d.stribeck_velocity)
+    return {"drive": {"force_per_volt": r(d.gain), "bandwidth": r(1.0 / (2.0 * math.pi * d.tau)),
+                      "delay": max(0, d.delay - 1)},
+            "friction": friction,
+            "noise": {"force_band": r(ident.noise.band)}}
+
+
 def compensator_table(ident: Identification, c: Candidate, kind: str = "complete",
                       apply: bool = True, digits: int | None = None) -> dict:
-    """The ``[compensator]`` table of candidate ``c`` with the identification's other numbers."""
+    """The ``[compensator]`` table of candidate ``c`` with the identification's other numbers:
+    the rig facts (:func:`facts_tables`) and the paper's tuned table (its step dU follows from
+    the facts: 2 F_c / K)."""
     r = (lambda x: x) if digits is None else (lambda x: _r(x, digits))
-    paper = {"steps": c.steps, "step": r(ident.step), "step1": r(2.0 * ident.step),
+    paper = {"steps": c.steps,
              "force_threshold": r(c.force_threshold), "step2_threshold": r(c.force_threshold),
              "horizon": r(ident.horizon), "buffer": r(ident.buffer),
              "envelope": [r(g) for g in c.envelope], "envelope_duration": r(c.envelope_duration),
-             "spike_sign": ident.spike_sign, "extension": r(ident.extension),
+             "extension": r(ident.extension),
              "velocity_cutoff": r(ident.velocity_cutoff), "accel_cutoff": r(ident.accel_cutoff)}
     table: dict = {"kind": kind}
     if not apply:
@@ -917,6 +937,7 @@ def compensator_table(ident: Identification, c: Candidate, kind: str = "complete
     peak_out = (1.5 if c.steps == 2 else 0.5) * ident.step  # the largest |u_c| it can ask for
     if peak_out > _limit_default():
         table["limit"] = r(1.25 * peak_out)
+    table.update(facts_tables(ident, digits))
     table["paper"] = paper
     return table
 

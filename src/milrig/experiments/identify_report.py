@@ -31,16 +31,13 @@ def _ms(s: float) -> str:
 
 def reasons(ident: Identification) -> dict[str, str]:
     """Per key of the ``[compensator.paper]`` table: where its value comes from."""
-    d, n, sh, c = ident.drive, ident.noise, ident.spike, ident.chosen
+    n, sh, c = ident.noise, ident.spike, ident.chosen
     one, two = ident.one_step, ident.two_step
     q = c.force_threshold / n.band if n.band > 0 else float("nan")
     g = (c.envelope[1] / sh.rise_rate) if len(c.envelope) > 1 and sh.rise_rate > 0 else 0.0
     return {
         "steps": (f"predicted RMS(e2): one step {one.rms_e2:.3g} N, two steps {two.rms_e2:.3g} N "
                   f"(two only if {TWO_STEP_MARGIN:.0%} better); {ident.rms_e2_log:.3g} N in the log"),
-        "step": (f"dU = 2 F_c / K = 2 x {d.coulomb:.3g} N / {d.gain:.4g} N/V (drive fit, "
-                 f"{d.samples / ident.rate:.3g} s of steady motion)"),
-        "step1": "2 dU (paper section 7: 0.3 V on a 0.15 V Coulomb step)",
         "force_threshold": (f"{q:.2f} B, B = {n.band:.3g} N the p99.9 of |e2| in "
                             f"{n.seconds:.3g} s at rest; F_T / B in {list(FT_FRACTIONS)} "
                             "chosen by the closed-loop prediction"),
@@ -53,13 +50,29 @@ def reasons(ident: Identification) -> dict[str, str]:
                      f"{sh.rise_rate:.3g} N/s (fractions {list(ENVELOPE_FRACTIONS)}; chosen by "
                      "the closed-loop prediction)"),
         "envelope_duration": f"N / rate = {len(c.envelope)} / {ident.rate:g} Hz",
-        "spike_sign": (f"sign of the median e2 after a + to - reversal "
-                       f"({ident.spikes.shape[0]} reversals)"),
         "extension": (f"max(5 ms, spike peak at {_ms(sh.t_peak)} - p5 lead)"),
         "velocity_cutoff": (f"4 x f95 = 4 x {ident.motion_frequency:.3g} Hz, the frequency below "
                             "which 95 % of the stroke velocity's power lies (paper: 20 Hz on "
                             "0.1-5 Hz)"),
         "accel_cutoff": "velocity_cutoff / 2 (paper: 10 Hz on 20 Hz)",
+    }
+
+
+def fact_reasons(ident: Identification) -> dict[str, dict[str, str]]:
+    """Per rig fact (``[compensator.drive]``, ...): where its value comes from."""
+    d, n = ident.drive, ident.noise
+    fit = f"drive fit, {d.samples / ident.rate:.3g} s of steady motion"
+    return {
+        "drive": {"force_per_volt": f"K, {fit}; the Coulomb step dU = 2 F_c / K = {d.step():.4g} V",
+                  "bandwidth": f"1 / (2 pi tau), tau = {_ms(d.tau)} ({fit})",
+                  "delay": (f"{d.delay} samples from the logged command to the force, less the "
+                            "one sample a command takes to show")},
+        "friction": {"coulomb": f"F_c, {fit}",
+                     "static": "F_s of the fitted Stribeck curve",
+                     "stribeck_velocity": "v_s of the fitted Stribeck curve",
+                     "spike_sign": (f"sign of the median e2 after a + to - reversal "
+                                    f"({ident.spikes.shape[0]} reversals)")},
+        "noise": {"force_band": f"B, the p99.9 of |e2| in {n.seconds:.3g} s at rest"},
     }
 
 
@@ -82,6 +95,10 @@ def compensator_toml(ident: Identification, log_name: str) -> str:
     lines.append(f"kind = {format_value(table['kind'])}  # {kind_why}")
     if "limit" in table:
         lines.append(f"limit = {format_value(table['limit'])}  # 1.25 x the largest |u_c| asked for")
+    for name, why_fact in fact_reasons(ident).items():
+        lines += ["", f"[compensator.{name}]"]
+        for key, value in table[name].items():
+            lines.append(f"{key} = {format_value(value)}  # {why_fact.get(key, '')}")
     lines += ["", "[compensator.paper]"]
     for key, value in table["paper"].items():
         lines.append(f"{key} = {format_value(value)}  # {why.get(key, '')}")

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import config as config_mod
+from ..control import paper as cpaper
 from ..control import scoring
 from ..io import figures, paper_figures
 from ..sim import build, metrics
@@ -162,13 +163,14 @@ def _runs_one_two(base) -> dict:
 
 
 def _draw_one_two(c: dict, base, out: Path) -> list[Drawn]:
-    p = base.compensator.paper
+    du, du1 = cpaper.steps_of(base.compensator)
     t_rev = paper_figures.positive_reversal(c["none"], c["two"], FIG_REVERSAL_AFTER)
-    v = {"no compensation": c["none"], f"one step of {p.step:g} V": c["one"],
-         f"two steps, {p.step1:g} V then {p.step - p.step1:+g} V": c["two"]}
+    v = {"no compensation": c["none"], f"one step of {du:g} V": c["one"],
+         f"two steps, {du1:g} V then {du - du1:+g} V": c["two"]}
     path = paper_figures.around_reversal(
         v, out / "fig20_one_vs_two_steps.png",
-        f"Fig. 20: one against two steps at a reversal of the road, F_T {p.force_threshold:g} N, "
+        f"Fig. 20: one against two steps at a reversal of the road, "
+        f"F_T {base.compensator.paper.force_threshold:g} N, "
         f"seed {base.sim.seed}", t_rev)
     return [Drawn(str(path), "Fig. 20 - one against two steps at one true reversal of the road "
                              "run. A step is a change of u_c: the one step moves u_c from minus "
@@ -260,7 +262,7 @@ def _draw_twostep(c: dict, base, out: Path) -> list[Drawn]:
     single = {"no compensation": c["none"]}
     for key, j in jobs.items():
         if key[0] == "single step":
-            v = config_mod.apply_overrides(base, j.overrides).compensator.paper.step
+            v = cpaper.steps_of(config_mod.apply_overrides(base, j.overrides).compensator)[0]
             single[f"single step of {v:g} V"] = c[key]
     ref = list(single.values())
     t_rev = paper_figures.positive_reversal(ref[0], ref[1], FIG_REVERSAL_AFTER)
@@ -298,8 +300,8 @@ def _draw_twostep(c: dict, base, out: Path) -> list[Drawn]:
     pairs = {"no compensation": c["none-kp0"]}
     for key, j in jobs.items():
         if key[0] == "step pair":
-            p = config_mod.apply_overrides(base, j.overrides).compensator.paper
-            pairs[f"pair, {p.step1:g} V then {p.step - p.step1:+g} V"] = c[key]
+            du, du1 = cpaper.steps_of(config_mod.apply_overrides(base, j.overrides).compensator)
+            pairs[f"pair, {du1:g} V then {du - du1:+g} V"] = c[key]
     t_rev3 = paper_figures.positive_reversal(c["none-kp0"], list(pairs.values())[1], FIG10_AFTER)
     drawn.append(Drawn(str(paper_figures.around_reversal(
         pairs, out / "fig19_step_pairs.png",

@@ -18,8 +18,9 @@ friction level              0.5, 1, 2 x the default                    friction.
 
 and seeds 0..n-1 (:data:`GRID_SEEDS` by default). The compensator keeps the paper's parameters,
 except that its steps follow the paper's rule - the step equals the integrator change that the
-Coulomb friction causes - and so scale with the friction level (``compensator.paper.step`` and
-``step1``, and the step sizes of the Fig. 17-19 experiments, times the friction factor).
+Coulomb friction causes - and so scale with the friction level (the compensator's Coulomb fact
+``compensator.friction.coulomb``, and the step sizes of the Fig. 17-19 experiments, times the
+friction factor).
 
 The runs go through :func:`milrig.experiments.sweep.sweep`: one sweep per (bandwidth, friction
 level) pair, with a grid over the noise corner and the detent force and the seeds; one sweep
@@ -81,11 +82,15 @@ def _jobs() -> list[paper.Job]:
 
 
 def _step_rule(cfg, factor: float):
-    """The compensator's steps scaled with the friction level (the paper's rule)."""
+    """The compensator told the friction level: its Coulomb fact scaled with the rig's (the
+    paper's rule: the steps follow the Coulomb level), and the steps of the step-size
+    experiments set by hand with it."""
     if factor == 1.0:
         return cfg
-    p = cfg.compensator.paper
-    return config_mod.replace(cfg, compensator__paper__step=p.step * factor,
+    c = cfg.compensator
+    p = c.paper
+    return config_mod.replace(cfg, compensator__friction__coulomb=c.friction.coulomb * factor,
+                              compensator__paper__step=p.step * factor,
                               compensator__paper__step1=p.step1 * factor)
 
 

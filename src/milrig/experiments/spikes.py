@@ -26,7 +26,7 @@ def aligned_spikes(result: Result) -> tuple[np.ndarray, np.ndarray]:
     a, b = (int(round(x * rate)) for x in SPIKE_SPAN)
     lag = np.arange(a, b) / rate
     rows = []
-    sign = -result.cfg.compensator.paper.spike_sign  # spike of a reversal towards direction n: -s*n
+    sign = -result.cfg.compensator.friction.spike_sign  # spike of a reversal towards direction n: -s*n
     for tt, d in zip(rev.t, rev.direction, strict=True):
         c = int(np.searchsorted(t, tt))
         if tt < result.cfg.sim.warmup or c + a < 0 or c + b > t.size:

@@ -192,12 +192,13 @@ DETECTOR = Spec("milrig_detector_params", (
     M("envelope", Arr(f64, MAX_ENVELOPE), "G_T(1..N) (N per envelope step)", None,
       "{t}.envelope, envelope_duration, sim.rate"),
     M("stride", i32, "D: samples per envelope step", baked=True),
-    M("spike_sign", f64, "sign of e2 at a positive-to-negative reversal", None, "{t}.spike_sign"),
+    M("spike_sign", f64, "sign of e2 at a positive-to-negative reversal", None,
+      "compensator.friction.spike_sign"),
 ))
 DRIVE = Spec("milrig_drive", (
-    M("k", f64, "force per command volt K_f G_a", "N/V", "{t}.force_per_volt"),
-    M("a", f64, "current-loop pole exp(-2 pi f_c T)", None, "{t}.drive_bandwidth, sim.rate"),
-    M("delay", i32, "computation delay d (samples)", None, "{t}.delay", baked=True),
+    M("k", f64, "force per command volt K_f G_a", "N/V", "compensator.drive.force_per_volt"),
+    M("a", f64, "current-loop pole exp(-2 pi f_c T)", None, "compensator.drive.bandwidth, sim.rate"),
+    M("delay", i32, "computation delay d (samples)", None, "compensator.drive.delay", baked=True),
 ))
 EST_STATE = Spec("milrig_estimator_state", (
     M("primed", i32), M("p_prev", f64), M("v_prev", f64), M("vz1", f64), M("vz2", f64),
@@ -232,8 +233,9 @@ PAPER = Spec("milrig_paper_params", (
     _inline("est", ESTIMATOR),
     _inline("det", DETECTOR),
     M("steps", i32, "1: one step; 2: two-step mode", None, "{t}.steps"),
-    M("step", f64, "Coulomb step dU", "V", "{t}.step"),
-    M("step1", f64, "first step dU1 of two-step mode", "V", "{t}.step1"),
+    M("step", f64, "Coulomb step dU", "V",
+      "{t}.step, or 2 compensator.friction.coulomb / compensator.drive.force_per_volt"),
+    M("step1", f64, "first step dU1 of two-step mode", "V", "{t}.step1, or 2 dU"),
     M("step2_threshold", f64, "|e2| level whose downward crossing fires step 2", "N",
       "{t}.step2_threshold"),
     M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate"),
@@ -249,9 +251,10 @@ PAPER_STATE = _state(
 
 COULOMB = Spec("milrig_coulomb_params", (
     _inline("est", ESTIMATOR),
-    M("level", f64, "F_c_hat / (K_f G_a)", "V", "{t}.coulomb / {t}.force_per_volt"),
+    M("level", f64, "F_c_hat / (K_f G_a)", "V",
+      "compensator.friction.coulomb / compensator.drive.force_per_volt"),
     M("vdb", f64, "dead-band half-width v_db", "m/s",
-      "{t}.deadband, position_noise, velocity_cutoff, sim.rate"),
+      "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate"),
     _inline("guard", GUARD),
 ))
 COULOMB_STATE = _state("milrig_coulomb_state", ("est", EST_STATE), ("direction", i32),
@@ -259,23 +262,24 @@ COULOMB_STATE = _state("milrig_coulomb_state", ("est", EST_STATE), ("direction",
 
 LUGRE = Spec("milrig_lugre_params", (
     _inline("est", ESTIMATOR),
-    M("fc", f64, "Coulomb level F_c", "N", "{t}.coulomb"),
-    M("fs", f64, "static level F_s", "N", "{t}.coulomb * static_ratio"),
-    M("vs", f64, "Stribeck velocity v_s", "m/s", "{t}.stribeck_velocity"),
-    M("sigma0", f64, "bristle stiffness sigma_0 (N/m)", None, "{t}.stiffness"),
+    M("fc", f64, "Coulomb level F_c", "N", "compensator.friction.coulomb"),
+    M("fs", f64, "static level F_s", "N", "compensator.friction.static, or compensator.friction.coulomb"),
+    M("vs", f64, "Stribeck velocity v_s", "m/s", "compensator.friction.stribeck_velocity"),
+    M("sigma0", f64, "bristle stiffness sigma_0 (N/m)", None,
+      "compensator.friction.coulomb / compensator.friction.presliding"),
     M("sigma1", f64, "bristle damping sigma_1 (N s/m)", None, "{t}.damping"),
     M("sigma2", f64, "viscous coefficient sigma_2 (N s/m)", None, "{t}.viscous"),
-    M("volts_per_newton", f64, "1 / (K_f G_a) (V/N)", None, "1 / {t}.force_per_volt"),
+    M("volts_per_newton", f64, "1 / (K_f G_a) (V/N)", None, "1 / compensator.drive.force_per_volt"),
     _inline("guard", GUARD),
 ))
 LUGRE_STATE = _state("milrig_lugre_state", ("est", EST_STATE), ("z", f64), ("u", f64),
                      ("v", f64))
 
 DOB = Spec("milrig_dob_params", (
-    M("gain", f64, "nominal plant K_f G_a", "N/V", "{t}.force_per_volt"),
-    M("a", f64, "lag pole exp(-2 pi f_c T)", None, "{t}.current_bandwidth, sim.rate"),
-    M("b", f64, "Q pole exp(-w_q T)", None, "{t}.bandwidth_ratio, current_bandwidth, sim.rate"),
-    M("delay", i32, "samples from a command to the drive", None, "{t}.delay", baked=True),
+    M("gain", f64, "nominal plant K_f G_a", "N/V", "compensator.drive.force_per_volt"),
+    M("a", f64, "lag pole exp(-2 pi f_c T)", None, "compensator.drive.bandwidth, sim.rate"),
+    M("b", f64, "Q pole exp(-w_q T)", None, "{t}.bandwidth_ratio, compensator.drive.bandwidth, sim.rate"),
+    M("delay", i32, "samples from a command to the drive", None, "compensator.drive.delay", baked=True),
     _inline("guard", GUARD),
 ))
 DOB_STATE = _state("milrig_dob_state", ("primed", i32), ("xn", f64), ("q1", f64),
@@ -287,7 +291,7 @@ SHAPED = Spec("milrig_shaped_params", (
     _inline("det", DETECTOR),
     M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate"),
     M("n_profile", i32, "samples N_p of the learnt step profile", None,
-      "{t}.profile_time, buffer, delay, sim.rate", baked=True),
+      "{t}.profile_time, buffer, compensator.drive.delay, sim.rate", baked=True),
     M("prof0", Arr(f64, MAX_PROFILE), "initial step profile r[m] (a step: 1)", None,
       "{t}.profile_time"),
     M("drive", DRIVE, "the drive's datasheet model", inline=False),
@@ -295,11 +299,11 @@ SHAPED = Spec("milrig_shaped_params", (
       baked=True),
     M("wc", Arr(f64, MAX_FIT), "centred velocity fit weights, newest first (1/s)", None,
       "{t}.fit_window, sim.rate"),
-    M("fc0", f64, "initial Coulomb level", "N", "{t}.coulomb_step * force_per_volt / 2"),
+    M("fc0", f64, "initial Coulomb level", "N", "compensator.friction.coulomb"),
     M("mu", f64, "RLS forgetting factor per sample", None, "{t}.adapt_time, sim.rate"),
     M("adapt", i32, "0: keep fc0", None, "{t}.adapt_time > 0"),
     M("speed", f64, "|centred velocity| to learn the Coulomb level", "m/s", "{t}.adapt_speed"),
-    M("fc_max", f64, "Coulomb level bound", "N", "compensator.limit * {t}.force_per_volt"),
+    M("fc_max", f64, "Coulomb level bound", "N", "compensator.limit * compensator.drive.force_per_volt"),
     M("learn", f64, "learnt profile's gain gamma", None, "{t}.learn_gain"),
     M("rho", f64, "per-sample decay of the level after the profile", None,
       "{t}.profile_time, sim.rate"),
@@ -321,7 +325,7 @@ PREDICTIVE = Spec("milrig_predictive_params", (
     M("fit_len", Arr(i32, MAX_FITS), "positions in each fit", None, "{t}.fit_windows, sim.rate",
       baked=True),
     M("wp", Arr(f64, MAX_FIT_WEIGHTS), "the fits' weights (position at t_{k+H}), newest first",
-      None, "{t}.fit_windows, fit_order, delay, sim.rate"),
+      None, "{t}.fit_windows, fit_order, compensator.drive.delay, sim.rate"),
     M("n_wv", i32, "samples of the velocity and acceleration fits", None, "{t}.fit_windows",
       baked=True),
     M("wv", Arr(f64, MAX_FIT), "velocity fit weights (1/s)", None, "{t}.fit_windows, fit_order"),
@@ -329,16 +333,16 @@ PREDICTIVE = Spec("milrig_predictive_params", (
       "{t}.fit_windows, fit_order"),
     M("n_models", i32, "models in the bank", None, "{t}.models, fit_windows", baked=True),
     M("lam", Arr(f64, MAX_MODELS), "transition length lambda of each model", "m",
-      "{t}.transition, transition_span, models"),
+      "compensator.friction.presliding, {t}.transition_span, models"),
     M("model_fit", Arr(i32, MAX_MODELS), "fit window of each model", None, "{t}.fit_windows",
       baked=True),
     M("first", i32, "the model chosen at start-up", None, "{t}.models"),
-    M("fc0", f64, "initial Coulomb level", "N", "{t}.coulomb_step * force_per_volt / 2"),
+    M("fc0", f64, "initial Coulomb level", "N", "compensator.friction.coulomb"),
     M("mu", f64, "RLS and residual forgetting factor per sample", None,
       "{t}.adapt_time, sim.rate"),
     M("alpha", f64, "high-pass pole exp(-2 pi f_h T)", None, "{t}.highpass, sim.rate"),
     M("adapt", i32, "0: keep fc0 and the first model", None, "{t}.adapt_time > 0"),
-    M("fc_max", f64, "Coulomb level bound", "N", "compensator.limit * {t}.force_per_volt"),
+    M("fc_max", f64, "Coulomb level bound", "N", "compensator.limit * compensator.drive.force_per_volt"),
     M("hyst", f64, "|phi| beyond which the direction diagnostic flips", None,
       "{t}.direction_hysteresis"),
     _inline("guard", GUARD),
@@ -390,7 +394,7 @@ def _detector(w, d, module: ModuleType) -> dict:
 
 def _drive(d, module: ModuleType) -> tuple:
     if d.delay > MAX_DELAY:
-        raise ExportError(f"{_key(module, 'delay')}: {d.delay} samples exceed the C library's "
+        raise ExportError(f"compensator.drive.delay: {d.delay} samples exceed the C library's "
                           f"MILRIG_MAX_DELAY = {MAX_DELAY}")
     return (float(d.k), float(d.a), int(d.delay))
 
@@ -420,7 +424,7 @@ def lugre_values(p: lugre.Params) -> dict:
 
 def dob_values(p: dob.Params) -> dict:
     if p.delay > MAX_DELAY:
-        raise ExportError(f"compensator.dob.delay: {p.delay} samples exceed the C library's "
+        raise ExportError(f"compensator.drive.delay: {p.delay} samples exceed the C library's "
                           f"MILRIG_MAX_DELAY = {MAX_DELAY}")
     return {"gain": float(p.gain), "a": float(p.a), "b": float(p.b), "delay": int(p.delay),
             **_guard(p.guard)}

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..control import paper as cpaper
 from ..control import scoring
 from ..sim import metrics
 
@@ -74,8 +75,9 @@ def describe_compensator(cfg) -> str:
     text = c.kind
     if c.kind in ("complete", "profile-only", "threshold-only", "oracle"):
         p = c.paper
-        steps = (f"one step {p.step:g} V" if p.steps == 1 else
-                 f"two steps {p.step1:g} V then {p.step:g} V")
+        du, du1 = cpaper.steps_of(c)
+        steps = (f"one step {du:g} V" if p.steps == 1 else
+                 f"two steps {du1:g} V then {du:g} V")
         text += f", {steps}"
         if c.kind != "oracle":
             text += f", F_T {p.force_threshold:g} N"

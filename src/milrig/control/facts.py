@@ -1,0 +1,127 @@
+"""What the compensators know of the real rig: its facts, declared once for every kind.
+
+A compensator knows the rig only through what its engineer has measured or read off a
+datasheet - never through the simulated plant's truth. Those facts live in three tables of
+the ``[compensator]`` table, shared by every kind; each kind derives its own parameters from
+them by a rule stated in its module, and its own table keeps only its design knobs:
+
+``[compensator.drive]`` - the drive from command volts to motor force
+    K    -> ``force_per_volt``  force per command volt K_f G_a (N/V)
+    f_c  -> ``bandwidth``       current-loop bandwidth (Hz): the closed current loop is
+                                close to a first-order lag of this corner
+    d    -> ``delay``           computation delay (samples): the command computed at sample k
+                                is output over [t_{k+d}, t_{k+d+1})
+
+``[compensator.friction]`` - the friction of the rod and its guides
+    F_c  -> ``coulomb``            Coulomb level (N)
+    F_s  -> ``static``             static (break-away) level (N); 0: not known, taken as F_c
+    v_s  -> ``stribeck_velocity``  Stribeck velocity (m/s)
+    lam  -> ``presliding``         pre-sliding length (m): the displacement over which the
+                                   friction reverses after a velocity reversal (a bristle of
+                                   stiffness sigma_0 = F_c / lam; the Dahl transition length)
+    s    -> ``spike_sign``         the sign of e2 = z - x that a positive-to-negative reversal
+                                   produces (the rig's sign conventions)
+
+``[compensator.noise]`` - the sensors at rest
+    B        -> ``force_band``  the no-motion band of e2 (N): |e2| stays inside it at rest
+    sigma_p  -> ``position``    rms noise of the stroke position sensor (m)
+
+The defaults are the paper's rig as its authors knew it (the 0.15 V Coulomb step at
+150 N/V, section 4; the +-6 N no-motion error, section 5.2) and datasheet values;
+``milrig identify`` measures every one of them on a rig's own log. Derived quantities (the
+Coulomb step in volts, the drive's pole) are computed when a kind's params are built, never
+stored.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from ..schema import Key, SchemaError
+
+TABLES = ("drive", "friction", "noise")
+MAX_DELAY = 64    # samples: the longest computation delay the kinds' delay lines hold
+
+_D, _F, _N = (f"compensator.{t}" for t in TABLES)
+KEYS: tuple[Key, ...] = (
+    Key(_D, "force_per_volt", float, 150.0, "N/V", "drive's force per command volt K_f G_a",
+        0.0, 1e7, lo_open=True,
+        source="datasheet K_f = 37 N/A x the paper's amplifier calibration (section 4: "
+               "0.15 V = 2 F_c)"),
+    Key(_D, "bandwidth", float, 30.0, "Hz", "current-loop bandwidth f_c of the drive",
+        0.0, 1e6, lo_open=True,
+        source="calibrated estimate: the rig's current loop (motor.current_kp = L 2 pi 30 Hz)"),
+    Key(_D, "delay", int, 1, "samples",
+        "computation delay d: a command computed at sample k is output from sample k + d",
+        0, MAX_DELAY, source="estimate: a real-time loop's one sample (controller.delay)"),
+    Key(_F, "coulomb", float, 11.25, "N", "Coulomb friction level F_c", 0.0, 1e5,
+        source="paper (section 4: the 0.15 V step = 2 F_c at 150 N/V)"),
+    Key(_F, "static", float, 0.0, "N",
+        "static (break-away) friction level F_s, at least F_c; 0: not known, taken as F_c",
+        0.0, 1e5, source="rule: nothing in the paper or the datasheet gives a stiction level"),
+    Key(_F, "stribeck_velocity", float, 0.01, "m/s", "Stribeck velocity v_s", 0.0, 10.0,
+        lo_open=True, source="estimate: a lubricated rod seal"),
+    Key(_F, "presliding", float, 4e-5, "m",
+        "pre-sliding length: the displacement over which the friction reverses", 0.0, 1.0,
+        lo_open=True, source="estimate: tens of microns, as for lubricated steel contacts"),
+    Key(_F, "spike_sign", int, -1, "-",
+        "sign of e2 produced by a positive-to-negative reversal (docs/compensator.md)",
+        choices=(-1, 1), source="derived from the sign conventions"),
+    Key(_N, "force_band", float, 6.0, "N", "no-motion band of the force error e2 (|e2| at rest)",
+        0.0, 1e5, lo_open=True, source="paper (section 5.2, Fig. 8: within +-6 N)"),
+    Key(_N, "position", float, 2e-6, "m", "rms noise of the stroke position sensor", 0.0, 1.0,
+        source="estimate: the rig's position sensor (sensors.position_noise)"),
+)
+
+
+class Drive(NamedTuple):
+    force_per_volt: float
+    bandwidth: float
+    delay: int
+
+
+class Friction(NamedTuple):
+    coulomb: float
+    static: float
+    stribeck_velocity: float
+    presliding: float
+    spike_sign: int
+
+
+class Noise(NamedTuple):
+    force_band: float
+    position: float
+
+
+class Facts(NamedTuple):
+    """The rig facts a compensator is built from (validated: see :func:`of`)."""
+    drive: Drive
+    friction: Friction
+    noise: Noise
+
+    @property
+    def static(self) -> float:
+        """F_s (N): the static level, or F_c where it is not known."""
+        f = self.friction
+        return f.static if f.static > 0.0 else f.coulomb
+
+    @property
+    def coulomb_step(self) -> float:
+        """dU = 2 F_c / K (V): the command step that moves the force by the Coulomb change
+        of a reversal (the paper's 0.15 V, section 4)."""
+        return 2.0 * self.friction.coulomb / self.drive.force_per_volt
+
+
+def _values(table, cls):
+    return cls(*(getattr(table, name) for name in cls._fields))
+
+
+def of(section) -> Facts:
+    """The facts of a validated ``[compensator]`` table (its ``drive``, ``friction`` and
+    ``noise`` sub-tables); a SchemaError names a key that contradicts another."""
+    f = Facts(_values(section.drive, Drive), _values(section.friction, Friction),
+              _values(section.noise, Noise))
+    if 0.0 < f.friction.static < f.friction.coulomb:
+        raise SchemaError(f"{_F}.static: must be 0 (not known) or at least {_F}.coulomb "
+                          f"({f.friction.coulomb:g} N), got {f.friction.static:g}")
+    return f
