@@ -481,7 +481,7 @@ def test_short_datetime_log_and_timedelta_text(tmp_path):
     p = tmp_path / "clock.csv"
     base = dt.datetime(2024, 1, 1)
     rows = [f"{(base + dt.timedelta(milliseconds=i)).time().isoformat(timespec='milliseconds')},"
-            f"{i},{-i}" for i in range(50)]
+            f"{i},{-i / 1e4}" for i in range(50)]   # a stroke in m: 0 to -4.9 mm
     p.write_text("time,e2,position\n" + "\n".join(rows) + "\n")
     log = read(p)
     np.testing.assert_array_equal(log["e2"], np.arange(50.0))

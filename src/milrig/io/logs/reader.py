@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import _inputs
+from . import plausible
 from . import units as units_mod
 from .source import Column, LogError, Source
 
@@ -50,8 +51,16 @@ ROLE_MEANING = {"time": "time", "z": "demand force", "x": "load-cell force",
                 "current": "motor current"}
 DIMENSION = {"time": "time", "z": "force", "x": "force", "e2": "force", "position": "length",
              "u": "voltage", "current": "current"}
-DEFAULT_NAMES = {"time": ("t", "time", "Time", "timestamp", "tout"), "z": ("z",), "x": ("x",),
-                 "e2": ("e2",), "position": ("position",), "u": ("u",), "current": ("current",)}
+DEFAULT_NAMES = {"time": ("t", "time", "Time", "timestamp", "tout", "Time_s", "t_s", "Zeit",
+                          "Zeit_s", "Time_ms", "t_ms", "Zeit_ms", "Time_us", "t_us", "seconds",
+                          "elapsed", "elapsed_time", "Zeitstempel"),
+                 "z": ("z",), "x": ("x",), "e2": ("e2",), "position": ("position",), "u": ("u",),
+                 "current": ("current",)}
+# a time column found by one of these names needs no note saying it was taken as time
+PLAIN_TIME_NAMES = ("t", "time")
+# a time column's unit from its name when the file states none: Time_s, t_ms, Zeit_us, ...
+_TIME_NAME_UNIT = re.compile(r"^(?:t|time|zeit|timestamp|elapsed|elapsed_time)_(s|ms|us|ns)$",
+                             re.IGNORECASE)
 
 RATE_TOLERANCE = 0.05     # a log's mean rate may differ this much (relative) from the control rate
 MAX_GAP = 0.1             # s: longer gaps in the timestamps are not interpolated over
@@ -82,6 +91,9 @@ class Log:
     warnings: tuple[str, ...] = ()
     resampled: bool = False
     config_text: str | None = None
+    notes: tuple[str, ...] = ()             # what was guessed (the column taken as time)
+    time_source: str | None = None          # the time column or time base, None: the rate's
+    file_columns: tuple[tuple[str, str | None, int], ...] = ()   # every signal: name, unit, samples
 
     def __getitem__(self, role: str) -> np.ndarray:
         return self.signals[role]
@@ -120,9 +132,12 @@ def check_units(units: dict[str, str], origin: str = "--units") -> dict[str, flo
         if role not in ROLES:
             raise LogError(f"{origin} {role}={unit}: unknown role {role!r} "
                            f"(roles: {', '.join(ROLES)})")
-        f = _factor(units_mod.clean(unit) or "", role)
+        clean = units_mod.clean(unit) or ""
+        f = _factor(clean, role)
         if f is None:
             dim = DIMENSION[role]
+            if role == "time" and clean.startswith("-") and _factor(clean[1:], role):
+                raise LogError(f"{origin} {role}={unit}: time cannot be negated")
             raise LogError(f"{origin} {role}={unit}: not a {dim} unit "
                            f"(known: {units_mod.known(dim)})")
         out[role] = f
@@ -241,7 +256,9 @@ class _Reading:
         self.path, self.columns, self.units, self.factors = path, columns, units, factors
         self.rate, self.need, self.rate_name = rate, need, rate_name
         self.warnings: list[str] = []
+        self.notes: list[str] = []
         self.ambiguous: dict[str, str] = {}
+        self.default_found: dict[str, str] = {}   # role -> the default name that found it
 
     # -- names -----------------------------------------------------------------------------
     def run(self) -> Log:
@@ -300,23 +317,25 @@ class _Reading:
 
     def _roles(self) -> dict[str, Column]:
         found: dict[str, Column] = {}
+        absent: list[str] = []    # the --column names the file does not have, all named at once
         for role, name in self.columns.items():
             hits = self._find(name)
             if not hits and name in self.src.skipped:
                 raise LogError(self._unusable(role, name))
             if not hits:
-                raise LogError(f"no column {name!r} for {role} (--column {role}={name}); "
-                               f"columns: {self._names()}")
+                absent.append(f"no column {name!r} for {role} (--column {role}={name})")
+                continue
             if len(hits) > 1:
                 raise LogError(self._ambiguity(role, name, hits))
             found[role] = self.src.columns[hits[0]]
         for role in ROLES:
-            if role in found:
+            if role in found or role in self.columns:
                 continue
             for name in DEFAULT_NAMES[role]:
                 hits = self._find(name, fold=len(name) > 1)
                 if len(hits) == 1:
                     found[role] = self.src.columns[hits[0]]
+                    self.default_found[role] = name
                     break
                 if len(hits) > 1:
                     self.ambiguous[role] = self._ambiguity(role, name, hits)
@@ -337,22 +356,51 @@ class _Reading:
                 if name in self.src.skipped or _fold(name) in folded:
                     raise LogError(self._unusable("time", name if name in self.src.skipped
                                                   else folded[_fold(name)]))
-        for role in self.need:
-            if role == "e2" and "e2" not in found and "z" in found and "x" in found:
-                continue
-            if role not in found:
-                raise LogError(self._missing(role, found))
+        missing = [r for r in self.need if r not in found and r not in self.columns
+                   and not (r == "e2" and "z" in found and "x" in found)]
         if "e2" not in found and ("z" in self.columns or "x" in self.columns):
-            for r in ("z", "x"):
-                if r not in found:
-                    raise LogError(self._missing(r, found))
+            missing += [r for r in ("z", "x") if r not in found and r not in self.columns]
+        missing = list(dict.fromkeys(missing))
+        if absent or missing:
+            raise LogError(self._missing_all(absent, missing))
+        if "time" in found:
+            self._time_name(found["time"])
         return found
+
+    def _time_name(self, col: Column) -> None:
+        """A time column's unit from its name (``Time_ms``) when the file states none; and the
+        note saying which column was taken as time, when it was recognised by its name."""
+        m = _TIME_NAME_UNIT.match(col.name)
+        if m and units_mod.clean(col.unit) is None:
+            col.unit = m.group(1)
+        name = self.default_found.get("time")
+        if name is not None and name not in PLAIN_TIME_NAMES:
+            self.notes.append(f"{self.path}: column {col.name!r} taken as time (recognised by "
+                              "its name; --column time=NAME takes another)")
+
+    def _missing_all(self, absent: list[str], missing: list[str]) -> str:
+        """One line naming every mapped column the file lacks and every needed role not found."""
+        special, plain, hints = [], list(absent), []
+        for role in missing:
+            text = self._missing(role)
+            if isinstance(text, str):
+                special.append(text)
+            else:
+                plain.append(text[0])
+                hints.append(text[1])
+        out = []
+        if plain:
+            out.append(", ".join(plain) + (f"; pass {' and '.join(hints)}" if hints else "")
+                       + f"; columns: {self._names()}")
+        return "; ".join(out + special)
 
     def _unusable(self, role: str, name: str) -> str:
         return (f"column {name!r} ({role}) holds {self.src.skipped[name]}, not real numbers; "
                 f"pass --column {role}=NAME of a numeric one")
 
-    def _missing(self, role: str, found: dict) -> str:
+    def _missing(self, role: str) -> str | tuple[str, str]:
+        """Why ``role`` is missing: a message of its own (ambiguous, unusable, a matrix), or
+        (what was looked for, the option that maps it)."""
         if role in self.ambiguous:
             return self.ambiguous[role]
         folded = {_fold(n): n for n in self.src.skipped}
@@ -370,8 +418,7 @@ class _Reading:
             hint = "--column e2=NAME, or --column z=NAME --column x=NAME"
         else:
             hint = f"--column {role}=NAME"
-        return (f"no {ROLE_MEANING[role]} column {role} (looked for {looked}){extra}; pass "
-                f"{hint}; columns: {self._names()}")
+        return f"no {ROLE_MEANING[role]} column {role} (looked for {looked}){extra}", hint
 
     # -- values ------------------------------------------------------------------------------
     def _unit(self, role: str, col: Column) -> tuple[float, str]:
@@ -484,8 +531,16 @@ class _Reading:
         out = {r: values[r] for r in ROLES if r in values}
         for r, v in out.items():
             self._nan_warning(r, v, sources[r], t, None if resampled else row)
+        self.warnings += plausible.check(out, sources, used_units, float(rate), str(self.path))
+        if bases:
+            base = next(iter(bases.values()))
+            time_source = base.name if base is not None else None
+        else:
+            time_source = None
+        listing = tuple((c.name, units_mod.clean(c.unit), int(c.values.size)) for c in src.columns)
         return Log(str(self.path), src.format, float(rate), t, out, extras, sources, used_units,
-                   tuple(self.warnings), resampled, src.config_text)
+                   tuple(self.warnings), resampled, src.config_text, tuple(self.notes),
+                   time_source, listing)
 
     def _require_rate(self) -> float:
         if self.rate is None:
@@ -569,6 +624,7 @@ class _Reading:
         if rate is None:
             rate = 1.0 / period
             rate = float(round(rate)) if abs(rate - round(rate)) < 1e-6 * rate else rate
+            self._own_rate_check(bases[keys[0]], rate)
         T = 1.0 / rate
         if abs(period / T - 1.0) > RATE_TOLERANCE:
             raise LogError(self._rate_message(bases[keys[0]].name, period, rate))
@@ -592,6 +648,21 @@ class _Reading:
         out_extras = {name: _resample(ta, v, grid) for name, v in extras.items()}
         self.warnings.append(self._resample_message(abs_t, bases, rate, len(keys) > 1))
         return np.arange(m) / rate, out, out_extras, True, rate
+
+    def _own_rate_check(self, tb: Column, rate: float) -> None:
+        """The log's own rate (no control rate given) must be one sim.rate takes."""
+        from ... import config as config_mod
+
+        key = next(k for k in config_mod.SCHEMA if k.path == "sim.rate")
+        if key.lo <= rate <= key.hi:
+            return
+        unit = self._time_unit(tb)[1]
+        hint = next((f"is the time in {u}? pass --units time={u}" for u, f in
+                     (("ms", 1e3), ("us", 1e6), ("s", 1e-3))
+                     if key.lo <= rate * f <= key.hi and u != unit), None)
+        raise LogError(f"time column {tb.name!r}: sampled at {rate:.6g} Hz, not a control rate "
+                       f"({key.lo:g} to {key.hi:g} Hz, as sim.rate); "
+                       + (hint or f"give the control rate: {self.rate_name} HZ"))
 
     def _gap_check(self, ta: np.ndarray, name: str, row) -> None:
         dt = np.diff(ta)

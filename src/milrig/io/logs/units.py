@@ -4,10 +4,14 @@ A value in unit ``u`` times ``FACTORS[u]`` is the value in the SI unit of its di
 s, V, A, m/s). Unit strings are matched exactly after stripping brackets (``[mm]``, ``(mm)``)
 and white space; a few spellings are accepted for each (``um``, ``µm``, ``μm``; ``s``, ``sec``).
 An empty unit or ``-`` means "not stated" (then SI is assumed).
+
+A unit with a leading minus (``-N``, ``-kN``, ``-mm``) means the values are negated: a load cell
+or stroke sensor mounted the other way round (``--units x=-N``). Time cannot be negated.
 """
 
 from __future__ import annotations
 
+import math
 import re
 
 # dimension -> {unit: factor to the SI unit of that dimension}
@@ -39,14 +43,47 @@ def clean(unit: str | None) -> str | None:
     return None if u in _NOT_STATED else u
 
 
+def _sign(unit: str) -> tuple[float, str]:
+    """(-1, the unit less its minus) for a negated unit such as ``-N``, else (1, ``unit``)."""
+    if len(unit) > 1 and unit[0] == "-":
+        return -1.0, unit[1:].strip()
+    return 1.0, unit
+
+
 def dimension(unit: str) -> str | None:
     """The dimension of a (clean) unit, or None if it is not in the table."""
-    return _DIMENSION_OF.get(unit)
+    sign, base = _sign(unit)
+    dim = _DIMENSION_OF.get(base)
+    return None if dim == "time" and sign < 0 else dim
 
 
 def factor(unit: str, dim: str) -> float | None:
-    """Factor from ``unit`` to SI for dimension ``dim``; None if ``unit`` is not one of its units."""
-    return TABLE[dim].get(unit)
+    """Factor from ``unit`` to SI for dimension ``dim`` (negative for a negated unit); None if
+    ``unit`` is not one of its units."""
+    sign, base = _sign(unit)
+    f = TABLE[dim].get(base)
+    if f is None or (sign < 0 and dim == "time"):
+        return None
+    return sign * f
+
+
+def scaled(unit: str, dim: str, ratio: float) -> str | None:
+    """The unit of ``dim`` whose factor is ``ratio`` times that of ``unit`` (its sign kept), e.g.
+    ``scaled("m", "length", 1e-3) == "mm"``; None if the table has none."""
+    f = factor(unit, dim)
+    if f is None:
+        return None
+    sign, _ = _sign(unit)
+    for u, g in TABLE[dim].items():
+        if math.isclose(g, abs(f) * ratio, rel_tol=1e-9):
+            return ("-" if sign < 0 else "") + u
+    return None
+
+
+def negated(unit: str) -> str:
+    """``unit`` with its values negated: ``N`` -> ``-N``, ``-kN`` -> ``kN``."""
+    sign, base = _sign(unit)
+    return base if sign < 0 else "-" + unit
 
 
 def known(dim: str) -> str:
