@@ -12,7 +12,7 @@ import signal
 import sys
 
 from .. import _process
-from . import calibrate, compare, config_cmd, export, faults, identify, replay, reproduce, run, sweep  # noqa: E402,F401,E501  (registers commands)
+from . import calibrate, compare, config_cmd, export, faults, identify, log, replay, reproduce, run, sweep  # noqa: E402,F401,E501  (registers commands)
 from .common import app
 
 __all__ = ["app", "main"]

@@ -245,14 +245,24 @@ def _print_error(message: str) -> None:
               soft_wrap=True)
 
 
+def say(notes=(), warnings=()) -> None:
+    """Print each note as ``milrig: note: ...`` and each warning as ``milrig: warning: ...`` on
+    stderr, one line each."""
+    for kind, lines in (("note", notes), ("warning", warnings)):
+        for line in lines:
+            err.print(f"milrig: {kind}: {one_line(line)}", highlight=False, markup=False,
+                      soft_wrap=True)
+
+
 def fail(message: str, code: int = 2) -> None:
     """Print ``milrig: error: message`` on stderr and exit with ``code``."""
     _print_error(message)
     raise typer.Exit(code)
 
 
-def command(*args, **kwargs):
-    """``app.command`` whose body turns a :class:`~milrig.errors.UserError` into exit 2."""
+def command(*args, group: typer.Typer | None = None, **kwargs):
+    """``app.command`` (or ``group.command``, a command group's) whose body turns a
+    :class:`~milrig.errors.UserError` into exit 2."""
 
     def register(fn):
         @functools.wraps(fn)
@@ -265,7 +275,7 @@ def command(*args, **kwargs):
             except UserError as exc:
                 fail(str(exc))
 
-        return app.command(*args, cls=Command, **kwargs)(guarded)
+        return (group or app).command(*args, cls=Command, **kwargs)(guarded)
 
     return register
 

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from .common import JsonOpt, busy, command, err, flag, out_option
+from .common import JsonOpt, busy, command, err, flag, out_option, say
 from .replay import COLUMN_HELP, UNITS_HELP
 
 
@@ -59,7 +59,7 @@ def identify(log: Annotated[Path, typer.Argument(
     unit_map = logs.parse_pairs(units, "--units")
     logs.check_units(unit_map)
     _check_rate(rate)
-    data = logs.read_log(log, mapping, unit_map, rate=rate, need=("x", "position", "u"),
+    data = logs.read_log(log, mapping, unit_map, rate=rate, need=logs.NEEDS["identify"],
                          rate_name="--rate")
     signals = dict(data.signals)
     if "u_comp" in data.extras:
@@ -76,8 +76,7 @@ def identify(log: Annotated[Path, typer.Argument(
     summary = report.summary(ident)
     if fitted is not None:
         summary["plant"] = fitted.summary()
-    for w in (*data.warnings, *ident.warnings):
-        err.print(f"milrig: warning: {w}", highlight=False, markup=False, soft_wrap=True)
+    say(data.notes, (*data.warnings, *ident.warnings))
     if out is not None:
         from ..io.console import wrote
 

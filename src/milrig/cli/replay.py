@@ -10,7 +10,7 @@ import typer
 
 from .. import config as config_mod
 from ..errors import UserError
-from .common import ConfigOpt, JsonOpt, SetOpt, command, err, load_config, out_option
+from .common import ConfigOpt, JsonOpt, SetOpt, command, err, load_config, out_option, say
 
 ROLES_HELP = ("time (s), z (demand force, N), x (load-cell force, N), e2 (force error z - x, N), "
               "position (stroke, m), u (command, V), current (A)")
@@ -81,7 +81,7 @@ def replay(log: Annotated[Path, typer.Argument(
     unit_map = logs.parse_pairs(units, "--units")
     logs.check_units(unit_map)
     cfg = _config(log, config, set_)
-    data = logs.read_log(log, mapping, unit_map, rate=cfg.sim.rate, need=("e2", "position"))
+    data = logs.read_log(log, mapping, unit_map, rate=cfg.sim.rate, need=logs.NEEDS["replay"])
     duration = data.t.size / data.rate
     if duration <= cfg.sim.warmup:
         raise ReplayInputError(f"{log}: the log lasts {duration:.6g} s, not longer than "
@@ -96,8 +96,7 @@ def replay(log: Annotated[Path, typer.Argument(
             trace.write_columns(stage.path("replay.parquet"), result.columns, cfg)
             figures.replay_figure({**data.columns(), **result.columns}, stage.path("replay.png"),
                                   source=log.name, kind=cfg.compensator.kind)
-    for w in warnings:
-        err.print(f"milrig: warning: {w}", highlight=False, markup=False, soft_wrap=True)
+    say(data.notes, warnings)
     if json_:
         print(json.dumps(result.summary))
     else:

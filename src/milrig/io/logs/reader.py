@@ -56,7 +56,7 @@ DEFAULT_NAMES = {"time": ("t", "time", "Time", "timestamp", "tout", "Time_s", "t
                           "elapsed", "elapsed_time", "Zeitstempel"),
                  "z": ("z",), "x": ("x",), "e2": ("e2",), "position": ("position",), "u": ("u",),
                  "current": ("current",)}
-# a time column found by one of these names needs no note saying it was taken as time
+# a time column of one of these names needs no note saying it was taken as time
 PLAIN_TIME_NAMES = ("t", "time")
 # a time column's unit from its name when the file states none: Time_s, t_ms, Zeit_us, ...
 _TIME_NAME_UNIT = re.compile(r"^(?:t|time|zeit|timestamp|elapsed|elapsed_time)_(s|ms|us|ns)$",
@@ -66,6 +66,8 @@ RATE_TOLERANCE = 0.05     # a log's mean rate may differ this much (relative) fr
 MAX_GAP = 0.1             # s: longer gaps in the timestamps are not interpolated over
 GRID_TOLERANCE = 1e-4     # timestamps this close to the grid (fraction of a sample) are on it
 MIN_SAMPLES = 10
+# the roles each command needs ("e2" is there when z and x are); log info says which are missing
+NEEDS = {"replay": ("e2", "position"), "identify": ("x", "position", "u", "e2")}
 PLAUSIBLE = 1e12          # SI: a larger force, stroke, voltage or current is no measurement
 NAMES_SHOWN = 12
 
@@ -373,8 +375,7 @@ class _Reading:
         m = _TIME_NAME_UNIT.match(col.name)
         if m and units_mod.clean(col.unit) is None:
             col.unit = m.group(1)
-        name = self.default_found.get("time")
-        if name is not None and name not in PLAIN_TIME_NAMES:
+        if "time" in self.default_found and col.name not in PLAIN_TIME_NAMES:
             self.notes.append(f"{self.path}: column {col.name!r} taken as time (recognised by "
                               "its name; --column time=NAME takes another)")
 
@@ -544,7 +545,8 @@ class _Reading:
 
     def _require_rate(self) -> float:
         if self.rate is None:
-            raise LogError("has no time column, so its rate is unknown; pass --column time=NAME")
+            raise LogError("has no time column, so its rate is unknown; pass --column time=NAME"
+                           + (f" or {self.rate_name} HZ" if self.rate_name.startswith("-") else ""))
         return float(self.rate)
 
     def _time_unit(self, tb: Column) -> tuple[float, str | None]:
