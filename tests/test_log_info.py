@@ -367,6 +367,11 @@ def test_no_check_fires_on_milrigs_own_traces(tmp_path, overrides):
     log = logs.read_log(p, rate=cfg.sim.rate)
     assert not log.warnings and not log.notes
     assert not logs.read_log(p).warnings
+    fit = plausible.follow(log["z"], log["x"])   # the load cell follows the demand
+    if np.ptp(log["z"]) == 0.0:                   # a sine or still scenario: no demand to follow
+        assert fit is None
+    else:
+        assert fit[0] > 0.9, fit
 
 
 def test_no_check_fires_on_a_held_out_rigs_export(tmp_path):
@@ -380,6 +385,7 @@ def test_no_check_fires_on_a_held_out_rigs_export(tmp_path):
     units = dict(o.split("=", 1) for o in opts[1::2] if opts[opts.index(o) - 1] == "--units")
     read = logs.read_log(path, columns, units)
     assert not read.warnings
+    assert plausible.follow(read["z"], read["x"])[0] > 0.9
     with pytest.raises(logs.LogError, match="did you mean --units position=mm"):
         logs.read_log(path, columns, {k: v for k, v in units.items() if k != "position"})
     forces = logs.read_log(path, columns, {"position": "mm"})

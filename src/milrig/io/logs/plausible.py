@@ -54,8 +54,9 @@ MIN_FORCE_SPAN = 1.0
 # m: the rig is taken to be moving (sign and kN checks) when its stroke has gone both ways by
 # at least this much (a reversal, which friction and the demand both follow).
 MOVING_STROKE = 1e-3
-# x against z while the rig moves: slope of the least-squares line (about +1 in a force loop),
-# and the correlation that makes it more than noise (+0.2 to +0.98 on milrig's simulated rigs).
+# x against z while the rig moves: slope of the least-squares line (about +1 in a force loop:
+# above +0.9 on milrig's simulated rigs, tested), and a correlation that makes it more than
+# noise (a slow road on the default rig: about +0.2, for friction is large against its demand).
 REVERSED_SLOPE = -0.5
 REVERSED_CORRELATION = -0.1
 PERCENTILES = (0.1, 99.9)
@@ -121,19 +122,28 @@ def check(signals: dict[str, np.ndarray], sources: dict[str, str], units: dict[s
     return warnings
 
 
-def _check_sign(z: np.ndarray, x: np.ndarray, sources, units, half: float) -> None:
+def follow(z: np.ndarray, x: np.ndarray) -> tuple[float, float] | None:
+    """(slope, correlation) of the least-squares line x = slope z + c over the finite samples
+    (thinned to :data:`SAMPLES`); None when either does not vary."""
     step = max(1, z.size // SAMPLES)
     z, x = z[::step], x[::step]
     ok = np.isfinite(z) & np.isfinite(x)
     if ok.sum() < 3:
-        return
+        return None
     dz, dx = z[ok] - z[ok].mean(), x[ok] - x[ok].mean()
     # sums, not BLAS dot products: a BLAS call may wait for its threads on a busy machine
     vz, vx = float(np.sum(dz * dz)), float(np.sum(dx * dx))
     if vz <= 0.0 or vx <= 0.0:
-        return
+        return None
     cov = float(np.sum(dz * dx))
-    slope, corr = cov / vz, cov / np.sqrt(vz * vx)
+    return cov / vz, cov / float(np.sqrt(vz * vx))
+
+
+def _check_sign(z: np.ndarray, x: np.ndarray, sources, units, half: float) -> None:
+    fit = follow(z, x)
+    if fit is None:
+        return
+    slope, corr = fit
     if slope < REVERSED_SLOPE and corr < REVERSED_CORRELATION:
         unit = units.get("x", "N")
         raise LogError(f"column {sources['x']!r} (x) reads against the demand {sources['z']!r} "
