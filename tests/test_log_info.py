@@ -20,6 +20,7 @@ from milrig import cli, config
 from milrig.experiments import identify as idf
 from milrig.io import logs, trace
 from milrig.io.logs import plausible
+from milrig.sim import build
 
 RATE = 1000.0
 RUNNER = CliRunner()
@@ -38,7 +39,7 @@ def rig(seconds=8.0, amp=AMP, seed=0):
     z = 2000.0 * p + 40.0 * v + 3.0 * np.sin(2 * np.pi * 0.4 * t)
     x = z - 8.0 * np.tanh(v / 2e-3) + 0.3 * rng.standard_normal(t.size)
     return {"t": t, "z": z, "x": x, "position": p + 1e-6 * rng.standard_normal(t.size),
-            "u": z / 150.0, "current": z / 60.0}
+            "u": z / 150.0, "current": z / 20.0}
 
 
 def write(path, cols, units=None):
@@ -151,6 +152,17 @@ def test_a_load_cell_following_the_demand_passes_even_when_noisy(tmp_path):
     assert not logs.read_log(write(tmp_path / "noisy.csv", cols)).warnings
 
 
+def test_a_negative_slope_lost_in_the_noise_is_not_taken_for_a_reversed_sign(tmp_path):
+    """A load cell whose noise swamps a nearly constant demand: its slope on z is negative,
+    but the correlation says it is noise, not a sign."""
+    cols = rig()
+    z = 0.5 * np.sin(2 * np.pi * 0.4 * cols["t"])
+    x = 10.0 * np.random.default_rng(5).standard_normal(z.size) - 1.5 * z
+    slope, corr = plausible.follow(z, x)
+    assert slope < plausible.REVERSED_SLOPE and plausible.REVERSED_CORRELATION < corr < 0
+    assert "x" in logs.read_log(write(tmp_path / "noise.csv", {**cols, "z": z, "x": x}))
+
+
 def test_no_sign_rule_without_motion(tmp_path):
     """At rest nothing says which way the load cell reads: the rule needs the stroke to move."""
     cols = rig(seconds=REST)
@@ -212,16 +224,14 @@ def test_a_stroke_faster_than_any_rig_is_warned_about(tmp_path):
     assert not slow.warnings
 
 
-@pytest.mark.parametrize("role, unit, bound", [("u", "mV", plausible.MAX_COMMAND),
-                                               ("current", "mA", plausible.MAX_CURRENT)])
-def test_a_command_or_current_in_milli_units_read_as_si_is_warned_about(tmp_path, role, unit,
-                                                                          bound):
+@pytest.mark.parametrize("role, unit", [("u", "mV"), ("current", "mA")])
+def test_a_command_or_current_in_milli_units_read_as_si_is_warned_about(tmp_path, role, unit):
     cols = rig()
-    cols[role] = cols[role] * 0 + np.linspace(0, 2 * bound, cols[role].size)
-    log = logs.read_log(write(tmp_path / "m.csv", cols))
-    (w,) = log.warnings
+    assert not logs.read_log(write(tmp_path / "si.csv", cols)).warnings
+    p = write(tmp_path / "m.csv", scaled(cols, **{role: 1e3}))   # up to 0.3 V, 2 A: in mV, mA
+    (w,) = logs.read_log(p).warnings
     assert f"'{role}' ({role})" in w and f"did you mean --units {role}={unit}?" in w
-    assert not logs.read_log(write(tmp_path / "m.csv", cols), units={role: unit}).warnings
+    assert not logs.read_log(p, units={role: unit}).warnings
 
 
 def test_a_time_in_ms_read_as_s_is_refused_when_the_rate_is_the_logs_own(tmp_path):
@@ -381,8 +391,11 @@ def test_no_check_fires_on_a_held_out_rigs_export(tmp_path):
     cfg = config.replace(heldout.rig_config(name), sim__duration=8.0)
     log = heldout.no_compensation_log(cfg)
     path, opts = heldout.export(log, cfg, name, "parquet", tmp_path)
-    columns = dict(o.split("=", 1) for o in opts[1::2] if opts[opts.index(o) - 1] == "--column")
-    units = dict(o.split("=", 1) for o in opts[1::2] if opts[opts.index(o) - 1] == "--units")
+    columns, units = {}, {}
+    for option, pair in zip(opts[::2], opts[1::2], strict=True):
+        role, value = pair.split("=", 1)
+        (columns if option == "--column" else units)[role] = value
+    assert units["position"] == "mm" and units["x"] == "kN"
     read = logs.read_log(path, columns, units)
     assert not read.warnings
     assert plausible.follow(read["z"], read["x"])[0] > 0.9
@@ -390,3 +403,19 @@ def test_no_check_fires_on_a_held_out_rigs_export(tmp_path):
         logs.read_log(path, columns, {k: v for k, v in units.items() if k != "position"})
     forces = logs.read_log(path, columns, {"position": "mm"})
     assert any("logged in kN?" in w for w in forces.warnings)
+
+
+def test_identify_refuses_a_stroke_in_mm_read_as_m_and_identifies_it_with_units(tmp_path):
+    """The silent wrong answer of a stroke in mm read as m (a drive gain far off, exit 0) is an
+    exit 2 naming the fix; with the fix the gain is the rig's."""
+    cfg = config.load(overrides=[*heldout.NO_RIPPLE, "sim.duration=12"])
+    log = heldout.no_compensation_log(cfg, seed=3)
+    t = np.arange(log["z"].size) / cfg.sim.rate
+    p = write(tmp_path / "rig_log.csv", {"t": t, "z": log["z"], "x": log["x"],
+                                         "stroke": 1e3 * log["position"], "u": log["u"]})
+    line = one_line_error(["identify", p, "--column", "position=stroke", "--out", tmp_path / "o"])
+    assert "rig_log.csv" in line and "'stroke' (position)" in line
+    assert "did you mean --units position=mm?" in line
+    res = ok(["identify", p, "--column", "position=stroke", "--units", "position=mm", "--json"])
+    gain = json.loads(res.stdout)["drive"]["gain_n_per_v"]
+    assert gain == pytest.approx(build.true_force_per_volt(cfg), rel=0.15)
