@@ -10,6 +10,7 @@ traceback and leave no output file. ``manifest.toml`` lists the cases and why ea
 from __future__ import annotations
 
 import collections
+import json
 import subprocess
 import sys
 import tomllib
@@ -103,6 +104,36 @@ def test_bad_input_exits_2_with_one_line(case, template, good, tmp_path):
     assert named in lines[0], lines[0]
     assert case["expect"] in lines[0], lines[0]
     assert not out.exists() or not any(out.iterdir()), sorted(p.name for p in out.rglob("*"))
+
+
+# log info needs no role and reads no embedded config (``--rate``: replay's control rate)
+INFO = ["log", "info", "CASE", "--rate", "1000", "--json"]
+READ_BY_INFO = {"logs/shorter_than_warmup.csv": "shorter than replay's warm-up: still a log"}
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, id=c["file"]) for c in CASES
+                                  if c["kind"] == "log" and not c.get("absent")])
+def test_log_info_refuses_each_bad_log_in_one_line_or_says_what_replay_lacks(case):
+    """``milrig log info`` on every bad log: exit 2 and the one line replay gives; or, for a
+    log whose only fault is a role replay needs, exit 0 saying why that role is missing (the
+    case's expected text); or, for a fault of its embedded config or its length, exit 0."""
+    res = RUNNER.invoke(cli.app, [str(CORPUS / case["file"]) if a == "CASE" else a
+                                  for a in INFO])
+    assert "Traceback" not in res.output and res.exit_code in (0, 2), (res.output, res.exception)
+    if res.exit_code == 0:
+        info = json.loads(res.stdout)
+        if "replay CASE --config GOOD" in case.get("skip", ()) or case["file"] in READ_BY_INFO:
+            return
+        lacks = info["missing_for"]["replay"]
+        assert lacks, (case["file"], info)
+        why = " ".join(info["not_found"][r] for r in lacks)
+        assert case["expect"] in why, (case["expect"], why)
+        return
+    lines = res.stderr.splitlines()
+    assert res.exit_code == 2 and len(lines) == 1 and lines[0].startswith("milrig: error: "), \
+        (res.exit_code, res.output)
+    assert res.stdout == "" and case["file"].rsplit("/", 1)[-1] in lines[0], lines[0]
+    assert case["expect"] in lines[0], lines[0]
 
 
 def test_the_manifest_lists_every_file_once():

@@ -326,7 +326,7 @@ def test_log_info_prints_columns_roles_rate_rest_reversals_and_warnings(tmp_path
     assert info["roles"]["position"] == {"column": "position", "unit": "mm"}
     assert info["roles"]["e2"] == {"column": "z - x", "unit": "N"}
     assert info["time"] == {"column": "Time_s", "unit": "s"}
-    assert info["not_found"] == [] and info["missing_for"] == {"replay": [], "identify": []}
+    assert info["not_found"] == {} and info["missing_for"] == {"replay": [], "identify": []}
     # rest: the first REST s, less the identification's trimmed edges
     (a, b), = info["rest_segments"]
     assert a == pytest.approx(idf.REST_EDGE, abs=0.02)
@@ -351,7 +351,7 @@ def test_log_info_shows_the_warnings_and_what_each_command_lacks(tmp_path):
     info = json.loads(ok(["log", "info", p, "--json"]).stdout)
     assert len(info["warnings"]) == 1 and "logged in kN?" in info["warnings"][0]
     assert info["missing_for"] == {"replay": [], "identify": ["u"]}
-    assert info["not_found"] == ["u"]
+    assert list(info["not_found"]) == ["u"] and "no command column u" in info["not_found"]["u"]
     text = ok(["log", "info", p]).stdout
     assert "identify    needs u" in text and "logged in kN?" in text
 

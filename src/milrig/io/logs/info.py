@@ -3,8 +3,9 @@
 :func:`info` reads the log with :func:`~milrig.io.logs.read_log` - the same roles, units, time,
 checks and errors as every command - and summarises it as one JSON-able dict: the file's
 signals (name, the unit the file states, samples), the role each was mapped to and the unit it
-was read in, the time column and the rate, the roles each command needs that the log lacks, the
-rest segments and the clean velocity reversals of the stroke, the notes and the warnings.
+was read in, the time column and the rate, why each role the log lacks is not there, the roles
+each command needs that the log lacks, the rest segments and the clean velocity reversals of
+the stroke, the notes and the warnings.
 :func:`format_info` turns that dict into the lines the command prints.
 
 Rest and reversals are those of the identification, by its own functions
@@ -41,7 +42,8 @@ def info(path: str | Path, columns: dict[str, str] | None = None,
                     for name, unit, size in log.file_columns],
         "time": {"column": log.time_source, "unit": log.units.get("time")},
         "roles": roles,
-        "not_found": [r for r in ROLES if r != "time" and r not in log.signals],
+        "not_found": {r: log.missing.get(r, "not found") for r in ROLES
+                      if r != "time" and r not in log.signals},
         "missing_for": {cmd: [r for r in need if r not in log.signals]
                         for cmd, need in NEEDS.items()},
     }
@@ -89,8 +91,8 @@ def format_info(s: dict) -> str:
     lines.append("roles")
     for role, r in s["roles"].items():
         lines.append(f"  {role:<9} {r['column']!r} in {r['unit']} ({ROLE_MEANING[role]})")
-    if s["not_found"]:
-        lines.append(f"  not found: {', '.join(s['not_found'])}")
+    for role, why in s["not_found"].items():
+        lines.append(f"  {role:<9} not found: {why}")
     for cmd, missing in s["missing_for"].items():
         lines.append(f"{cmd:<11} " + (f"needs {', '.join(missing)} (--column ROLE=NAME)"
                                        if missing else "has every column it needs"))

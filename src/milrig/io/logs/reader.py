@@ -96,6 +96,7 @@ class Log:
     notes: tuple[str, ...] = ()             # what was guessed (the column taken as time)
     time_source: str | None = None          # the time column or time base, None: the rate's
     file_columns: tuple[tuple[str, str | None, int], ...] = ()   # every signal: name, unit, samples
+    missing: dict[str, str] = field(default_factory=dict)   # role not found -> why
 
     def __getitem__(self, role: str) -> np.ndarray:
         return self.signals[role]
@@ -261,6 +262,7 @@ class _Reading:
         self.notes: list[str] = []
         self.ambiguous: dict[str, str] = {}
         self.default_found: dict[str, str] = {}   # role -> the default name that found it
+        self.why_missing: dict[str, str] = {}
 
     # -- names -----------------------------------------------------------------------------
     def run(self) -> Log:
@@ -365,6 +367,12 @@ class _Reading:
         missing = list(dict.fromkeys(missing))
         if absent or missing:
             raise LogError(self._missing_all(absent, missing))
+        for role in ROLES:   # why each role not needed is not there (milrig log info says)
+            if role != "time" and role not in found and not (
+                    role == "e2" and "z" in found and "x" in found):
+                why = self._missing(role)
+                self.why_missing[role] = why if isinstance(why, str) else \
+                    f"{why[0]}; pass {why[1]}"
         if "time" in found:
             self._time_name(found["time"])
         return found
@@ -464,6 +472,9 @@ class _Reading:
 
     def _assemble(self, src: Source, fmt: str, found: dict[str, Column]) -> Log:
         roles = [r for r in ROLES if r in found and r != "time"]
+        if not roles:
+            raise LogError(f"no column for any role ({', '.join(ROLES[1:])}); pass --column "
+                           f"ROLE=NAME; columns: {self._names()}")
         time_col = found.get("time")
         keys = {found[r].time for r in roles}
         if "time" in self.columns or (keys == {None} and time_col is not None):
@@ -541,7 +552,7 @@ class _Reading:
         listing = tuple((c.name, units_mod.clean(c.unit), int(c.values.size)) for c in src.columns)
         return Log(str(self.path), src.format, float(rate), t, out, extras, sources, used_units,
                    tuple(self.warnings), resampled, src.config_text, tuple(self.notes),
-                   time_source, listing)
+                   time_source, listing, dict(self.why_missing))
 
     def _require_rate(self) -> float:
         if self.rate is None:
