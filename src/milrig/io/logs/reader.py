@@ -8,10 +8,14 @@ with the library made for it (:mod:`.text`, :mod:`.arrow`, :mod:`.hdf`, :mod:`.m
    error, ``position`` stroke, ``u`` command, ``current``) is the column named by
    ``columns[role]``, else the first of :data:`DEFAULT_NAMES` that the file has, so a milrig
    trace needs no mapping. Names match exactly, else ignoring case and spaces. The force error
-   is e2 = z - x when z and x are mapped, or when the file has no e2 but has both.
+   is e2 = z - x when z and x are mapped, or when the file has no e2 but has both. A time
+   column recognised by its name (``Time_s``, ``Zeit``, ``timestamp``, ...; any but ``t`` and
+   ``time``) gives a note saying so (:attr:`Log.notes`). Every ``--column`` name the file
+   lacks and every needed role not found are named in one line.
 2. **units** - ``units[role]``, else the unit the file states (a units row, a name such as
    ``position [mm]`` or ``position (mm)``, which is then also found as ``position``, field
-   metadata, a channel's unit), else SI; converted with the table of :mod:`.units`.
+   metadata, a channel's unit; ``Time_ms``: ms), else SI; converted with the table of
+   :mod:`.units`, where a leading minus negates (``--units x=-N``: a reversed load cell).
 3. **time** - the time column (numbers in its unit, epoch seconds, date-times or durations;
    seconds from the first sample), else the time base the format carries (an MDF master, a
    TDMS waveform increment, a Simulink ``time`` field, a dSPACE raster), else samples at the
@@ -20,10 +24,14 @@ with the library made for it (:mod:`.text`, :mod:`.arrow`, :mod:`.hdf`, :mod:`.m
    with jitter, dropped samples (gaps up to :data:`MAX_GAP` s) or a clock a little off (within
    :data:`RATE_TOLERANCE`) are resampled to the grid t_k = k / rate by linear interpolation
    (flags and counters: the last sample before t_k), with a warning saying how much. Anything
-   else - no time, time going back or repeating, a rate far from the control rate - is an error
-   naming the file, the column and the row.
+   else - no time, time going back or repeating, a rate far from the control rate, or (no
+   control rate given) a rate that ``sim.rate`` does not take - is an error naming the file,
+   the column and the row.
 4. **other columns** - every other numeric column on the same rows (a simulated log's
    ``velocity_true``, ``u_comp``, ...) is kept under its own name, on the same grid.
+5. **plausibility** - :func:`.plausible.check`: a stroke, force or load-cell sign that no rig
+   has is an error, a speed, command, current or force span that no rig has a warning, each
+   naming the column and the fix.
 
 Every mistake in the file is a :class:`LogError`: one line naming the file and the column,
 unit or row.
