@@ -205,6 +205,16 @@ def test_forces_in_kn_read_as_n_are_warned_about(tmp_path, suffix):
     assert not logs.read_log(p, units={"z": "kN", "x": "kN"}).warnings
 
 
+def test_a_force_error_in_kn_read_as_n_is_warned_about_in_a_log_without_x(tmp_path):
+    cols = rig()
+    e2 = cols["z"] - cols["x"]
+    p = write(tmp_path / "e2.csv", {"t": cols["t"], "e2": e2 * 1e-3, "position": cols["position"]})
+    (w,) = logs.read_log(p).warnings
+    assert "'e2' (e2) spans only" in w and "--units e2=kN" in w
+    good = write(tmp_path / "good.csv", {"t": cols["t"], "e2": e2, "position": cols["position"]})
+    assert not logs.read_log(good).warnings
+
+
 def test_small_forces_of_a_stroke_that_never_reverses_are_not_warned_about(tmp_path):
     """A ramp drags constant friction: a small force span says nothing about the unit."""
     cols = rig(seconds=4.0)

@@ -19,8 +19,9 @@ Refused (a :class:`LogError`, one line; the reader prefixes the file):
 Warned about (the log is used as read):
 
 - **velocity** - the stroke's speed beyond :data:`MAX_SPEED` (a wrong rate or stroke unit);
-- **force too small** - a load cell (else the force error) spanning less than
-  :data:`MIN_FORCE_SPAN` while the stroke moves both ways: forces in kN read as N;
+- **force too small** - a load cell spanning less than :data:`MIN_FORCE_SPAN` (a force error,
+  in a log without x, less than :data:`MIN_ERROR_SPAN`) while the stroke moves both ways:
+  forces in kN read as N;
 - **command, current** - beyond :data:`MAX_COMMAND` / :data:`MAX_CURRENT` (mV or mA read as V
   or A).
 
@@ -47,10 +48,14 @@ MAX_FORCE = 1e6
 MAX_COMMAND = 100.0
 # A: linear motors and servo amplifiers draw at most a few hundred A.
 MAX_CURRENT = 1000.0
-# N: a stroke moving through reversals drags the rig's friction along, so the load cell (and
-# the force error) spans at least about twice its Coulomb level: several N on any rig. Less
-# than this is forces logged in kN and read as N.
+# N: a stroke moving through reversals drags the rig's friction along, so the load cell spans
+# at least about twice its Coulomb level: several N on any rig. Less than this is forces logged
+# in kN and read as N.
 MIN_FORCE_SPAN = 1.0
+# N: the force error alone (a log without x) spans its friction spikes and the load cell's
+# noise; a good loop may keep it small, so the bound is ten times lower (a 15 mN noise alone
+# spans it).
+MIN_ERROR_SPAN = 0.1
 # m: the rig is taken to be moving (sign and kN checks) when its stroke has gone both ways by
 # at least this much (a reversal, which friction and the demand both follow).
 MOVING_STROKE = 1e-3
@@ -99,14 +104,15 @@ def check(signals: dict[str, np.ndarray], sources: dict[str, str], units: dict[s
                             f"(--units position=UNIT)")
     if moving:
         role = "x" if "x" in signals else "e2" if "e2" in signals else None
+        least = MIN_FORCE_SPAN if role == "x" else MIN_ERROR_SPAN
         if role is not None:
             span = _span(signals[role])
-            if span < MIN_FORCE_SPAN:
+            if span < least:
                 fix = " ".join(f"--units {r}={units_mod.scaled(units[r], 'force', 1e3) or 'kN'}"
                                for r in FORCES if r in signals and not _computed(r, sources))
                 warnings.append(f"{path}: column {sources[role]!r} ({role}) spans only "
                                 f"{span:.3g} N while the stroke moves +-{stroke[0] * 1e3:.3g} mm, "
-                                f"less than the {MIN_FORCE_SPAN:g} N friction alone gives; "
+                                f"less than the {least:g} N friction alone gives; "
                                 f"logged in kN? pass {fix}")
     for role, bound, unit, dim in (("u", MAX_COMMAND, "V", "voltage"),
                                    ("current", MAX_CURRENT, "A", "current")):
