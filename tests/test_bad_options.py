@@ -47,6 +47,9 @@ USAGE = [
     (["calibrate", "--seeds", "0"], "--seeds"),
     (["sweep", "sweep_example", "--out", "OUT", "--workers", "0"], "--workers"),
     (["identify", "x.csv", "--rate", "fast"], "--rate"),
+    (["log", "info", "x.csv", "--rate", "fast"], "--rate"),
+    (["log", "info"], "LOG"),
+    (["log", "nosuch"], "nosuch"),
     (["compare", "--workers", "100000", "--seeds", "1"], "workers on"),
     (["sweep", "sweep_example", "--out", "OUT", "--workers", "100000"], "--workers"),
     (["run", "--no-such-option"], "--no-such-option"),
@@ -200,6 +203,7 @@ def test_a_log_that_is_no_regular_file_is_one_line(tmp_path):
         for cmd in (["replay", path], ["identify", path]):
             _one_line([*cmd, "--out", tmp_path / "out"], str(path), "not a regular file",
                       out=tmp_path / "out")
+        _one_line(["log", "info", path], str(path), "not a regular file")
 
 
 def test_a_log_too_big_for_the_memory_is_one_line(tmp_path):
@@ -337,6 +341,8 @@ def test_a_bad_identify_rate_is_one_line(rate, tmp_path):
     """(a zero rate divided by zero, NaN failed to become an integer)"""
     _one_line(["identify", _log(tmp_path), f"--rate={rate}", "--out", tmp_path / "out"],
               "--rate", "a control rate must be", out=tmp_path / "out")
+    _one_line(["log", "info", _log(tmp_path), f"--rate={rate}"], "--rate",
+              "a control rate must be")
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, math.nan, math.inf, True])
