@@ -112,7 +112,7 @@ READ_BY_INFO = {"logs/shorter_than_warmup.csv": "shorter than replay's warm-up: 
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, id=c["file"]) for c in CASES
-                                  if c["kind"] == "log" and not c.get("absent")])
+                                  if c["kind"] == "log"])
 def test_log_info_refuses_each_bad_log_in_one_line_or_says_what_replay_lacks(case):
     """``milrig log info`` on every bad log: exit 2 and the one line replay gives; or, for a
     log whose only fault is a role replay needs, exit 0 saying why that role is missing (the
