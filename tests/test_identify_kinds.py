@@ -53,7 +53,7 @@ def _truth(cfg) -> dict:
             "delay": cfg.controller.delay, "coulomb": cfg.friction.coulomb,
             "static": cfg.friction.static, "stribeck_velocity": cfg.friction.stribeck_velocity,
             "presliding": cfg.friction.coulomb / cfg.friction.stiffness,
-            "spike_sign": cfg.compensator.paper.spike_sign,
+            "spike_sign": -1,   # the simulated rig's convention: + to - drives e2 negative
             "position_noise": math.hypot(se.position_noise, se.position_resolution / math.sqrt(12))}
 
 
@@ -96,34 +96,36 @@ def test_the_noise_band_is_that_of_another_rest_recording(rig):
     assert f["sd"] > 0
 
 
-def _expected_tables(facts: dict, paper: dict) -> dict:
-    """Each kind's keys as its module's rule derives them from the facts."""
-    k, fc, d = (facts[n]["value"] for n in ("force_per_volt", "bandwidth", "delay"))
-    c, lam = facts["coulomb"]["value"], facts["presliding"]["value"]
-    drive = {"force_per_volt": k, "drive_bandwidth": fc, "delay": d, "coulomb_step": 2 * c / k}
-    return {"coulomb": {"coulomb": c, "force_per_volt": k,
-                        "position_noise": facts["position_noise"]["value"]},
-            "lugre": {"coulomb": c, "force_per_volt": k, "stiffness": c / lam,
-                      "static_ratio": max(1.0, facts["static"]["value"] / c)},
-            "dob": {"force_per_volt": k, "current_bandwidth": fc, "delay": d},
-            "shaped": {**drive, **{key: paper[key] for key in ("force_threshold", "horizon",
-                                                               "spike_sign")}},
-            "predictive": {**drive, "transition": lam},
-            "paper": {"step": 2 * c / k, "step1": 4 * c / k,
-                      "spike_sign": facts["spike_sign"]["value"]}}
+FACT_KEYS = {("drive", "force_per_volt"): "force_per_volt", ("drive", "bandwidth"): "bandwidth",
+             ("drive", "delay"): "delay", ("friction", "coulomb"): "coulomb",
+             ("friction", "static"): "static", ("friction", "presliding"): "presliding",
+             ("friction", "spike_sign"): "spike_sign", ("noise", "force_band"): "force_band",
+             ("noise", "position"): "position_noise"}
 
 
 def test_every_kinds_table_is_configured_from_the_facts(rig):
     comp = config.load(rig["out"] / "compensator.toml")
     facts = rig["summary"]["facts"]
-    paper = rig["summary"]["compensator"]["paper"]
-    for table, keys in _expected_tables(facts, paper).items():
-        got = getattr(comp.compensator, table)
-        for key, want in keys.items():
-            assert getattr(got, key) == pytest.approx(want, rel=1e-3), (table, key)
-    for kind in registry.KINDS:   # every kind builds from the written file
+    # the shared facts' tables hold the identified facts
+    for (table, key), name in FACT_KEYS.items():
+        got = getattr(getattr(comp.compensator, table), key)
+        assert got == pytest.approx(facts[name]["value"], rel=1e-3), (table, key)
+    # the paper's step follows from the facts (not set by hand); shaped detects as the paper
+    assert comp.compensator.paper.step == 0.0 and comp.compensator.paper.step1 == 0.0
+    paper = comp.compensator.paper
+    for key in identify_kinds.SHAPED_DETECTION:
+        assert getattr(comp.compensator.shaped, key) == getattr(paper, key), key
+    for kind in registry.KINDS:   # every kind builds from the written file alone
         cfg = config.replace(comp, compensator__kind=kind)
         registry.build(cfg.compensator, cfg.sim.rate)
+    # a fact changed in the file changes the kinds that read it: the drive's gain, every kind
+    # that turns force into volts
+    k = comp.compensator.drive.force_per_volt
+    other = config.replace(comp, compensator__drive__force_per_volt=2.0 * k)
+    for kind in ("complete", "coulomb", "lugre", "dob", "shaped", "predictive"):
+        a, b = (registry.build(config.replace(c, compensator__kind=kind).compensator,
+                               c.sim.rate) for c in (comp, other))
+        assert a != b, kind
     # the rig's own (true) plant keys change no compensator parameter
     assert config.load([rig["rig_toml"], rig["out"] / "compensator.toml"]).compensator == \
         comp.compensator

@@ -40,7 +40,7 @@ RULE = ("the kind with the best predicted worst-case share of the removable erro
         "perturbed to the ends of their uncertainty); none if there is no such kind")
 # the paper's detection keys that shaped (the paper's trigger) takes from the paper's table
 SHAPED_DETECTION = ("force_threshold", "horizon", "buffer", "envelope", "envelope_duration",
-                    "spike_sign", "extension", "velocity_cutoff", "accel_cutoff")
+                    "extension", "velocity_cutoff", "accel_cutoff")
 
 
 def check_kind(name: str | None) -> None:
@@ -56,52 +56,47 @@ def _r(x: float) -> float:
     return idf._r(float(x), idf.DIGITS)
 
 
+def facts_table(facts: RigFacts) -> dict:
+    """The rig facts as the ``[compensator.drive]``, ``.friction`` and ``.noise`` tables
+    (:mod:`milrig.control.facts`), rounded as written."""
+    friction = {"coulomb": _r(facts.coulomb.value), "static": _r(facts.static.value)}
+    if facts.stribeck_velocity.value > 0:
+        friction["stribeck_velocity"] = _r(facts.stribeck_velocity.value)
+    friction.update(presliding=_r(facts.presliding.value),
+                    spike_sign=int(facts.spike_sign.value))
+    return {"drive": {"force_per_volt": _r(facts.force_per_volt.value),
+                      "bandwidth": _r(facts.bandwidth.value),
+                      "delay": int(round(facts.delay.value))},
+            "friction": friction,
+            "noise": {"force_band": _r(facts.force_band.value),
+                      "position": _r(facts.position_noise.value)}}
+
+
 def compensator_table(ident: idf.Identification, facts: RigFacts, kind: str) -> dict:
     """The ``[compensator]`` table that configures ``kind`` - and every other kind - from the
-    facts, with the paper's tuned table (:func:`~.identify.compensator_table` of the chosen
-    candidate); the values rounded as written. The one place the facts become kinds' keys."""
+    facts: the kind, the facts' tables (:func:`facts_table`), the paper's tuned table
+    (:func:`~.identify.compensator_table` of the chosen candidate, its step from the facts)
+    and the other kinds' tables (:func:`kind_tables`); the values rounded as written."""
     table = idf.compensator_table(ident, ident.chosen, kind, digits=idf.DIGITS)
     table.pop("limit", None)
+    table.update(facts_table(facts))
     paper = table["paper"]
-    step = facts.step
-    paper.update(step=_r(step), step1=_r(2.0 * step), spike_sign=int(facts.spike_sign.value))
-    peak = (1.5 if paper["steps"] == 2 else 0.5) * step   # the largest |u_c| the paper asks for
+    peak = (1.5 if paper["steps"] == 2 else 0.5) * facts.step   # the largest |u_c| it asks for
     if peak > idf._limit_default():
         table["limit"] = _r(1.25 * peak)
-    table.update(kind_tables(facts, paper))
-    first = [k for k in ("kind", "apply", "limit", "paper") if k in table]
+    table.update(kind_tables(paper))
+    first = [k for k in ("kind", "apply", "limit") if k in table]
     return {**{k: table[k] for k in first}, **{k: v for k, v in table.items() if k not in first}}
 
 
-def kind_tables(facts: RigFacts, paper: dict) -> dict:
-    """The tables of coulomb, lugre, dob, shaped and predictive from the facts, by the rule of
-    each module (their docstrings): K, f_c, D, F_c, F_s / F_c, v_s, sigma_0 = F_c / lambda,
-    sigma_1 = sqrt(sigma_0) (the literature's ratio), the Dahl transition lambda, dU = 2 F_c / K,
-    the position noise for coulomb's dead-band; shaped detects as the paper's table."""
-    k = _r(facts.force_per_volt.value)
-    fc = _r(facts.bandwidth.value)
-    delay = int(round(facts.delay.value))
-    coulomb = _r(facts.coulomb.value)
-    lam = facts.presliding.value
-    vcut = paper["velocity_cutoff"]
-    drive = {"force_per_volt": k, "drive_bandwidth": fc, "delay": delay,
-             "coulomb_step": _r(facts.step)}
-    sigma0 = facts.coulomb.value / lam
-    vs = facts.stribeck_velocity.value
-    lugre = {"coulomb": coulomb,
-             "static_ratio": _r(max(1.0, facts.static.value / facts.coulomb.value)),
-             "stiffness": _r(sigma0), "damping": _r(math.sqrt(sigma0)),
-             "force_per_volt": k, "velocity_cutoff": vcut}
-    if vs > 0:
-        lugre["stribeck_velocity"] = _r(vs)
-    return {
-        "coulomb": {"coulomb": coulomb, "force_per_volt": k, "velocity_cutoff": vcut,
-                    "position_noise": _r(facts.position_noise.value)},
-        "lugre": lugre,
-        "dob": {"force_per_volt": k, "current_bandwidth": fc, "delay": delay},
-        "shaped": {**{key: paper[key] for key in SHAPED_DETECTION}, **drive},
-        "predictive": {**drive, "transition": _r(lam)},
-    }
+def kind_tables(paper: dict) -> dict:
+    """What the other kinds take from the paper's tuned table: the velocity estimate's cutoff
+    (coulomb, lugre: "the paper compensator's estimate") and, for shaped, whose trigger is the
+    paper's, the detection keys. Everything else of theirs derives from the facts by their own
+    modules' rules, or is a design constant left at its default."""
+    return {"coulomb": {"velocity_cutoff": paper["velocity_cutoff"]},
+            "lugre": {"velocity_cutoff": paper["velocity_cutoff"]},
+            "shaped": {key: paper[key] for key in SHAPED_DETECTION}}
 
 
 # --- the perturbations --------------------------------------------------------------------------
@@ -201,13 +196,6 @@ def _flat(table: dict, prefix: str = "compensator") -> dict:
     return out
 
 
-def _own(table: dict, kind: str) -> dict:
-    """The part of ``table`` that ``kind`` reads (the common keys and its module's table), so
-    that runs of a kind whose facts did not change are one run."""
-    own = registry.KINDS[kind].module.TABLE
-    return {k: v for k, v in table.items() if not isinstance(v, dict) or k == own}
-
-
 def n_runs(facts: RigFacts, rate: float, seeds=SEEDS) -> int:
     """At most how many runs :func:`predict` makes (before identical configs are merged)."""
     return len(seeds) * (2 + len(KINDS) * (1 + len(perturbations(facts, rate))))
@@ -231,18 +219,24 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
             "sim.seed": s, "friction.model": "none"}))
         index.append(("floor", None, s))
     bad: dict[str, str] = {}
+    alias: dict[tuple, str] = {}    # (kind, case) -> the case of the same params, run once
     for kind in KINDS:
+        seen: dict[str, str] = {}
         for label, fs in cases:
             try:
                 table = compensator_table(ident, fs, kind)
-                registry.from_table(table, rate, origin="identify")
-                flat = _flat(_own(table, kind))
+                key = repr(registry.from_table(table, rate, origin="identify"))
+                if key in seen:      # the kind does not read the perturbed fact
+                    alias[(kind, label)] = seen[key]
+                    continue
+                flat = _flat(table)
                 made = [plant_fit.config_of(fitted.values, rate, extra={**flat, "sim.seed": s})
                         for s in seeds]
             except (SchemaError, UserError) as exc:
                 where = "" if label == cases[0][0] else f" with {label}"
                 bad.setdefault(kind, f"cannot be configured{where} from the facts: {exc}")
                 continue
+            seen[key] = label
             for s, cfg in zip(seeds, made, strict=True):
                 cfgs.append(cfg)
                 index.append((kind, label, s))
@@ -250,6 +244,9 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
         progress(0, len(cfgs))
     rows = sweep.run_configs(base, cfgs, metrics_of, workers=workers, progress=progress)
     total = {key: r["rms_total"] for key, r in zip(index, rows, strict=True)}
+    for (kind, label), same in alias.items():
+        for s in seeds:
+            total[(kind, label, s)] = total[(kind, same, s)]
     none = np.array([total[("none", None, s)] for s in seeds])
     floor = np.array([total[("floor", None, s)] for s in seeds])
     out = []

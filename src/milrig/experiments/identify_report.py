@@ -35,16 +35,13 @@ def _ms(s: float) -> str:
 
 def reasons(ident: Identification) -> dict[str, str]:
     """Per key of the ``[compensator.paper]`` table: where its value comes from."""
-    d, n, sh, c = ident.drive, ident.noise, ident.spike, ident.chosen
+    n, sh, c = ident.noise, ident.spike, ident.chosen
     one, two = ident.one_step, ident.two_step
     q = c.force_threshold / n.band if n.band > 0 else float("nan")
     g = (c.envelope[1] / sh.rise_rate) if len(c.envelope) > 1 and sh.rise_rate > 0 else 0.0
     return {
         "steps": (f"predicted RMS(e2): one step {one.rms_e2:.3g} N, two steps {two.rms_e2:.3g} N "
                   f"(two only if {TWO_STEP_MARGIN:.0%} better); {ident.rms_e2_log:.3g} N in the log"),
-        "step": (f"dU = 2 F_c / K = 2 x {d.coulomb:.3g} N / {d.gain:.4g} N/V (drive fit, "
-                 f"{d.samples / ident.rate:.3g} s of steady motion)"),
-        "step1": "2 dU (paper section 7: 0.3 V on a 0.15 V Coulomb step)",
         "force_threshold": (f"{q:.2f} B, B = {n.band:.3g} N the p99.9 of |e2| in "
                             f"{n.seconds:.3g} s at rest; F_T / B in {list(FT_FRACTIONS)} "
                             "chosen by the closed-loop prediction"),
@@ -57,8 +54,6 @@ def reasons(ident: Identification) -> dict[str, str]:
                      f"{sh.rise_rate:.3g} N/s (fractions {list(ENVELOPE_FRACTIONS)}; chosen by "
                      "the closed-loop prediction)"),
         "envelope_duration": f"N / rate = {len(c.envelope)} / {ident.rate:g} Hz",
-        "spike_sign": (f"sign of the median e2 after a + to - reversal "
-                       f"({ident.spikes.shape[0]} reversals)"),
         "extension": (f"max(5 ms, spike peak at {_ms(sh.t_peak)} - p5 lead)"),
         "velocity_cutoff": (f"4 x f95 = 4 x {ident.motion_frequency:.3g} Hz, the frequency below "
                             "which 95 % of the stroke velocity's power lies (paper: 20 Hz on "
@@ -67,34 +62,44 @@ def reasons(ident: Identification) -> dict[str, str]:
     }
 
 
-# where each key of the other kinds' tables comes from (identify_kinds.kind_tables)
-KIND_KEY_RULES = {
-    "force_per_volt": "K, the drive's force per volt (fact)",
-    "drive_bandwidth": "f_c, the drive's bandwidth (fact)",
-    "current_bandwidth": "f_c, the drive's bandwidth (fact)",
-    "delay": "D, the drive's delay (fact)",
-    "coulomb_step": "dU = 2 F_c / K (facts)",
-    "coulomb": "F_c (fact)",
-    "static_ratio": "F_s / F_c (facts), at least 1",
-    "stribeck_velocity": "v_s (fact)",
-    "stiffness": "sigma_0 = F_c / pre-sliding length (facts)",
-    "damping": "sigma_1 = sqrt(sigma_0) (the literature's example's ratio)",
-    "velocity_cutoff": "the paper's identified velocity_cutoff",
-    "position_noise": "the stroke sensor's noise at rest (fact)",
-    "transition": "the Dahl transition = the pre-sliding length (fact)",
-}
+def fact_reasons(ident: Identification) -> dict[str, dict[str, str]]:
+    """Per rig fact (``[compensator.drive]``, ...): where its value comes from."""
+    d, n = ident.drive, ident.noise
+    fit = f"drive fit, {d.samples / ident.rate:.3g} s of steady motion"
+    return {
+        "drive": {"force_per_volt": f"K, {fit}; the Coulomb step dU = 2 F_c / K = {d.step():.4g} V",
+                  "bandwidth": f"1 / (2 pi tau), tau = {_ms(d.tau)} ({fit})",
+                  "delay": (f"{d.delay} samples from the logged command to the force, less the "
+                            "one sample a command takes to show")},
+        "friction": {"coulomb": f"F_c, {fit}",
+                     "static": "F_s of the fitted Stribeck curve",
+                     "stribeck_velocity": "v_s of the fitted Stribeck curve",
+                     "spike_sign": (f"sign of the median e2 after a + to - reversal "
+                                    f"({ident.spikes.shape[0]} reversals)")},
+        "noise": {"force_band": f"B, the p99.9 of |e2| in {n.seconds:.3g} s at rest"},
+    }
 
 
-def _facts_comments(tuned) -> list[str]:
-    f = tuned.facts
-    rows = [("force_per_volt", f.force_per_volt, "{:.4g} N/V"), ("bandwidth", f.bandwidth, "{:.4g} Hz"),
-            ("delay", f.delay, "{:.0f} samples"), ("coulomb", f.coulomb, "{:.4g} N"),
-            ("static", f.static, "{:.4g} N"), ("stribeck_velocity", f.stribeck_velocity, "{:.4g} m/s"),
-            ("presliding", f.presliding, "{:.4g} m"), ("spike_sign", f.spike_sign, "{:+.0f}"),
-            ("force_band", f.force_band, "{:.4g} N"), ("position_noise", f.position_noise, "{:.4g} m")]
-    out = ["# The rig facts identified from the log (value; bootstrap sd and 90 % interval; source).",
-           "# Every kind's table below is derived from them by its module's rule."]
-    out += [f"#   {name} = {fmt.format(fact.value)}  ({fact.comment()})" for name, fact, fmt in rows]
+# where the keys of the other kinds' tables come from (identify_kinds.kind_tables)
+KIND_KEY_RULES = {"velocity_cutoff": "the paper's identified velocity_cutoff"}
+# the facts' keys -> the RigFacts field that holds their value and uncertainty
+FACT_FIELDS = {("drive", "force_per_volt"): "force_per_volt", ("drive", "bandwidth"): "bandwidth",
+               ("drive", "delay"): "delay", ("friction", "coulomb"): "coulomb",
+               ("friction", "static"): "static",
+               ("friction", "stribeck_velocity"): "stribeck_velocity",
+               ("friction", "presliding"): "presliding", ("friction", "spike_sign"): "spike_sign",
+               ("noise", "force_band"): "force_band", ("noise", "position"): "position_noise"}
+
+
+def _facts_lines(tuned, table: dict) -> list[str]:
+    """The facts' tables, each value commented with its uncertainty and source."""
+    out = ["# The rig facts identified from the log, each with its bootstrap sd, 90 % interval",
+           "# and source; every kind derives its parameters from them by its module's rule."]
+    for name in ("drive", "friction", "noise"):
+        out += ["", f"[compensator.{name}]"]
+        for key, value in table[name].items():
+            fact = getattr(tuned.facts, FACT_FIELDS[(name, key)])
+            out.append(f"{key} = {format_value(value)}  # {fact.comment()}")
     return out
 
 
@@ -122,12 +127,17 @@ def compensator_toml(ident: Identification, log_name: str, tuned=None) -> str:
     if "limit" in table:
         lines.append(f"limit = {format_value(table['limit'])}  # 1.25 x the largest |u_c| asked for")
     if tuned is not None:
-        lines += [""] + _facts_comments(tuned)
+        lines += [""] + _facts_lines(tuned, table)
+    else:
+        for name, why_fact in fact_reasons(ident).items():
+            lines += ["", f"[compensator.{name}]"]
+            for key, value in table[name].items():
+                lines.append(f"{key} = {format_value(value)}  # {why_fact.get(key, '')}")
     lines += ["", "[compensator.paper]"]
     for key, value in table["paper"].items():
         lines.append(f"{key} = {format_value(value)}  # {why.get(key, '')}")
     for name, sub in table.items():
-        if not isinstance(sub, dict) or name == "paper":
+        if not isinstance(sub, dict) or name in ("paper", "drive", "friction", "noise"):
             continue
         lines += ["", f"[compensator.{name}]"]
         for key, value in sub.items():
@@ -315,7 +325,8 @@ def markdown(ident: Identification, log_name: str, figures: dict[str, str], tune
         out.append(f"| `{key}` | `{format_value(value)}` | {_cell(why.get(key, ''))} |")
     others = {k: v for k, v in table.items() if isinstance(v, dict) and k != "paper"}
     if others:
-        out += ["", "The other kinds' tables, from the facts:", "", "| kind | keys |", "|---|---|"]
+        out += ["", "The other tables written (the facts, and what the other kinds take from the "
+                "paper's table):", "", "| table | keys |", "|---|---|"]
         out += [f"| {k} | " + _cell(", ".join(f"`{key} = {format_value(val)}`"
                                               for key, val in v.items())) + " |"
                 for k, v in others.items()]
