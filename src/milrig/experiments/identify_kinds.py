@@ -1,10 +1,12 @@
 """Every real-time kind configured from the identified rig facts, predicted in closed loop on the
 plant fitted to the log, and the choice of ``milrig identify``.
 
-* :func:`compensator_table`: the whole ``[compensator]`` table - the kind, the paper's table as
-  identify tuned it (F_T, envelope, horizon, steps: the tuning of ``complete``, by
-  :mod:`.prediction` over the log) and every other kind's table from the facts
-  (:mod:`.identify_facts`), each by the rule of its own module; no kind is tuned per rig.
+* :func:`compensator_table`: the whole ``[compensator]`` table - the kind, the identified facts
+  (:mod:`.identify_facts`) as the shared tables of :mod:`milrig.control.facts`, from which every
+  kind derives its parameters by the rule of its own module, the paper's table as identify
+  tuned it (F_T, envelope, horizon, steps: the tuning of ``complete``, by :mod:`.prediction`
+  over the log), and what the other kinds take from it (:func:`kind_tables`); no kind is tuned
+  per rig.
 * :func:`predict`: each kind, with that table, on the fitted plant (:mod:`.plant_fit`: the
   plant's values over the rig's scenario, milrig's road run) over ``SEEDS``, against no
   compensation and the frictionless floor (``friction.model = none``) on the same seeds, through
