@@ -89,7 +89,7 @@ def identify(log: Annotated[Path, typer.Argument(
     summary = report.summary(ident, tuned)
     if fitted is not None:
         summary["plant"] = fitted.summary()
-    say(data.notes, (*data.warnings, *ident.warnings))
+    say(data.notes, (*data.warnings, *ident.warnings, *tuned.warnings))
     if out is not None:
         from ..io.console import wrote
 

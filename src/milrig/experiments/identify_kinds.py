@@ -327,6 +327,17 @@ class Tuned:
     def kind(self) -> str:
         return self.choice.kind
 
+    @property
+    def warnings(self) -> list[str]:
+        """A forced kind predicted unsuitable; no kind predicted suitable."""
+        pred, c = self.prediction, self.choice
+        row = pred.row(c.kind) if pred is not None else None
+        if c.forced and row is not None and not row.suitable:
+            return [f"--kind {c.kind}: predicted unsuitable on the fitted plant ({row.reason})"]
+        if pred is not None and not c.forced and c.kind == "none":
+            return [f"kind = none: {c.reason}"]
+        return []
+
     def table(self, ident: idf.Identification) -> dict:
         """The ``[compensator]`` table written: the chosen kind, every kind's table."""
         return compensator_table(ident, self.facts, self.choice.kind)
