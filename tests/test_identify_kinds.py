@@ -194,3 +194,26 @@ def test_compare_on_the_fitted_plant_runs_every_kind_as_identify_predicted(rig, 
     for r in s["rows"]:
         if r["total_n"] is not None:
             assert rows[r["kind"]]["rms_total"]["mean"] == pytest.approx(r["total_n"], rel=1e-9)
+
+
+def _pred(rows):
+    kp = [identify_kinds.KindPrediction(k, total=t, share=sh, worst_share=w, suitable=ok,
+                                        reason="" if ok else "predicted worse than none")
+          for k, t, sh, w, ok in rows]
+    return identify_kinds.Prediction(kp, 5.0, 2.0, (0, 1, 2), 10)
+
+
+def test_the_rule_takes_the_best_worst_case_among_the_suitable():
+    pred = _pred([("complete", 3.0, 0.6, 0.5, True), ("dob", 2.5, 0.8, 0.3, True),
+                  ("predictive", 2.0, 0.95, 0.9, False), ("shaped", 2.8, 0.7, 0.55, True)])
+    assert identify_kinds.choose(pred).kind == "shaped"      # not the best share (dob), nor
+    # the best worst case of an unsuitable kind (predictive)
+    forced = identify_kinds.choose(pred, "predictive")
+    assert forced.kind == "predictive" and forced.forced and "unsuitable" in forced.reason
+    tuned = identify_kinds.Tuned(None, None, pred, forced)
+    assert len(tuned.warnings) == 1 and "--kind predictive" in tuned.warnings[0]
+    none = _pred([("complete", 6.0, -0.1, -0.2, False)])
+    c = identify_kinds.choose(none)
+    assert c.kind == "none" and identify_kinds.Tuned(None, None, none, c).warnings
+    # without a plant: the paper's own choice, as its prediction over the log made it
+    assert identify_kinds.choose(None, fallback="complete").kind == "complete"
