@@ -238,15 +238,16 @@ FACT_ROWS = (("drive gain K", "force_per_volt", 1.0, "N/V", "{:.4g}"),
 def facts_markdown(tuned) -> list[str]:
     """The table of the rig facts with their uncertainties."""
     out = ["## The rig facts", "",
-           "Every kind's table derives from these (`milrig.experiments.identify_kinds`); the "
+           "Written as `[compensator.drive]`, `[compensator.friction]` and `[compensator.noise]`"
+           "; every kind derives its parameters from them (`milrig.control.facts`). The "
            "uncertainty is a bootstrap (`milrig.experiments.identify_facts`).", "",
            "| fact | value | sd | 90 % interval | from |", "|---|---|---|---|---|"]
     for label, name, scale, unit, fmt in FACT_ROWS:
         f = getattr(tuned.facts, name)
         lo, hi = f.interval
-        sd = fmt.format(f.sd * scale) if np.isfinite(f.sd) else "–"
+        sd = fmt.replace("+", "").format(f.sd * scale) if np.isfinite(f.sd) else "–"
         iv = (f"{fmt.format(lo * scale)} – {fmt.format(hi * scale)}" if np.isfinite(lo) else "–")
-        out.append(f"| {label} | {fmt.format(f.value * scale)} {unit} | {sd} | {iv} | "
+        out.append(f"| {label} | {fmt.format(f.value * scale)} {unit}".rstrip() + f" | {sd} | {iv} | "
                    f"{_cell(f.source)} |")
     if not tuned.facts.presliding_estimated:
         out += ["", f"**The pre-sliding length is milrig's default**: the log does not resolve "
