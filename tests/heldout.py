@@ -253,7 +253,10 @@ def record(r: dict) -> dict:
 
 
 def _chosen(i: dict) -> str:
-    return "none" if i["kind"] == "none" else f"{i['steps']} step{'s' if i['steps'] == 2 else ''}"
+    """The kind identify wrote; the paper's with its number of steps."""
+    if i["kind"] not in ("complete", "profile-only", "threshold-only"):
+        return i["kind"]
+    return f"{i['kind']}, {i['steps']} step{'s' if i['steps'] == 2 else ''}"
 
 
 def table(records: list[dict]) -> str:
