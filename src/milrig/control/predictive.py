@@ -50,6 +50,9 @@ the measured force at k + H, :mod:`.drive`).
    F_c phi[k] of the chosen model at t_{k+H} (one sample of overdrive on a fast change, then
    the level).
 
+5. **Harm guard** (:mod:`.harm`): the target F_c phi is scaled by the guard's gain lambda in
+   [0, 1], faded when the force error shows the compensation making it worse.
+
 Parameters by rule: ``force_per_volt`` K = K_f G_a and ``drive_bandwidth`` f_c from the drive's
 datasheet (the rig's config), ``delay`` d = the controller's computation delay, ``coulomb_step``
 dU from the paper's calibration; ``transition``, ``transition_span``, ``models``,
@@ -76,7 +79,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import drive
+from . import drive, harm
 from .interface import Guard, Output, clamp, sane
 from .tuples import dot, fill, mapper, pick, select
 
@@ -150,6 +153,7 @@ class Params(NamedTuple):
     fc_max: float    # Coulomb estimate bound (N)
     hyst: float
     guard: Guard
+    harm: harm.HarmParams = harm.params(1000.0)   # the harm guard (:mod:`.harm`)
 
 
 class State(NamedTuple):
@@ -167,6 +171,7 @@ class State(NamedTuple):
     u: float
     v: float
     a: float
+    harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
 
 
 def fit_weights(n: int, order: int, at: float, deriv: int, period: float) -> tuple:
@@ -227,7 +232,7 @@ def params(t, g: Guard, rate: float) -> Params:
         adapt=int(t.adapt_time > 0),
         fc_max=g.limit * t.force_per_volt,
         hyst=t.direction_hysteresis,
-        guard=g)
+        guard=g, harm=harm.params(rate))
 
 
 def initial_state(p: Params) -> State:
@@ -235,7 +240,8 @@ def initial_state(p: Params) -> State:
     n = max(len(f.wp) for f in p.fits)
     return State(buf=(0.0,) * n, primed=0, fits=(FitState(0.0, 0.0),) * len(p.fits),
                  bank=(m0,) * len(p.models), y=0.0, yh=0.0, best=p.first, g=0.0, fm=0.0,
-                 line=(0.0,) * (p.drv.delay + 1), direction=0, u=0.0, v=0.0, a=0.0)
+                 line=(0.0,) * (p.drv.delay + 1), direction=0, u=0.0, v=0.0, a=0.0,
+                 harm=harm.initial_state(drive.horizon(p.drv)))
 
 
 @kernel
@@ -297,7 +303,7 @@ def step(p, s, obs):
     if not sane(p.guard, obs):
         cur = pick(s.bank, s.best)
         st = State(s.buf, 0, s.fits, s.bank, s.y, s.yh, s.best, s.g, fm, line, s.direction, s.u,
-                   s.v, s.a)
+                   s.v, s.a, harm.unprime(s.harm))
         return st, Output(s.u, 0, 1, s.direction, 0, s.v, s.a, cur.th1)
     # 1. motion: each polynomial fit, H samples ahead
     if s.primed == 0:
@@ -324,9 +330,10 @@ def step(p, s, obs):
     elif phi < -p.hyst:
         direction = -1
     trig = direction if (direction != s.direction and obs.armed != 0) else 0
-    # 4. through the drive's inverse
+    # 4. through the drive's inverse, scaled by the harm guard's gain
     target = cur.th1 * phi if (obs.armed != 0 and p.guard.apply != 0) else 0.0
-    u, g = drive.inverse_step(p.drv, s.g, target, p.guard.limit)
+    u, g = drive.inverse_step(p.drv, s.g, harm.gain(p.harm, s.harm) * target, p.guard.limit)
     u = clamp(p.guard, u)
-    st = State(buf, 1, fits, bank, y, yh, best, g, fm, line, direction, u, v, a)
+    hs = harm.step(p.harm, s.harm, obs.e2, target)
+    st = State(buf, 1, fits, bank, y, yh, best, g, fm, line, direction, u, v, a, hs)
     return st, Output(u, trig, 0, direction, 0, v, a, cur.th1)

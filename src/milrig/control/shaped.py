@@ -25,6 +25,19 @@ same samples). Three things change in what follows a trigger:
 
    so that, event after event, the step takes the shape of the friction's own reversal as the
    trigger sees it (the spike is half built when the paper's trigger comes).
+
+   After each update the whole profile passes the zero-phase filter Q,
+
+       r[m] <- (r[m-1] + 2 r[m] + r[m+1]) / 4       (r[-1] = r[0], r[N_p] = r[N_p - 1])
+
+   the Q-filter of robust iterative learning control (Norrlof & Gunnarsson, 2002, "Time and
+   frequency domain convergence properties in iterative learning control", Int. J. Control
+   75(14); Bristow, Tharayil & Alleyne, 2006, "A survey of iterative learning control", IEEE
+   Control Systems 26(3)): r_{j+1} = Q (r_j + L e_j) converges where |Q (1 - L P)| < 1, so the
+   learning stops at the frequencies where a drive model a sample off in delay turns the
+   learnt correction against the error (Q = cos^2(pi f T): 1/2 at a quarter of the rate, 0 at
+   half), and a ramp, the shape the profile converges to, passes unchanged. Without it the
+   profile diverges when the delay it is told is off by one sample.
 3. **The step size follows the rig's Coulomb level.** The force observer y = F_m_hat - x
    (:mod:`.drive`) is regressed by RLS with forgetting on sgn(v_c), the direction of a
    *centred* least-squares polynomial velocity (no lag: the fit is evaluated at the middle of
@@ -37,6 +50,9 @@ Parameters by rule: the detection keys are the paper's; ``force_per_volt``, ``dr
 and ``delay`` are the drive's datasheet values (the rig's config); ``coulomb_step`` is the
 paper's dU; ``adapt_speed``, ``fit_window``, ``profile_time``, ``learn_gain`` and
 ``adapt_time`` are design constants (docs/compensator.md).
+
+The harm guard (:mod:`.harm`) scales the target F* by its gain lambda in [0, 1], faded when the
+force error shows the compensation making it worse, and the profile learns with gamma lambda^2.
 
 Output: ``trigger``, ``window``, ``detect``, ``velocity``, ``accel_pred`` as for the paper's
 kinds; ``accel_lpf`` carries the learnt Coulomb level F_c (N), a diagnostic in that slot.
@@ -59,7 +75,7 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import compensation, detector, drive, estimation, paper, predictive, window
+from . import compensation, detector, drive, estimation, harm, paper, predictive, window
 from .interface import Guard, Output, clamp, position_sane, sane
 from .tuples import dot, fill
 
@@ -119,6 +135,7 @@ class Params(NamedTuple):
     resync_velocity: float = 0.0
     resync_window: int = 0
     always: int = 0
+    harm: harm.HarmParams = harm.params(1000.0)   # the harm guard (:mod:`.harm`)
 
 
 class State(NamedTuple):
@@ -149,6 +166,7 @@ class State(NamedTuple):
     a_lpf: float
     after_fault: int = -1  # samples sane since a fault (the resync check runs), -1: not running
     contradicted: int = 0  # samples the clear velocity estimate has contradicted the direction
+    harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
 
 
 def fit_samples(window_s: float, rate: float) -> int:
@@ -209,7 +227,7 @@ def params(t, g: Guard, rate: float) -> Params:
         learn=t.learn_gain,
         rho=math.exp(-1.0 / profile_samples(t, rate)),
         guard=g, resync=det.resync, resync_velocity=det.resync_velocity,
-        resync_window=det.resync_window, always=det.always)
+        resync_window=det.resync_window, always=det.always, harm=harm.params(rate))
 
 
 def initial_state(p: Params) -> State:
@@ -219,7 +237,7 @@ def initial_state(p: Params) -> State:
                  (0.0,) * (n // 2 + 1), 0.0, (0.0,) * (p.drv.delay + 1), p.fc0, 0.0,
                  drive.RLS_PRIOR[0], 0.0, drive.RLS_PRIOR[1], 0.0, p.prof0,
                  (0.0,) * len(p.prof0), len(p.prof0) + drive.horizon(p.drv), 0.0, 0.0, 0.0, 0.0,
-                 0.0, 0.0)
+                 0.0, 0.0, -1, 0, harm.initial_state(drive.horizon(p.drv)))
 
 
 @kernel
@@ -229,6 +247,19 @@ def _reset(p, v):
     level, start, age, contradicted)``."""
     d = 1 if v > 0.0 else -1
     return d, float(d), float(d), p.buffer, 0
+
+
+@kernel
+def _smooth(prof):
+    """The profile through the zero-phase filter (r[m-1] + 2 r[m] + r[m+1]) / 4, its end values
+    repeated beyond its ends."""
+    n = len(prof)
+    old = prof
+    for j in range(n):
+        lo = old[j - 1] if j > 0 else old[0]
+        hi = old[j + 1] if j < n - 1 else old[n - 1]
+        prof = prof[1:] + (0.25 * lo + 0.5 * old[j] + 0.25 * hi,)
+    return prof
 
 
 @kernel
@@ -258,7 +289,8 @@ def step(p, s, obs):
             v, a_pred, a_lpf = s.v, s.a_pred, s.a_lpf
         st = State(est, window.WindowState(0, 0), detector.reset(s.det), direction, age,
                    s.buf, 0, s.ys, fm, line, s.th1, s.th0, s.p11, s.p10, s.p00, s.g, s.prof,
-                   s.errs, n_p + h, start, lvl, s.u, v, a_pred, a_lpf, running, contra)
+                   s.errs, n_p + h, start, lvl, s.u, v, a_pred, a_lpf, running, contra,
+                   harm.unprime(s.harm))
         return st, Output(s.u, trig, 1, 0, 0, v, a_pred, s.th1)
     fe = obs.e2
     # the paper's detection
@@ -286,21 +318,23 @@ def step(p, s, obs):
     if m < n_p + h:
         if m >= h:
             errs = (fe,) + errs[:-1]
-        if (m == n_p + h - 1 and direction * (direction - start) > 1.0 and p.learn > 0.0
+        learn = p.learn * harm.trust(p.harm, s.harm)   # the guard slows a faded compensator
+        if (m == n_p + h - 1 and direction * (direction - start) > 1.0 and learn > 0.0
                 and th_ok(s.th1)):
-            gain = p.learn / (s.th1 * (direction - start))
+            gain = learn / (s.th1 * (direction - start))
             for j in range(n_p):   # rotate: element 0 is r[j], its error errs[n_p - 1 - j]
                 dr = gain * errs[n_p - 1 - j]
-                if dr > p.learn:
-                    dr = p.learn
-                elif dr < -p.learn:
-                    dr = -p.learn
+                if dr > learn:
+                    dr = learn
+                elif dr < -learn:
+                    dr = -learn
                 r = prof[0] + dr
                 if r > PROFILE_MAX:
                     r = PROFILE_MAX
                 elif r < -PROFILE_MAX:
                     r = -PROFILE_MAX
                 prof = prof[1:] + (r,)
+            prof = _smooth(prof)   # the Q-filter: no learning beyond the band it can see
         m += 1
     # this sample's normalised level (for t_{k+H}): the profile, then back to the direction
     if m - 1 < n_p:
@@ -321,10 +355,11 @@ def step(p, s, obs):
         if abs(vc) >= p.speed and math.isfinite(yc):
             th1, th0, p11, p10, p00, _err = drive.rls_step(
                 th1, th0, p11, p10, p00, 1.0 if vc > 0.0 else -1.0, yc, p.mu, p.fc_max)
-    # the step, through the drive's inverse
+    # the step, through the drive's inverse, scaled by the harm guard's gain
     target = th1 * lvl if (obs.armed != 0 and p.guard.apply != 0) else 0.0
-    u, g = drive.inverse_step(p.drv, s.g, target, p.guard.limit)
+    u, g = drive.inverse_step(p.drv, s.g, harm.gain(p.harm, s.harm) * target, p.guard.limit)
     u = clamp(p.guard, u)
+    hs = harm.step(p.harm, s.harm, fe, target)
     st = State(est, win, det, direction, age, buf, 1, ys, fm, line, th1, th0, p11, p10, p00,
-               g, prof, errs, m, start, lvl, u, v, a_pred, a_lpf, after, contra)
+               g, prof, errs, m, start, lvl, u, v, a_pred, a_lpf, after, contra, hs)
     return st, Output(u, trig, 0, w, d, v, a_pred, th1)
