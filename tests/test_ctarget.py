@@ -24,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import _jit, config
-from milrig.control import detector, dob, drive, interface, paper, predictive, registry, shaped
+from milrig.control import detector, dob, drive, harm, interface, paper, predictive, registry, shaped
 from milrig.control.interface import Observation
 from milrig.export import clib, cparams
 from milrig.sim.run import simulate
@@ -150,7 +150,9 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
                       "MILRIG_RLS_P_MAX": drive.RLS_P_MAX,
                       "MILRIG_PROFILE_MAX": shaped.PROFILE_MAX,
                       "MILRIG_LEVEL_MIN": 1e-6,
-                      "MILRIG_SWITCH_MARGIN": predictive.SWITCH_MARGIN}
+                      "MILRIG_SWITCH_MARGIN": predictive.SWITCH_MARGIN,
+                      "MILRIG_HARM_R_MIN": harm.R_MIN,
+                      "MILRIG_HARM_BETA_MAX": harm.BETA_MAX}
     lo = consts["MILRIG_LEVEL_MIN"]
     assert not shaped.th_ok(lo) and shaped.th_ok(math.nextafter(lo, 1.0))
     # every config of the paper's compensator milrig accepts fits the C library's buffers, and

@@ -165,6 +165,29 @@ typedef struct {
     int32_t delay;             /* computation delay d (samples), 0..MILRIG_MAX_DELAY */
 } milrig_drive;
 
+/* The harm guard (control/harm.py): a gain lambda in [0, 1] on the force target of shaped and
+ * predictive, adapted from the regression of the low-passed e2 on the compensator's high- and
+ * low-passed full-gain force. */
+typedef struct {
+    double harm_hp;            /* high-pass pole exp(-2 pi f_h T), in [0, 1) */
+    double harm_mu;            /* correlations' forgetting factor exp(-T / tau_r), in (0, 1] */
+    double harm_step;          /* T / tau_l: lambda's step at |beta| = 1 */
+    int32_t harm_on;           /* 0: lambda stays 1 */
+    milrig_biquad harm_lp;     /* the low-pass on both signals */
+} milrig_harm;
+
+typedef struct {
+    int32_t hist_head;         /* ring of the last delay + 1 full-gain targets */
+    double hist[MILRIG_MAX_DELAY + 1];
+    double c_prev;             /* c of the last sample (N) */
+    double ch;                 /* c high-passed (N) */
+    double cz1, cz2;           /* the low-pass's states on c_h */
+    double ez1, ez2;           /* the low-pass's states on e2 */
+    double rec, rcc;           /* the correlations R_ec, R_cc (N^2) */
+    double lam;                /* the gain lambda */
+    int32_t primed;            /* 0: the high-pass restarts from the next sample */
+} milrig_harm_state;
+
 /* ---- paper.c: the paper's compensator ----------------------------------------------------- */
 
 /* The kinds of the paper's compensator (Table 1) are params: kind "none" has act = 0 (u_c = 0,
@@ -308,6 +331,7 @@ typedef struct {
     double resync_velocity;
     int32_t resync_window;
     int32_t always;
+    milrig_harm harm;          /* the harm guard */
 } milrig_shaped_params;
 
 typedef struct {
@@ -335,6 +359,7 @@ typedef struct {
     double u, v, a_pred, a_lpf;
     int32_t after_fault;       /* samples sane since a fault (resync check runs), -1: not */
     int32_t contradicted;      /* samples the clear velocity has contradicted the direction */
+    milrig_harm_state harm;    /* the harm guard's state */
 } milrig_shaped_state;
 
 int milrig_shaped_init(const milrig_shaped_params *p, milrig_shaped_state *s);
@@ -365,6 +390,7 @@ typedef struct {
     double fc_max;             /* Coulomb level bound (N) */
     double hyst;               /* |phi| beyond which the direction diagnostic flips */
     milrig_guard guard;
+    milrig_harm harm;          /* the harm guard */
 } milrig_predictive_params;
 
 typedef struct {
@@ -389,6 +415,7 @@ typedef struct {
     double line[MILRIG_MAX_DELAY + 1];
     int32_t direction;
     double u, v, a;
+    milrig_harm_state harm;    /* the harm guard's state */
 } milrig_predictive_state;
 
 int milrig_predictive_init(const milrig_predictive_params *p, milrig_predictive_state *s);

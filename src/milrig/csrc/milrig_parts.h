@@ -27,6 +27,8 @@
 #define MILRIG_PROFILE_MAX 4.0        /* control/shaped.py PROFILE_MAX */
 #define MILRIG_LEVEL_MIN 1e-6         /* control/shaped.py th_ok: a Coulomb level to learn with */
 #define MILRIG_SWITCH_MARGIN 0.02     /* control/predictive.py SWITCH_MARGIN */
+#define MILRIG_HARM_R_MIN 0.01        /* control/harm.py R_MIN (N^2) */
+#define MILRIG_HARM_BETA_MAX 1.0      /* control/harm.py BETA_MAX */
 
 /* ---- checks of params (init) ---------------------------------------------------------------- */
 
@@ -75,6 +77,13 @@ static inline int milrig__drive_ok(const milrig_drive *p)
 {
     return p->k > 0.0 && isfinite(p->k) && p->a >= 0.0 && p->a < 1.0 && p->delay >= 0 &&
            p->delay <= MILRIG_MAX_DELAY;
+}
+
+static inline int milrig__harm_ok(const milrig_harm *p)
+{
+    return p->harm_hp >= 0.0 && p->harm_hp < 1.0 && p->harm_mu > 0.0 && p->harm_mu <= 1.0 &&
+           p->harm_step >= 0.0 && isfinite(p->harm_step) && (p->harm_on == 0 || p->harm_on == 1) &&
+           milrig__biquad_ok(&p->harm_lp);
 }
 
 static inline void milrig__zero(double *v, int n)
@@ -447,6 +456,102 @@ static inline double milrig__rls1(double *th, double *p, double phi, double y, d
     *th = n;
     *p = q;
     return err;
+}
+
+/* ---- the harm guard (control/harm.py) -------------------------------------------------------- */
+
+/* initial_state: full gain, nothing correlated. */
+static inline void milrig__harm_init(milrig_harm_state *s)
+{
+    s->hist_head = 0;
+    milrig__zero(s->hist, MILRIG_MAX_DELAY + 1);
+    s->c_prev = 0.0;
+    s->ch = 0.0;
+    s->cz1 = 0.0;
+    s->cz2 = 0.0;
+    s->ez1 = 0.0;
+    s->ez2 = 0.0;
+    s->rec = 0.0;
+    s->rcc = 0.0;
+    s->lam = 1.0;
+    s->primed = 0;
+}
+
+/* gain: lambda (1 with the guard off). */
+static inline double milrig__harm_gain(const milrig_harm *p, const milrig_harm_state *s)
+{
+    return p->harm_on != 0 ? s->lam : 1.0;
+}
+
+/* trust: lambda^2, how far the compensator's own learning may go on. */
+static inline double milrig__harm_trust(const milrig_harm *p, const milrig_harm_state *s)
+{
+    const double lam = milrig__harm_gain(p, s);
+    return lam * lam;
+}
+
+/* step: one sample, e2 the force error, target the full-gain force target F*[k]; the ring of
+ * the last h = delay + 1 targets gives c[k] = F*[k - h]. A non-finite input holds the state. */
+static inline void milrig__harm_step(const milrig_harm *p, milrig_harm_state *s, int h,
+                                     double e2, double target)
+{
+    double c, ch, cl, el, cz1, cz2, ez1, ez2, rec, rcc, lam, beta;
+    if (!(isfinite(e2) && isfinite(target))) {
+        return;
+    }
+    c = milrig__at(s->hist, s->hist_head, h, h - 1);
+    milrig__push(s->hist, &s->hist_head, h, target);
+    ch = s->primed != 0 ? p->harm_hp * (s->ch + c - s->c_prev) : 0.0;
+    cz1 = s->cz1;
+    cz2 = s->cz2;
+    cl = milrig__biquad_step(&p->harm_lp, &cz1, &cz2, ch);
+    ez1 = s->ez1;
+    ez2 = s->ez2;
+    el = milrig__biquad_step(&p->harm_lp, &ez1, &ez2, e2);
+    rec = p->harm_mu * s->rec + (1.0 - p->harm_mu) * el * cl;
+    rcc = p->harm_mu * s->rcc + (1.0 - p->harm_mu) * cl * cl;
+    lam = s->lam;
+    if (rcc >= MILRIG_HARM_R_MIN) {
+        beta = rec / rcc;
+        if (beta > MILRIG_HARM_BETA_MAX) {
+            beta = MILRIG_HARM_BETA_MAX;
+        } else if (beta < -MILRIG_HARM_BETA_MAX) {
+            beta = -MILRIG_HARM_BETA_MAX;
+        }
+        lam = lam + p->harm_step * beta;
+        if (lam > 1.0) {
+            lam = 1.0;
+        } else if (lam < 0.0) {
+            lam = 0.0;
+        }
+    }
+    s->c_prev = c;
+    s->primed = 1;
+    if (!(isfinite(rec) && isfinite(rcc) && isfinite(lam) && isfinite(cz1) && isfinite(cz2) &&
+          isfinite(ez1) && isfinite(ez2))) {
+        s->ch = 0.0;
+        s->cz1 = 0.0;
+        s->cz2 = 0.0;
+        s->ez1 = 0.0;
+        s->ez2 = 0.0;
+        s->rec = 0.0;
+        s->rcc = 0.0;
+        return;
+    }
+    s->ch = ch;
+    s->cz1 = cz1;
+    s->cz2 = cz2;
+    s->ez1 = ez1;
+    s->ez2 = ez2;
+    s->rec = rec;
+    s->rcc = rcc;
+    s->lam = lam;
+}
+
+/* unprime: after a fault the high-pass restarts from the next sane sample. */
+static inline void milrig__harm_unprime(milrig_harm_state *s)
+{
+    s->primed = 0;
 }
 
 #endif /* MILRIG_PARTS_H */

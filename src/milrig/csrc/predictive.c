@@ -14,8 +14,8 @@
  *            its prediction for t_k high-passed (alpha), the Coulomb level by scalar RLS of the
  *            high-passed force observer y = F_m_hat - x on it, the squared a-priori error
  *            weighted (mu); the model of the smallest residual is chosen (2 % margin)
- *   output   u_c through the drive's inverse to the target F_c phi of the chosen model (armed,
- *            applied), clamped
+ *   output   u_c through the drive's inverse to the target lambda F_c phi of the chosen model
+ *            (armed, applied), clamped; lambda the harm guard's gain (milrig_parts.h)
  *
  * Faults: the output is held and no model learns; the positions are refilled from the next sane
  * sample, the friction states kept; the drive's force model keeps following the commands.
@@ -51,7 +51,8 @@ int milrig_predictive_init(const milrig_predictive_params *p, milrig_predictive_
         !milrig__finite_all(p->wv, p->n_wv) || !milrig__finite_all(p->wa, p->n_wv) ||
         p->first < 0 || p->first >= p->n_models || !isfinite(p->fc0) || !(p->mu > 0.0) ||
         !(p->mu <= 1.0) || !isfinite(p->alpha) || !(p->adapt == 0 || p->adapt == 1) ||
-        !isfinite(p->fc_max) || !isfinite(p->hyst) || !milrig__guard_ok(&p->guard)) {
+        !isfinite(p->fc_max) || !isfinite(p->hyst) || !milrig__guard_ok(&p->guard) ||
+        !milrig__harm_ok(&p->harm)) {
         return MILRIG_EPARAMS;
     }
     s->buf_head = 0;
@@ -79,6 +80,7 @@ int milrig_predictive_init(const milrig_predictive_params *p, milrig_predictive_
     s->u = 0.0;
     s->v = 0.0;
     s->a = 0.0;
+    milrig__harm_init(&s->harm);
     return MILRIG_OK;
 }
 
@@ -111,6 +113,7 @@ void milrig_predictive_step(const milrig_predictive_params *p, milrig_predictive
     s->fm = milrig__force_model(&p->drive, s->fm, s->line, &s->line_head, obs->u);
     if (!milrig__sane(&p->guard, obs)) {
         s->primed = 0;
+        milrig__harm_unprime(&s->harm);
         milrig__out(out, s->u, 0, 1, s->direction, 0, s->v, s->a, s->th1[s->best]);
         return;
     }
@@ -175,10 +178,12 @@ void milrig_predictive_step(const milrig_predictive_params *p, milrig_predictive
         direction = -1;
     }
     trig = (direction != s->direction && obs->armed != 0) ? direction : 0;
-    /* 4. through the drive's inverse */
+    /* 4. through the drive's inverse, scaled by the harm guard's gain */
     target = (obs->armed != 0 && p->guard.apply != 0) ? s->th1[best] * phi : 0.0;
-    u = milrig__inverse(&p->drive, &s->g, target, p->guard.limit);
+    u = milrig__inverse(&p->drive, &s->g, milrig__harm_gain(&p->harm, &s->harm) * target,
+                        p->guard.limit);
     u = milrig__clamp(&p->guard, u);
+    milrig__harm_step(&p->harm, &s->harm, h, obs->e2, target);
     s->primed = 1;
     s->direction = direction;
     s->u = u;

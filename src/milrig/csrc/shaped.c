@@ -13,7 +13,10 @@
  *              r[m] += clip(gamma e2[k_t + m + H] / (F_c (s - l_0)), +-gamma), |r| <= 4
  *   level F_c  RLS with forgetting of the force observer y = F_m_hat - x (delayed to the centre
  *              of the fit) on the sign of the centred polynomial velocity, when it is fast enough
- *   output     u_c through the drive's inverse to the target F_c l (armed, applied), clamped
+ *              and after each update the Q-filter r[m] <- (r[m-1] + 2 r[m] + r[m+1]) / 4
+ *   output     u_c through the drive's inverse to the target lambda F_c l (armed, applied),
+ *              clamped; lambda the harm guard's gain (milrig_parts.h), the profile learning
+ *              with gamma lambda^2
  *
  * Faults: the paper's rules - output held, detector history cleared, nothing learnt, the
  * event in progress abandoned, time passing for the buffer; the motion estimate goes on while
@@ -37,7 +40,7 @@ int milrig_shaped_init(const milrig_shaped_params *p, milrig_shaped_state *s)
         !milrig__finite_all(p->wc, p->n_fit) || !isfinite(p->fc0) || !(p->mu > 0.0) ||
         !(p->mu <= 1.0) || !(p->adapt == 0 || p->adapt == 1) || !isfinite(p->speed) ||
         !isfinite(p->fc_max) || !isfinite(p->learn) || !isfinite(p->rho) ||
-        !milrig__guard_ok(&p->guard)) {
+        !milrig__guard_ok(&p->guard) || !milrig__harm_ok(&p->harm)) {
         return MILRIG_EPARAMS;
     }
     milrig__estimator_init(&s->est);
@@ -73,6 +76,7 @@ int milrig_shaped_init(const milrig_shaped_params *p, milrig_shaped_state *s)
     s->a_lpf = 0.0;
     s->after_fault = -1;
     s->contradicted = 0;
+    milrig__harm_init(&s->harm);
     return MILRIG_OK;
 }
 
@@ -91,18 +95,21 @@ static int32_t shaped_reset(const milrig_shaped_params *p, milrig_shaped_state *
 }
 
 /* The learnt profile: each r[j] from the error it caused (errs newest first: r[j]'s error is
- * entry n_p - 1 - j). */
-static void learn_profile(const milrig_shaped_params *p, milrig_shaped_state *s, double gain)
+ * entry n_p - 1 - j), learn the guarded gain gamma lambda^2; then the Q-filter
+ * r[m] <- (r[m-1] + 2 r[m] + r[m+1]) / 4, the end values repeated (shaped._smooth). */
+static void learn_profile(const milrig_shaped_params *p, milrig_shaped_state *s, double gain,
+                          double learn)
 {
     const int n_p = p->n_profile;
+    double lo, cur;
     int j;
     for (j = 0; j < n_p; ++j) {
         double dr = gain * milrig__at(s->errs, s->errs_head, n_p, n_p - 1 - j);
         double r;
-        if (dr > p->learn) {
-            dr = p->learn;
-        } else if (dr < -p->learn) {
-            dr = -p->learn;
+        if (dr > learn) {
+            dr = learn;
+        } else if (dr < -learn) {
+            dr = -learn;
         }
         r = s->prof[j] + dr;
         if (r > MILRIG_PROFILE_MAX) {
@@ -111,6 +118,13 @@ static void learn_profile(const milrig_shaped_params *p, milrig_shaped_state *s,
             r = -MILRIG_PROFILE_MAX;
         }
         s->prof[j] = r;
+    }
+    lo = s->prof[0];
+    for (j = 0; j < n_p; ++j) {
+        const double hi = j < n_p - 1 ? s->prof[j + 1] : s->prof[n_p - 1];
+        cur = s->prof[j];
+        s->prof[j] = 0.25 * lo + 0.5 * cur + 0.25 * hi;
+        lo = cur;
     }
 }
 
@@ -130,6 +144,7 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
         s->primed = 0;
         s->m = n_p + h;
         s->after_fault = running;
+        milrig__harm_unprime(&s->harm);
         if (milrig__position_sane(&p->guard, obs)) {
             milrig__estimate(&p->est, &s->est, obs->position, &v, &a_pred, &a_lpf);
             s->contradicted = milrig__contradiction(s->contradicted, s->direction, v,
@@ -169,12 +184,14 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
     dir = (double)s->direction;
     /* the learnt profile: record this event's error, learn from it when it is complete */
     if (s->m < n_p + h) {
+        /* the guard slows a faded compensator */
+        const double learn = p->learn * milrig__harm_trust(&p->harm, &s->harm);
         if (s->m >= h) {
             milrig__push(s->errs, &s->errs_head, n_p, fe);
         }
-        if (s->m == n_p + h - 1 && dir * (dir - s->start) > 1.0 && p->learn > 0.0 &&
+        if (s->m == n_p + h - 1 && dir * (dir - s->start) > 1.0 && learn > 0.0 &&
             s->th1 > MILRIG_LEVEL_MIN) {
-            learn_profile(p, s, p->learn / (s->th1 * (dir - s->start)));
+            learn_profile(p, s, learn / (s->th1 * (dir - s->start)), learn);
         }
         s->m += 1;
     }
@@ -210,10 +227,12 @@ void milrig_shaped_step(const milrig_shaped_params *p, milrig_shaped_state *s,
             s->p00 = cov[2];
         }
     }
-    /* the step, through the drive's inverse */
+    /* the step, through the drive's inverse, scaled by the harm guard's gain */
     target = (obs->armed != 0 && p->guard.apply != 0) ? s->th1 * s->lvl : 0.0;
-    u = milrig__inverse(&p->drive, &s->g, target, p->guard.limit);
+    u = milrig__inverse(&p->drive, &s->g, milrig__harm_gain(&p->harm, &s->harm) * target,
+                        p->guard.limit);
     u = milrig__clamp(&p->guard, u);
+    milrig__harm_step(&p->harm, &s->harm, h, fe, target);
     s->primed = 1;
     s->u = u;
     s->v = v;

@@ -26,7 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..control import coulomb, detector, dob, drive, lugre, paper, predictive, registry, shaped
+from ..control import coulomb, detector, dob, drive, harm, lugre, paper, predictive, registry, shaped
 from ..errors import UserError
 
 
@@ -199,6 +199,22 @@ DRIVE = Spec("milrig_drive", (
     M("a", f64, "current-loop pole exp(-2 pi f_c T)", None, "{t}.drive_bandwidth, sim.rate"),
     M("delay", i32, "computation delay d (samples)", None, "{t}.delay", baked=True),
 ))
+# the harm guard (control/harm.py), shared by shaped and predictive: design constants only
+HARM = Spec("milrig_harm", (
+    M("harm_hp", f64, "harm guard: high-pass pole exp(-2 pi f_h T)", None,
+      "control/harm.py HIGHPASS, sim.rate"),
+    M("harm_mu", f64, "harm guard: correlations' forgetting factor exp(-T / tau_r)", None,
+      "control/harm.py TAU_R, sim.rate"),
+    M("harm_step", f64, "harm guard: lambda's step T / tau_l at |beta| = 1", None,
+      "control/harm.py TAU_L, sim.rate"),
+    M("harm_on", i32, "harm guard: 1 on, 0: lambda stays 1"),
+    M("harm_lp", BIQUAD, "harm guard: low-pass on both signals (biquad)", None,
+      "control/harm.py LOWPASS, sim.rate"),
+))
+HARM_STATE = Spec("milrig_harm_state", (
+    M("hist_head", i32), M("hist", Arr(f64, MAX_DELAY + 1)), M("c_prev", f64), M("ch", f64),
+    M("cz1", f64), M("cz2", f64), M("ez1", f64), M("ez2", f64), M("rec", f64), M("rcc", f64),
+    M("lam", f64), M("primed", i32)))
 EST_STATE = Spec("milrig_estimator_state", (
     M("primed", i32), M("p_prev", f64), M("v_prev", f64), M("vz1", f64), M("vz2", f64),
     M("az1", f64), M("az2", f64), M("v_head", i32), M("v_buf", Arr(f64, MAX_WEIGHTS))))
@@ -305,6 +321,7 @@ SHAPED = Spec("milrig_shaped_params", (
       "{t}.profile_time, sim.rate"),
     _inline("guard", GUARD),
     *RESYNC,
+    _inline("harm", HARM),
 ))
 SHAPED_STATE = _state(
     "milrig_shaped_state", ("est", EST_STATE), ("det", DET_STATE), ("direction", i32),
@@ -313,7 +330,8 @@ SHAPED_STATE = _state(
     ("line", Arr(f64, MAX_DELAY + 1)), ("th1", f64), ("th0", f64), ("p11", f64), ("p10", f64),
     ("p00", f64), ("g", f64), ("prof", Arr(f64, MAX_PROFILE)), ("errs_head", i32),
     ("errs", Arr(f64, MAX_PROFILE)), ("m", i32), ("start", f64), ("lvl", f64), ("u", f64),
-    ("v", f64), ("a_pred", f64), ("a_lpf", f64), ("after_fault", i32), ("contradicted", i32))
+    ("v", f64), ("a_pred", f64), ("a_lpf", f64), ("after_fault", i32), ("contradicted", i32),
+    ("harm", HARM_STATE))
 
 PREDICTIVE = Spec("milrig_predictive_params", (
     M("drive", DRIVE, "the drive's datasheet model"),
@@ -342,6 +360,7 @@ PREDICTIVE = Spec("milrig_predictive_params", (
     M("hyst", f64, "|phi| beyond which the direction diagnostic flips", None,
       "{t}.direction_hysteresis"),
     _inline("guard", GUARD),
+    _inline("harm", HARM),
 ))
 PREDICTIVE_STATE = _state(
     "milrig_predictive_state", ("buf_head", i32), ("buf", Arr(f64, MAX_FIT)), ("primed", i32),
@@ -350,7 +369,7 @@ PREDICTIVE_STATE = _state(
     ("hp", Arr(f64, MAX_MODELS)), ("th1", Arr(f64, MAX_MODELS)), ("p11", Arr(f64, MAX_MODELS)),
     ("res", Arr(f64, MAX_MODELS)), ("y", f64), ("yh", f64), ("best", i32), ("g", f64),
     ("fm", f64), ("line_head", i32), ("line", Arr(f64, MAX_DELAY + 1)), ("direction", i32),
-    ("u", f64), ("v", f64), ("a", f64))
+    ("u", f64), ("v", f64), ("a", f64), ("harm", HARM_STATE))
 
 
 # --- values of the Python kernel's params ------------------------------------------------------
@@ -426,6 +445,11 @@ def dob_values(p: dob.Params) -> dict:
             **_guard(p.guard)}
 
 
+def _harm(h: harm.HarmParams) -> dict:
+    return {"harm_hp": float(h.a), "harm_mu": float(h.mu), "harm_step": float(h.step),
+            "harm_on": int(h.on), "harm_lp": _floats(h.lp)}
+
+
 def _resync(p) -> dict:
     return {"resync": int(p.resync), "resync_velocity": float(p.resync_velocity),
             "resync_window": int(p.resync_window), "always": int(p.always)}
@@ -439,7 +463,7 @@ def shaped_values(p: shaped.Params) -> dict:
             "drive": _drive(p.drv, shaped), "n_fit": len(p.wc), "wc": _floats(p.wc),
             "fc0": float(p.fc0), "mu": float(p.mu), "adapt": int(p.adapt),
             "speed": float(p.speed), "fc_max": float(p.fc_max), "learn": float(p.learn),
-            "rho": float(p.rho), **_guard(p.guard), **_resync(p)}
+            "rho": float(p.rho), **_guard(p.guard), **_resync(p), **_harm(p.harm)}
 
 
 def predictive_values(p: predictive.Params) -> dict:
@@ -466,7 +490,7 @@ def predictive_values(p: predictive.Params) -> dict:
             "model_fit": tuple(int(m.fit) for m in p.models), "first": int(p.first),
             "fc0": float(p.fc0), "mu": float(p.mu), "alpha": float(p.alpha),
             "adapt": int(p.adapt), "fc_max": float(p.fc_max), "hyst": float(p.hyst),
-            **_guard(p.guard)}
+            **_guard(p.guard), **_harm(p.harm)}
 
 
 class CKind(NamedTuple):
@@ -560,8 +584,8 @@ class Out(ctypes.Structure):
 
 
 STRUCTS = {"milrig_obs": Obs, "milrig_out": Out,
-           **{s.cname: s.ctype for s in (BIQUAD, GUARD, ESTIMATOR, DETECTOR, DRIVE, EST_STATE,
-                                         DET_STATE)},
+           **{s.cname: s.ctype for s in (BIQUAD, GUARD, ESTIMATOR, DETECTOR, DRIVE, HARM,
+                                         EST_STATE, DET_STATE, HARM_STATE)},
            **{s.cname: s.ctype for k in CKINDS for s in (k.params, k.state)}}
 
 
