@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from milrig.control import drive, registry, shaped, streaming
+from milrig.control import drive, harm, registry, shaped, streaming
 from milrig.control.streaming import Compensator
 
 RATE = 1000.0
@@ -64,6 +64,8 @@ def test_first_trigger_steps_through_the_drive_inverse(log):
 
 
 def test_profile_learns_in_the_direction_of_the_error_and_by_at_most_the_gain(log):
+    """Each update moves r[m] in the direction of its error by at most the guarded gain
+    gamma lambda^2, and then the whole profile passes the Q-filter (r[m-1] + 2 r[m] + r[m+1]) / 4."""
     p = registry.from_table({"kind": "shaped"}, RATE)
     comp = Compensator(p, armed=True)
     n_p, h = len(p.prof0), p.drv.delay + 1
@@ -76,11 +78,18 @@ def test_profile_learns_in_the_direction_of_the_error_and_by_at_most_the_gain(lo
             learnt += 1
             assert before.m == n_p + h - 1 and after.direction * (after.direction - after.start) > 1
             errs = np.array(after.errs)[::-1]            # errors for r[0..n_p-1]
-            d = np.array(after.prof) - np.array(before.prof)
+            learn = p.learn * harm.trust(p.harm, before.harm)
+            step = learn * errs / (before.th1 * (after.direction - after.start))
+            raw = np.clip(np.array(before.prof) + np.clip(step, -learn, learn),
+                          -shaped.PROFILE_MAX, shaped.PROFILE_MAX)
+            d = raw - np.array(before.prof)
             assert np.all(np.abs(d) <= p.learn + 1e-12)
             sgn = np.sign(errs * (after.direction - after.start))
             moved = np.abs(d) > 0
             assert np.all(np.sign(d[moved]) == sgn[moved])
+            padded = np.r_[raw[0], raw, raw[-1]]
+            want = 0.25 * padded[:-2] + 0.5 * padded[1:-1] + 0.25 * padded[2:]
+            np.testing.assert_allclose(after.prof, want, rtol=0, atol=1e-12)
         assert np.all(np.abs(after.prof) <= shaped.PROFILE_MAX)
     assert learnt > 5
 
