@@ -112,7 +112,7 @@ def main(argv=None) -> int:
           "max over seeds of (it - none) / none.")
     print()
     print("| drive facts told | " + " | ".join(
-        f"{k}: total (N) | {k}: share | {k}: worst seed vs none" for k in kinds) + " |")
+        f"{k}: total (N), mean ± sd | {k}: share | {k}: worst seed vs none" for k in kinds) + " |")
     print("|---|" + "---|---|---|" * len(kinds))
     told = {kind: facts(kind, a.set) for kind in kinds}
     for label in LABELS:
@@ -124,7 +124,8 @@ def main(argv=None) -> int:
             it = np.array([tot[(kind, label)][s] for s in seeds])
             share = (none.mean() - it.mean()) / (none.mean() - floor.mean())
             worst = np.max((it - none) / none)
-            cells += [f"{it.mean():.3f}", f"{100 * share:.1f} %", f"{100 * worst:+.1f} %"]
+            cells += [f"{it.mean():.3f} ± {it.std(ddof=1):.3f}", f"{100 * share:.1f} %",
+                      f"{100 * worst:+.1f} %"]
         print(f"| {label} | " + " | ".join(cells) + " |")
     print()
     print("Facts told when correct: " + "; ".join(
