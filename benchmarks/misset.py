@@ -28,15 +28,11 @@ from milrig.experiments.sweep import run_configs
 KINDS = ("shaped", "predictive")
 
 
-def drive_table(kind: str) -> str:
-    """The config table that holds the drive facts the kind is given."""
-    return f"compensator.{kind}"
-
-
 def keys(kind: str) -> dict[str, str]:
-    t = drive_table(kind)
-    return {"delay": f"{t}.delay", "bandwidth": f"{t}.drive_bandwidth",
-            "gain": f"{t}.force_per_volt"}
+    """The config keys of the drive facts the kind is told: the shared rig facts
+    ``[compensator.drive]`` (every kind reads its drive model from them)."""
+    return {"delay": "compensator.drive.delay", "bandwidth": "compensator.drive.bandwidth",
+            "gain": "compensator.drive.force_per_volt"}
 
 
 LABELS = ("correct facts", "delay -1", "delay +1", "bandwidth x0.5", "bandwidth x2",

@@ -201,7 +201,7 @@ def test_c_twin_equals_the_kernel_while_the_guard_fades(lib, kind):
     from milrig.sim.run import simulate
 
     cfg = config.load(overrides=[f"compensator.kind={kind}",
-                                 f"compensator.{kind}.force_per_volt=40", "sim.duration=12"])
+                                 "compensator.drive.force_per_volt=40", "sim.duration=12"])
     res = simulate(cfg)
     assert res.state.comp.harm.lam < 0.95          # the guard acted
     tr = res.trace
