@@ -36,8 +36,8 @@ same samples). Three things change in what follows a trigger:
    Control Systems 26(3)): r_{j+1} = Q (r_j + L e_j) converges where |Q (1 - L P)| < 1, so the
    learning stops at the frequencies where a drive model a sample off in delay turns the
    learnt correction against the error (Q = cos^2(pi f T): 1/2 at a quarter of the rate, 0 at
-   half), and a ramp, the shape the profile converges to, passes unchanged. Without it the
-   profile diverges when the delay it is told is off by one sample.
+   half), and a ramp, the shape the profile converges to, passes unchanged but for its two end
+   samples. Without it the profile diverges when the delay it is told is off by one sample.
 3. **The step size follows the rig's Coulomb level.** The force observer y = F_m_hat - x
    (:mod:`.drive`) is regressed by RLS with forgetting on sgn(v_c), the direction of a
    *centred* least-squares polynomial velocity (no lag: the fit is evaluated at the middle of
