@@ -6,9 +6,10 @@ Shared by the compensators that learn from the force the rig shows (:mod:`.shape
 bandwidth, computation delay, :mod:`.drive`); when those are wrong, a learning law can diverge
 (an iterative learning control whose error is read one sample off is the classic case: Longman,
 2000, "Iterative learning control and repetitive control for engineering practice", Int. J.
-Control 73(10)). The guard needs none of those facts to be right: it scales the compensator's
-force target F*[k] (the force its drive inverse is to deliver at t_{k+H}) by a gain lambda in
-[0, 1] and adapts lambda from what the force error does.
+Control 73(10)). The guard needs none of those facts to be right but the delay, and that only to
+within a sample or two: it scales the compensator's force target F*[k] (the force its drive
+inverse is to deliver at t_{k+H}) by a gain lambda in [0, 1] and adapts lambda from what the
+force error does.
 
 Why a regression tells harm from help. With the force loop's sensitivity S = 1 / (1 + D C)
 (drive D, force controller C) the force error is
@@ -54,11 +55,15 @@ compensator's own learning may go on (:mod:`.shaped`'s learnt profile learns wit
 gamma lambda^2, so a compensator the guard is fading learns ever more slowly, and not at all
 once faded out).
 
+Limits: the guard judges the compensator's effect where the compensator's own drive model puts
+it. A compensation far from that in time (in the toy loop of the tests, 10 ms late) it does not
+see as harm; and it only fades - it never scales a compensator above its design (lambda <= 1).
+
 Design constants (fixed for every rig and seed; none is told anything about the rig):
 
-* :data:`HIGHPASS` 20 Hz: about the default force loop's crossover K_f G_a K_i / 2 pi (24 Hz),
-  below which the integrator removes an error by itself - the band where the compensator's
-  effect is to be judged (the value :mod:`.predictive` uses for the same reason).
+* :data:`HIGHPASS` 20 Hz: the regressor's model of the sensitivity S - about the default force
+  loop's crossover K_f G_a K_i / 2 pi (24 Hz), below which the integrator removes an error by
+  itself (the value :mod:`.predictive` uses for the same reason).
 * :data:`TAU_R` 1 s: the correlations' memory - several velocity reversals (5-6 per second
   on the paper's road) and many times the 10-30 ms a friction transient lasts, so that a
   single event does not decide.
@@ -83,7 +88,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from .estimation import Biquad, biquad_step, butter_lowpass
 
-HIGHPASS = 20.0   # Hz: the band where the compensator's effect is judged (~ the loop's crossover)
+HIGHPASS = 20.0   # Hz: the regressor's sensitivity S as a high-pass (~ the loop's crossover)
 TAU_R = 1.0       # s: memory of the correlations (several reversals)
 TAU_L = 2.0       # s: lambda's time constant at |beta| = 1 (damping 0.71 with TAU_R)
 R_MIN = 0.01      # N^2: least high-passed compensation-force power to judge by

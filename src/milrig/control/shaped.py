@@ -21,7 +21,8 @@ same samples). Three things change in what follows a trigger:
    as a step (r = 1). When an event that flipped the direction is complete, each r[m] learns
    from the error it caused H samples later:
 
-       r[m] += clip(gamma e2[k_t + m + H] / (F_c (s - l_0)), -gamma, gamma),   gamma = ``learn_gain``
+       r[m] += clip(gamma e2[k_t + m + H] / (F_c (s - l_0)), -gamma, gamma),
+       gamma = ``learn_gain`` lambda^2   (lambda the harm guard's gain, below; 1 unless it fades)
 
    so that, event after event, the step takes the shape of the friction's own reversal as the
    trigger sees it (the spike is half built when the paper's trigger comes).
