@@ -60,5 +60,7 @@ def info(log: Annotated[Path, typer.Argument(
     unit_map = logs.parse_pairs(units, "--units")
     logs.check_units(unit_map)
     _check_rate(rate)
-    summary = logs.info(log, mapping, unit_map, rate=rate)
-    print(json.dumps(summary) if json_ else logs.format_info(summary))
+    from ..experiments import log_info
+
+    summary = log_info.info(log, mapping, unit_map, rate=rate)
+    print(json.dumps(summary) if json_ else log_info.format_info(summary))

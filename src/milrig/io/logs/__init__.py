@@ -5,7 +5,6 @@ point, used by every command that takes a log; :mod:`.plausible` its checks of r
 and units; :func:`info` (``milrig log info``) what it reads from a log.
 """
 
-from .info import format_info, info
 from .reader import (
     DEFAULT_NAMES,
     NEEDS,
@@ -20,4 +19,4 @@ from .reader import (
 from .source import LogError
 
 __all__ = ["DEFAULT_NAMES", "NEEDS", "ROLES", "Log", "LogError", "check_units", "detect",
-           "format_info", "info", "parse_pairs", "read_config_text", "read_log"]
+           "parse_pairs", "read_config_text", "read_log"]

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .reader import NEEDS, ROLE_MEANING, ROLES, read_log
+from ..io.logs.reader import NEEDS, ROLE_MEANING, ROLES, read_log
 
 
 def info(path: str | Path, columns: dict[str, str] | None = None,
@@ -55,7 +55,7 @@ def info(path: str | Path, columns: dict[str, str] | None = None,
 
 def _motion(log) -> dict:
     """Rest segments (s) and clean reversals of the stroke, by the identification's rules."""
-    from ...experiments import identify as ident
+    from . import identify as ident
 
     none = {"rest_segments": None, "rest_s": None, "reversals": None}
     if "position" not in log.signals:
