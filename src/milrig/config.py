@@ -38,7 +38,8 @@ ConfigError = SchemaError  # a user's configuration mistake; the message names t
 K = Key
 _CORE: tuple[Key, ...] = (
     # --- simulation -----------------------------------------------------------------------
-    K("sim", "duration", float, 44.0, "s", "run length (paper section 6: 44 s road runs)",
+    K("sim", "duration", float, 44.0, "s",
+      "run length: the scenario's, after any scenario.rest (paper section 6: 44 s road runs)",
       0.0, 7200.0, lo_open=True, source="paper"),
     K("sim", "seed", int, 0, "-", "random seed: road phases and sensor noise", 0, 2**63 - 1, source="choice"),
     K("sim", "rate", float, 1000.0, "Hz", "control (sampling) rate of the real-time loop",
@@ -47,7 +48,8 @@ _CORE: tuple[Key, ...] = (
       source="rule: the reported RMS figures (means over seeds 0-9) move < 1 % at 4x substeps "
              "(docs/calibration.md)"),
     K("sim", "warmup", float, 1.0, "s",
-      "compensator off and metrics not counted before this time (paper: after the first second)",
+      "compensator off and metrics not counted for this long from the scenario's start (after "
+      "any scenario.rest; paper: after the first second)",
       0.0, 3600.0, source="paper"),
     # --- scenario ---------------------------------------------------------------------------
     K("scenario", "kind", str, "road", "-",
@@ -58,6 +60,13 @@ _CORE: tuple[Key, ...] = (
     K("scenario", "frequency", float, 1.0, "Hz", "sine stroke frequency", 0.0, 100.0,
       lo_open=True, source="paper"),
     K("scenario", "amplitude", float, 0.02, "m", "sine stroke amplitude", 0.0, 0.2, source="paper"),
+    K("scenario", "rest", float, 0.0, "s",
+      "seconds at rest before the scenario, not part of sim.duration (the trace lasts rest + "
+      "duration): the road and the structure models held at the scenario's start, the motor, "
+      "friction, sensors (noise on) and controller running; the scenario then starts from its "
+      "usual first sample, and sim.warmup (the compensator off, metrics not counted) counts "
+      "from the scenario's start", 0.0, 3600.0,
+      source="choice (identify needs a log with time at rest: docs/identify.md)"),
     # --- road -------------------------------------------------------------------------------
     K("road", "class", str, "A", "-", "ISO 8608 road class (paper section 4: A, a motorway)",
       choices=tuple("ABCDEFGH"), source="paper"),

@@ -82,10 +82,13 @@ def replay(log: Annotated[Path, typer.Argument(
     logs.check_units(unit_map)
     cfg = _config(log, config, set_)
     data = logs.read_log(log, mapping, unit_map, rate=cfg.sim.rate, need=("e2", "position"))
+    from ..sim.build import start_time
+
     duration = data.t.size / data.rate
-    if duration <= cfg.sim.warmup:
+    if duration <= start_time(cfg):
+        keys = "scenario.rest + sim.warmup" if cfg.scenario.rest else "sim.warmup"
         raise ReplayInputError(f"{log}: the log lasts {duration:.6g} s, not longer than "
-                               f"sim.warmup = {cfg.sim.warmup:g} s, before which the compensator "
+                               f"{keys} = {start_time(cfg):g} s, before which the compensator "
                                "is off: nothing to replay (pass --set sim.warmup=0)")
     result = replay_log(data.columns(), cfg, source=str(log))
     warnings = list(data.warnings)

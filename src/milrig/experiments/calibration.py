@@ -178,12 +178,13 @@ def signatures(cfg, progress: Callable[[int, int], None] | None = None) -> dict:
 def figures(sig: dict, out_dir: str | Path) -> list[Path]:
     """The calibration figures: aligned spikes, and the no-motion error."""
     from ..io import paper_figures
+    from ..sim import build
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     road, still = sig["runs"]["road"], sig["runs"]["still"]
     lag, spikes = aligned_spikes(road)
-    keep = still.t >= still.cfg.sim.warmup
+    keep = still.t >= build.start_time(still.cfg)
     return [paper_figures.calibration_spikes(lag, spikes, out / "calibration_spikes.png"),
             paper_figures.no_motion(still.t[keep], still.trace.e2[keep],
                                     out / "calibration_still.png")]

@@ -157,10 +157,11 @@ def n_distinct(base, jobs: Sequence[Sequence[str]]) -> int:
 
 def scatter_of(cfg) -> dict:
     """The e2-against-velocity cloud of one run (t >= warmup): true velocity and e2, float32."""
+    from ..sim import build
     from ..sim.run import simulate
 
     r = simulate(cfg)
-    keep = r.t >= cfg.sim.warmup
+    keep = r.t >= build.start_time(cfg)
     return {"velocity": r.trace.velocity_true[keep].astype(np.float32),
             "e2": r.trace.e2[keep].astype(np.float32)}
 

@@ -164,11 +164,12 @@ def counterfactual(result) -> dict:
 
 def _replay(cfg, tr, x, position):
     from ..control import streaming
+    from ..sim import build
 
     params = registry.build(cfg.compensator, cfg.sim.rate)
     u_prev = np.concatenate(([0.0], tr.u[:-1]))
     _, rt = streaming.replay(params, tr.z - x, position, z=tr.z, x=x, u=u_prev,
-                             armed_from=int(round(cfg.sim.warmup * cfg.sim.rate)))
+                             armed_from=build.start_sample(cfg))
     return rt.u_c
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..control import registry, scoring, streaming
 from ..errors import UserError
-from ..sim import references
+from ..sim import build, references
 
 
 class ReplayError(UserError):
@@ -67,7 +67,7 @@ def _replay(cols: dict, cfg, e2: str, position: str) -> Replay:
     if missing:
         raise ReplayError(f"compensator.kind = {kind} needs the log column(s) "
                           f"{', '.join(repr(m) for m in missing)}")
-    start = int(round(cfg.sim.warmup * rate))
+    start = build.start_sample(cfg)   # as the run armed it (after any scenario.rest)
     _, rt = streaming.replay(params, fe, pos, armed_from=start, **extra)
     u, w, trig, fault = rt.u_c, rt.window, rt.trigger, rt.fault
     out = {"t": t, "e2": fe, "position": pos, "u_comp": u, "window": w, "trigger": trig,
@@ -79,8 +79,8 @@ def _replay(cols: dict, cfg, e2: str, position: str) -> Replay:
     if "velocity_true" in cols:
         t0 = t - t[0]
         rev = scoring.counted_reversals(t0, np.asarray(cols["velocity_true"], float),
-                                        cfg.sim.warmup)
-        summary.update(scoring.detection(t0, trig, rev, cfg.sim.warmup))
+                                        build.start_time(cfg))
+        summary.update(scoring.detection(t0, trig, rev, build.start_time(cfg)))
     if "u_comp" in cols:
         summary["max_abs_diff_u_comp_vs_log"] = float(np.max(np.abs(u - cols["u_comp"]))) if n else 0.0
     return Replay(out, summary)

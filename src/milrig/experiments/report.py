@@ -103,10 +103,11 @@ def _draw_velocity(c: dict, base, out: Path) -> list[Drawn]:
     two_cfg = config_mod.apply_overrides(base, ROAD_TWO)
     label = figures.describe_compensator(two_cfg)
     p = figures.error_vs_velocity(c["none"], out / "fig08_21_error_vs_velocity.png",
-                                  base.sim.warmup, label="no compensation", others={label: c["two"]},
+                                  build.start_time(base), label="no compensation",
+                                  others={label: c["two"]},
                                   title=f"Figs 8 and 21: e2 against velocity, road, seed "
                                         f"{base.sim.seed}")
-    _cls, n = figures.classify(c["two"], base.sim.warmup)
+    _cls, n = figures.classify(c["two"], build.start_time(base))
     pk = n["peak"]
     return [Drawn(str(p), "Figs 8 and 21 - the force error against the estimated velocity, "
                           "without compensation (left) and with two-step compensation (right). "
@@ -230,7 +231,8 @@ def _draw_sine(c: dict, base, out: Path) -> list[Drawn]:
         cfg = config_mod.apply_overrides(base, paper.sine_detection_overrides(f, a))
         m = scoring.detection(cols["t"], cols["trigger"],
                               scoring.counted_reversals(cols["t"], cols["velocity_true"],
-                                                        cfg.sim.warmup), cfg.sim.warmup)
+                                                        build.start_time(cfg)),
+                              build.start_time(cfg))
         name = f"{f:g} Hz / {1e3 * a:g} mm"
         tests[f"{name}: {m['true_triggers']} of {m['reversals']} reversals detected, "
               f"{m['false_triggers']} false triggers in {cfg.sim.duration:g} s"] = (cols, f)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim import metrics
+from ..sim import build, metrics
 from ..sim.run import Result
 
 SPIKE_SPAN = (-0.02, 0.06)  # s around each reversal used for the spike shape
@@ -26,10 +26,11 @@ def aligned_spikes(result: Result) -> tuple[np.ndarray, np.ndarray]:
     a, b = (int(round(x * rate)) for x in SPIKE_SPAN)
     lag = np.arange(a, b) / rate
     rows = []
+    start = build.start_time(result.cfg)
     sign = -result.cfg.compensator.paper.spike_sign  # spike of a reversal towards direction n: -s*n
     for tt, d in zip(rev.t, rev.direction, strict=True):
         c = int(np.searchsorted(t, tt))
-        if tt < result.cfg.sim.warmup or c + a < 0 or c + b > t.size:
+        if tt < start or c + a < 0 or c + b > t.size:
             continue
         rows.append(sign * d * tr.e2[c + a: c + b])
     return lag, np.array(rows).reshape(-1, lag.size)

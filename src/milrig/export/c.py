@@ -47,7 +47,9 @@ def config_sources(cfg, origin: str = "milrig export c") -> dict[str, str]:
     library cannot carry it)."""
     k, values = cparams.config_values(cfg)
     rate = cfg.sim.rate
-    warm = int(round(cfg.sim.warmup * rate))
+    from ..sim.build import start_sample
+
+    warm = start_sample(cfg)   # sim.warmup after any scenario.rest, as milrig replay
     c = cfg.compensator
     pt, st = k.params.cname, k.state.cname
     header = (

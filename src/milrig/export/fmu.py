@@ -385,7 +385,7 @@ def simulate_log(fmu_path: str | Path, cfg, e2: np.ndarray, position: np.ndarray
 
     The inputs of sample k are applied at t_k = k T and the outputs read after the step
     ``[t_k, t_k + T]``; returned per sample k (arrays of length n, aligned with the log).
-    ``armed`` defaults to ``k >= sim.warmup * sim.rate``, as in ``milrig replay``.
+    ``armed`` defaults to ``k >= (scenario.rest + sim.warmup) * sim.rate``, as in ``milrig replay``.
     """
     from fmpy import simulate_fmu
 
@@ -393,7 +393,9 @@ def simulate_log(fmu_path: str | Path, cfg, e2: np.ndarray, position: np.ndarray
     n = e2.size
     T = 1.0 / cfg.sim.rate
     if armed is None:
-        armed = np.arange(n) >= int(round(cfg.sim.warmup * cfg.sim.rate))
+        from ..sim.build import start_sample
+
+        armed = np.arange(n) >= start_sample(cfg)
     cols = [("time", np.float64), ("z", np.float64), ("x", np.float64), ("e2", np.float64),
             ("position", np.float64), ("u", np.float64), ("armed", np.bool_)]
     sig = np.zeros(n, dtype=cols)

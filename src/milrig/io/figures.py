@@ -30,7 +30,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..control import scoring
-from ..sim import metrics
+from ..sim import build, metrics
 
 DPI = 150
 WIDTH = 10.0                # figure width (in)
@@ -102,7 +102,7 @@ def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
     out = Path(out_dir)
     cfg = result.cfg
     cols = result.columns()
-    warmup = cfg.sim.warmup
+    warmup = build.start_time(cfg)   # after any scenario.rest
     kind = cfg.compensator.kind
     what = describe(cfg)
     triggered = bool(np.any(cols["trigger"] != 0))
@@ -293,7 +293,7 @@ def motion_range(cfg, t: np.ndarray) -> tuple[float, float]:
     t0, t1 = float(t[0]), float(t[-1])
     if cfg.scenario.kind != "sine":
         return t0, t1
-    lo = min(max(cfg.sim.warmup, t0), t1)
+    lo = min(max(build.start_time(cfg), t0), t1)
     return lo, min(lo + MOTION_CYCLES / cfg.scenario.frequency, t1)
 
 

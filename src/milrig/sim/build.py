@@ -16,7 +16,7 @@ from ..control import estimation, force_controller, registry
 from ..models import structure, suspension
 from ..plant import actuator, faults, friction, loadcell, motor, ripple, sensors
 from . import references, rig
-from .memory import n_samples  # noqa: F401  (this module's API)
+from .memory import n_samples, rest_samples  # noqa: F401  (this module's API)
 
 GRAVITY = 9.80665
 
@@ -25,6 +25,15 @@ def period(cfg) -> float:
     return 1.0 / cfg.sim.rate
 
 
+def start_time(cfg) -> float:
+    """The time of a run's trace (s) from which the metrics count and the compensator is armed:
+    ``sim.warmup`` after the scenario's start, i.e. after the ``scenario.rest`` lead-in."""
+    return rest_samples(cfg) / cfg.sim.rate + cfg.sim.warmup
+
+
+def start_sample(cfg) -> int:
+    """The first sample at :func:`start_time`: the compensator is armed from it."""
+    return rest_samples(cfg) + int(round(cfg.sim.warmup * cfg.sim.rate))
 
 
 def force_per_volt(cfg) -> float:
@@ -170,7 +179,8 @@ def rig_params(cfg) -> rig.RigParams:
         feedback=rig.COMMAND if cfg.model.feedback == "command" else rig.MEASURED,
         period=T, substeps=cfg.sim.substeps, h=h,
         z_const=cfg.scenario.force,
-        k_start=int(round(cfg.sim.warmup * cfg.sim.rate)),
+        k_start=start_sample(cfg),
+        k_rest=rest_samples(cfg),
         rod_mass=mo.moving_mass,
         ctrl_delay=co.delay,
         act_delay=0 if ac.ideal else int(round(ac.delay * cfg.sim.rate)),

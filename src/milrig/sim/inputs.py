@@ -7,7 +7,13 @@
   y[k] = a y[k-1] + sqrt(1 - a^2) w[k], a = exp(-2 pi f_c / rate), :func:`ar1_filter`),
   position sensor white;
 * the initial condition: the emulated system's periodic steady state at t = 0 (linear part,
-  closed form), so the run does not start with a free transient.
+  closed form), so the run does not start with a free transient;
+* with ``scenario.rest`` > 0, that many seconds at rest before the scenario: the road input and
+  the prescribed stroke held at their first values (the rig loop holds the structure models,
+  :mod:`milrig.sim.rig`), so the demand z and the stroke demand stay where the scenario starts
+  and nothing jumps when it does; the stroke starts still (the actuator at rest at the
+  scenario's first stroke), the sensor noise runs on through the rest and the scenario, one
+  stream, and the fault schedule is the scenario's, shifted with it.
 
 Random streams are independent children of ``SeedSequence(sim.seed)``: road phases, load-cell
 noise, position noise - changing one noise level does not change the road.
@@ -85,7 +91,8 @@ def load_cell_noise(rng: np.random.Generator, n: int, rms: float, corner_hz: flo
 
 
 def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
-    n = build.n_samples(cfg)
+    n_rest = build.rest_samples(cfg)
+    n = build.n_samples(cfg) - n_rest    # the scenario's samples
     rate = cfg.sim.rate
     t = np.arange(n) / rate
     ss_road, ss_force, ss_pos = np.random.SeedSequence(cfg.sim.seed).spawn(3)
@@ -104,11 +111,17 @@ def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
         w = 2.0 * math.pi * cfg.scenario.frequency
         r_pre = cfg.scenario.amplitude * np.sin(w * t)
         ic = InitialCondition(0.0, 0.0, 0.0, cfg.scenario.amplitude * w)
-    se = cfg.sensors
-    n_force = load_cell_noise(np.random.default_rng(ss_force), n, se.force_noise,
-                              se.force_noise_bandwidth, rate)
-    n_pos = np.random.default_rng(ss_pos).standard_normal(n) * se.position_noise
     fa = cfg.faults
     injected = faults.schedule(fa.kind, fa.start, fa.duration, fa.repeat, n, rate)
-    inp = rig.Inputs(xg, vg, r_pre, n_force, n_pos, np.zeros(n, np.int64), injected)
+    if n_rest:
+        xg, vg, r_pre, injected = (np.concatenate((np.full(n_rest, a[0]), a))
+                                   for a in (xg, vg, r_pre, injected))
+        injected[:n_rest] = faults.NONE
+        ic = ic._replace(v_r=0.0)   # the stroke starts still
+    se = cfg.sensors
+    n_all = n_rest + n
+    n_force = load_cell_noise(np.random.default_rng(ss_force), n_all, se.force_noise,
+                              se.force_noise_bandwidth, rate)
+    n_pos = np.random.default_rng(ss_pos).standard_normal(n_all) * se.position_noise
+    inp = rig.Inputs(xg, vg, r_pre, n_force, n_pos, np.zeros(n_all, np.int64), injected)
     return inp, ic

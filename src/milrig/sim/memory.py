@@ -21,9 +21,14 @@ class RunTooBig(UserError):
     """A run whose valid keys add up to more memory than the machine has."""
 
 
+def rest_samples(cfg) -> int:
+    """Control samples at rest before the scenario (``scenario.rest``)."""
+    return int(round(cfg.scenario.rest * cfg.sim.rate))
+
+
 def n_samples(cfg) -> int:
-    """Control samples of a run."""
-    return int(round(cfg.sim.duration * cfg.sim.rate))
+    """Control samples of a run: the rest before the scenario, then ``sim.duration``."""
+    return rest_samples(cfg) + int(round(cfg.sim.duration * cfg.sim.rate))
 
 
 def trace_bytes_per_sample() -> int:
@@ -57,7 +62,8 @@ def check_fits(cfg, write_trace: bool = False, avail: int | None = None) -> None
     need = n * (PEAK_BYTES_PER_SAMPLE + (trace_bytes_per_sample() if write_trace else 0))
     avail = available_memory() if avail is None else avail
     if avail is not None and need > MEMORY_SHARE * avail:
+        rest = f" + scenario.rest = {cfg.scenario.rest:g} s" if rest_samples(cfg) else ""
         raise RunTooBig(
-            f"sim.duration = {cfg.sim.duration:g} s at sim.rate = {cfg.sim.rate:g} Hz is {n:,} "
+            f"sim.duration = {cfg.sim.duration:g} s{rest} at sim.rate = {cfg.sim.rate:g} Hz is {n:,} "
             f"samples, about {need / 1e9:.1f} GB of memory; {MEMORY_SHARE * avail / 1e9:.1f} GB "
             "can be used here: shorten sim.duration or lower sim.rate")

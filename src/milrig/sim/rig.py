@@ -61,7 +61,8 @@ class RigParams(NamedTuple):
     substeps: int
     h: float
     z_const: float
-    k_start: int
+    k_start: int    # the compensator is armed from this sample (scenario.rest + sim.warmup)
+    k_rest: int     # samples at rest before the scenario: the numerical models held
     rod_mass: float
     ctrl_delay: int
     act_delay: int
@@ -211,9 +212,10 @@ def run_chunk(p, s, inp, tr, k0):
             z_star = suspension.force(p.susp, st_emu.x - xg, st_emu.v - vg)
             r = st_struct.x - xg
             tr.x_s[j] = st_struct.x
-            # no valid load-cell sample: the real-time computer assumes the demand was delivered
-            st_struct = structure.step(p.struct, st_struct, faults.valid(x_meas, z))
-            st_emu = structure.step(p.struct, st_emu, z_star)
+            if k >= p.k_rest:   # at rest before the scenario the models are held
+                # no valid load-cell sample: the real-time computer assumes the demand was delivered
+                st_struct = structure.step(p.struct, st_struct, faults.valid(x_meas, z))
+                st_emu = structure.step(p.struct, st_emu, z_star)
         else:
             z = p.z_const
             z_star = z

@@ -29,7 +29,7 @@ class Result:
     wall_s: float
 
     def metrics(self) -> dict:
-        return metrics.compute(self.t, self.trace, self.cfg.sim.warmup)
+        return metrics.compute(self.t, self.trace, build.start_time(self.cfg))
 
     def columns(self) -> dict[str, np.ndarray]:
         """The trace as named columns, ``t`` first."""
