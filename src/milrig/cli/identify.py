@@ -29,6 +29,11 @@ def identify(log: Annotated[Path, typer.Argument(
              plant: Annotated[bool, flag(
                  "--plant", "Also fit the simulated plant to the log (plant.toml) and report "
                  "the fit.")] = False,
+             validate: Annotated[Path | None, typer.Option(
+                 "--validate", metavar="LOG2", help="Check the identified model on a second "
+                 "log of the rig (read with the same --column and --units): fit %, residual "
+                 "whiteness, predicted against measured e2 and spike; writes validate.json, "
+                 "validate.md and validate.png with --out.", show_default=False)] = None,
              json_: JsonOpt = False) -> None:
     """The compensator for a rig, from a log of it running without compensation.
 
@@ -49,6 +54,7 @@ def identify(log: Annotated[Path, typer.Argument(
     Examples:
       milrig identify log.csv --column position=stroke --units position=mm -o id/
       milrig identify run.parquet > compensator.toml
+      milrig identify log.csv --validate log2.csv -o id/
       milrig run --config id/compensator.toml --json
     """
     from ..experiments import identify as ident_mod
@@ -64,6 +70,14 @@ def identify(log: Annotated[Path, typer.Argument(
     signals = dict(data.signals)
     if "u_comp" in data.extras:
         signals["u_comp"] = data.extras["u_comp"]
+    checked = None
+    if validate is not None:   # read and checked before the fit: a bad LOG2 fails at once
+        from ..experiments import validate as validate_mod
+
+        data2 = logs.read_log(validate, mapping, unit_map, rate=rate, need=("x", "position", "u"),
+                              rate_name="--rate")
+        checked = validate_mod.check_log(validate_mod.log_signals(data2), data2.rate,
+                                         str(validate), data.rate)
     with busy("identifying the compensator (predicting each candidate in closed loop)"):
         ident = ident_mod.identify(signals, data.rate, source=str(log))
     fitted = None
@@ -76,7 +90,12 @@ def identify(log: Annotated[Path, typer.Argument(
     summary = report.summary(ident)
     if fitted is not None:
         summary["plant"] = fitted.summary()
-    for w in (*data.warnings, *ident.warnings):
+    val = None
+    if checked is not None:
+        with busy(f"validating the identified model on {validate}"):
+            val = validate_mod.validate(ident, checked, str(validate),
+                                        None if fitted is None else fitted.values)
+    for w in (*data.warnings, *ident.warnings, *(data2.warnings if val is not None else ())):
         err.print(f"milrig: warning: {w}", highlight=False, markup=False, soft_wrap=True)
     if out is not None:
         from ..io.console import wrote
@@ -90,6 +109,11 @@ def identify(log: Annotated[Path, typer.Argument(
                 stage.write("plant.toml", fitted.toml(log.name))
                 text += "\n" + fitted.markdown(stage.root)
             stage.write("report.md", text)
+            if val is not None:
+                val.write(stage)
+    if val is not None:
+        err.print(f"milrig: {val.line()}", highlight=False, markup=False, soft_wrap=True)
+        summary["validation"] = val.summary()   # --json: after identify.json was written
     if json_:
         print(json.dumps(summary))
     elif out is None:

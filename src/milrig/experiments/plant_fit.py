@@ -371,6 +371,19 @@ def _scaled(values: dict, lam: float, gain: float, kff: float, kf: float) -> dic
     return out
 
 
+def plant_config(ident: idf.Identification, values: dict | None = None, base=None):
+    """The rig config of the plant keys ``values`` on ``base`` (default: milrig's defaults) at
+    the log's rate, without compensation; ``values`` default: the plant straight from the
+    identification (:func:`_first_guess`: sigma_0 and the gain's scale not fitted)."""
+    from .. import config as config_mod
+
+    base = config_mod.load() if base is None else base
+    if values is None:
+        values, _ = _first_guess(ident, base)
+    return config_mod.build({**config_mod.to_flat(base), "sim.rate": ident.rate,
+                             "compensator.kind": "none", **values})
+
+
 def fit(ident: idf.Identification, base=None) -> PlantFit:
     """Fit milrig's plant to the log of ``ident`` (module docstring); ``base``: the config whose
     other keys (motor coil, sensors' resolution, ...) are kept (default: milrig's defaults)."""
@@ -380,10 +393,9 @@ def fit(ident: idf.Identification, base=None) -> PlantFit:
     rate, d, kff = ident.rate, ident.drive, ident.controller.kff
     values, why = _first_guess(ident, base)
     kf = values.get("motor.force_constant", base.motor.force_constant)
-    flat_base = {**config_mod.to_flat(base), "sim.rate": rate, "compensator.kind": "none"}
 
     def cfg_of(vals: dict):
-        return config_mod.build({**flat_base, **vals})
+        return plant_config(ident, vals, base)
 
     lag, _, _ = idf.spike_ensemble(ident.signals["e2"], ident.motion)
     log_spike = _median_spike(ident.signals["e2"], ident)
