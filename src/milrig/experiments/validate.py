@@ -235,7 +235,17 @@ def check_log(signals: Mapping[str, np.ndarray], rate: float, source: str,
     if n < MIN_SECONDS * rate:
         raise ValidateError(f"{source}: the log lasts {n / rate:.3g} s; validation needs at "
                             f"least {MIN_SECONDS:g} s in motion with reversals")
+    _motion(sig, rate, source)
     return sig
+
+
+def _motion(sig: Mapping[str, np.ndarray], rate: float, source: str) -> idf.Motion:
+    """The validation log's motion, refused without enough clean reversals for the spike."""
+    m = idf.motion(sig["position"], rate)
+    if m.rev_index.size < idf.MIN_REVERSALS:
+        raise ValidateError(f"{source}: only {m.rev_index.size} clean velocity reversals; "
+                            f"validation needs at least {idf.MIN_REVERSALS} (the spike)")
+    return m
 
 
 def validate(ident: idf.Identification, sig: Mapping[str, np.ndarray], source: str,
@@ -248,10 +258,7 @@ def validate(ident: idf.Identification, sig: Mapping[str, np.ndarray], source: s
     rate = ident.rate
     sig = dict(sig)
     n = sig["x"].size
-    m = idf.motion(sig["position"], rate)
-    if m.rev_index.size < idf.MIN_REVERSALS:
-        raise ValidateError(f"{source}: only {m.rev_index.size} clean velocity reversals; "
-                            f"validation needs at least {idf.MIN_REVERSALS} (the spike)")
+    m = _motion(sig, rate, source)
     other = dataclasses.replace(ident, source=source, signals=sig, motion=m, duration=n / rate)
     d = ident.drive
     x = sig["x"]
