@@ -11,6 +11,9 @@ Per control sample k (t_k = k T), in this order:
                             x_s[k+1] <- structure(x[k]),  x*_s[k+1] <- structure(z*[k])
                         prescribed scenarios: z[k] = z*[k] = scenario.force, r[k] given
                         e1[k] = z*[k] - z[k]
+                        at rest before the scenario (k < k_rest, ``scenario.rest``) the
+                        structure models are held: with the road held too, z, z* and r stay
+                        at their values at the scenario's start
 3. compensator:         u_c[k] = compensator(Observation(z, x, e2 = z - x, p, u[k-1], armed))
                         + reference(observation, truth)   (simulation-only slot, 0 normally)
 4. force controller:    u[k] = K_ff z + PI(e2) + u_c
