@@ -167,4 +167,4 @@ def test_identify_refuses_a_milrig_run_log_without_rest(tmp_path):
     assert res.exit_code == 0, res.output
     res = _invoke("identify", str(tmp_path / "log" / "trace.parquet"))
     assert res.exit_code == 2
-    assert "rest" in res.output
+    assert "rest" in res.output and "scenario.rest" in res.output

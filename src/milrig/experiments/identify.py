@@ -712,7 +712,7 @@ def noise_floor(e2: np.ndarray, m: Motion) -> NoiseFloor:
         raise IdentifyError(f"no time at rest: identify needs at least {REST_MIN:g} s with the "
                             f"stroke held still (|velocity| < {REST_SPEED * 1e3:g} mm/s) for "
                             "the noise floor; record the rig standing still before or after "
-                            "the run")
+                            "the run (a simulated log: milrig run --set scenario.rest=5)")
     labels, _ = ndimage.label(m.rest)
     parts = [e2[sl] - np.median(e2[sl]) for (sl,) in ndimage.find_objects(labels)]
     e = np.concatenate(parts)
