@@ -168,3 +168,18 @@ def test_identify_refuses_a_milrig_run_log_without_rest(tmp_path):
     res = _invoke("identify", str(tmp_path / "log" / "trace.parquet"))
     assert res.exit_code == 2
     assert "rest" in res.output and "scenario.rest" in res.output
+
+
+def test_a_replay_of_a_run_with_rest_reproduces_its_compensator_and_scoring(tmp_path):
+    """The trace carries scenario.rest in its config: replay arms the compensator where the run
+    did and scores the triggers from the same time, so it gives the run's u_comp exactly."""
+    res = _invoke("run", "--set", f"scenario.rest={REST:g}", "--set", f"sim.duration={DURATION:g}",
+                  "--set", "compensator.kind=complete", "--out", str(tmp_path / "run"), "--json")
+    assert res.exit_code == 0, res.output
+    run = json.loads(res.stdout.strip().splitlines()[-1])
+    res = _invoke("replay", str(tmp_path / "run" / "trace.parquet"), "--json")
+    assert res.exit_code == 0, res.output
+    rep = json.loads(res.stdout.strip().splitlines()[-1])
+    assert rep["max_abs_diff_u_comp_vs_log"] == 0.0
+    for key in ("reversals", "true_triggers", "false_triggers", "missed"):
+        assert rep[key] == run[key], key
