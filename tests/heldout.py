@@ -99,7 +99,11 @@ def rig_config(name: str, rigs: dict | None = None, ripple: bool | None = None):
 def no_compensation_log(cfg, seed: int = LOG_SEED) -> dict:
     """``REST`` s with the stroke held still at the road's starting stroke and the demand at its
     starting value, then the road run, as one continuous recording (the controller's
-    integrator, the current loop and friction carry over): what an engineer would record."""
+    integrator, the current loop and friction carry over): what an engineer would record.
+
+    With the sensor noise off this is ``scenario.rest = REST`` bit for bit (tests/test_rest.py);
+    with it on, the rest's noise here comes from seed + 1. It is kept as it is so that the
+    held-out logs, and the numbers of docs/identify.md, stay those of the run made once."""
     from milrig.models import suspension
     from milrig.sim import inputs
     from milrig.sim import run as run_mod
