@@ -27,7 +27,7 @@ def aligned_spikes(result: Result) -> tuple[np.ndarray, np.ndarray]:
     lag = np.arange(a, b) / rate
     rows = []
     start = build.start_time(result.cfg)
-    sign = -result.cfg.compensator.paper.spike_sign  # spike of a reversal towards direction n: -s*n
+    sign = -result.cfg.compensator.friction.spike_sign  # spike of a reversal towards direction n: -s*n
     for tt, d in zip(rev.t, rev.direction, strict=True):
         c = int(np.searchsorted(t, tt))
         if tt < start or c + a < 0 or c + b > t.size:
