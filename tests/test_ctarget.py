@@ -24,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import _jit, config
-from milrig.control import detector, dob, drive, facts, interface, paper, predictive, registry, shaped
+from milrig.control import detector, dob, drive, facts, harm, interface, paper, predictive, registry, shaped
 from milrig.control.interface import Observation
 from milrig.export import clib, cparams
 from milrig.sim.run import simulate
@@ -150,7 +150,9 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
                       "MILRIG_RLS_P_MAX": drive.RLS_P_MAX,
                       "MILRIG_PROFILE_MAX": shaped.PROFILE_MAX,
                       "MILRIG_LEVEL_MIN": 1e-6,
-                      "MILRIG_SWITCH_MARGIN": predictive.SWITCH_MARGIN}
+                      "MILRIG_SWITCH_MARGIN": predictive.SWITCH_MARGIN,
+                      "MILRIG_HARM_R_MIN": harm.R_MIN,
+                      "MILRIG_HARM_BETA_MAX": harm.BETA_MAX}
     lo = consts["MILRIG_LEVEL_MIN"]
     assert not shaped.th_ok(lo) and shaped.th_ok(math.nextafter(lo, 1.0))
     # every config of the paper's compensator milrig accepts fits the C library's buffers, and
@@ -211,13 +213,17 @@ BAD_PARAMS = {
                ("n_profile", cparams.MAX_PROFILE + 1), ("prof0_0", math.nan), ("drive_k", 0.0),
                ("drive_a", 1.0), ("drive_delay", cparams.MAX_DELAY + 1), ("n_fit", 0),
                ("n_fit", cparams.MAX_FIT + 1), ("wc_2", math.inf), ("mu", 0.0), ("mu", 1.5),
-               ("adapt", 2), ("rho", math.nan), ("n_envelope", 0), ("limit", math.nan)],
+               ("adapt", 2), ("rho", math.nan), ("n_envelope", 0), ("limit", math.nan),
+               ("harm_hp", 1.0), ("harm_mu", 0.0), ("harm_step", math.inf), ("harm_on", 2),
+               ("harm_lp_b0", math.nan)],
     "predictive": [("n_fits", 0), ("n_fits", cparams.MAX_FITS + 1), ("fit_len_0", 0),
                    ("fit_len_1", cparams.MAX_FIT + 1), ("wp_3", math.nan), ("n_wv", 0),
                    ("n_wv", cparams.MAX_FIT + 1), ("wa_0", math.inf), ("n_models", 0),
                    ("n_models", cparams.MAX_MODELS + 1), ("lam_0", 0.0), ("model_fit_0", 3),
                    ("model_fit_0", -1), ("first", 15), ("mu", 0.0), ("alpha", math.nan),
-                   ("drive_delay", -1), ("drive_a", math.nan), ("adapt", 3), ("limit", 0.0)],
+                   ("drive_delay", -1), ("drive_a", math.nan), ("adapt", 3), ("limit", 0.0),
+                   ("harm_hp", -0.1), ("harm_mu", 1.5), ("harm_step", -1.0), ("harm_on", -1),
+                   ("harm_lp_a1", math.inf)],
 }
 KIND_OF = {"paper": "complete", "coulomb": "coulomb", "lugre": "lugre", "dob": "dob",
            "shaped": "shaped", "predictive": "predictive"}

@@ -211,13 +211,13 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
     from . import plant_fit, sweep
 
     rate = ident.rate
-    base = plant_fit.config_of(fitted.values, rate)
+    base = plant_fit.plant_config(ident, fitted.values)
     cases = [("as identified", facts), *perturbations(facts, rate)]
     cfgs, index = [], []
     for s in seeds:
-        cfgs.append(plant_fit.config_of(fitted.values, rate, extra={"sim.seed": s}))
+        cfgs.append(plant_fit.plant_config(ident, fitted.values, extra={"sim.seed": s}))
         index.append(("none", None, s))
-        cfgs.append(plant_fit.config_of(fitted.values, rate, extra={
+        cfgs.append(plant_fit.plant_config(ident, fitted.values, extra={
             "sim.seed": s, "friction.model": "none"}))
         index.append(("floor", None, s))
     bad: dict[str, str] = {}
@@ -232,7 +232,7 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
                     alias[(kind, label)] = seen[key]
                     continue
                 flat = _flat(table)
-                made = [plant_fit.config_of(fitted.values, rate, extra={**flat, "sim.seed": s})
+                made = [plant_fit.plant_config(ident, fitted.values, extra={**flat, "sim.seed": s})
                         for s in seeds]
             except (SchemaError, UserError) as exc:
                 where = "" if label == cases[0][0] else f" with {label}"

@@ -374,13 +374,18 @@ def _scaled(values: dict, lam: float, gain: float, kff: float, kf: float) -> dic
     return out
 
 
-def config_of(values: dict, rate: float, base=None, extra: dict | None = None):
-    """The config of the plant ``values`` ({"section.key": value}) at control rate ``rate`` on
-    ``base`` (default: milrig's defaults), no compensation, then the flat keys ``extra``."""
+def plant_config(ident: idf.Identification, values: dict | None = None, base=None,
+                 extra: dict | None = None):
+    """The rig config of the plant keys ``values`` on ``base`` (default: milrig's defaults) at
+    the log's rate, without compensation, then the flat keys ``extra``; ``values`` default: the
+    plant straight from the identification (:func:`_first_guess`: sigma_0 and the gain's scale
+    not fitted)."""
     from .. import config as config_mod
 
     base = config_mod.load() if base is None else base
-    return config_mod.build({**config_mod.to_flat(base), "sim.rate": rate,
+    if values is None:
+        values, _ = _first_guess(ident, base)
+    return config_mod.build({**config_mod.to_flat(base), "sim.rate": ident.rate,
                              "compensator.kind": "none", **values, **(extra or {})})
 
 
@@ -393,8 +398,9 @@ def fit(ident: idf.Identification, base=None) -> PlantFit:
     rate, d, kff = ident.rate, ident.drive, ident.controller.kff
     values, why = _first_guess(ident, base)
     kf = values.get("motor.force_constant", base.motor.force_constant)
+
     def cfg_of(vals: dict):
-        return config_of(vals, rate, base)
+        return plant_config(ident, vals, base)
 
     lag, _, _ = idf.spike_ensemble(ident.signals["e2"], ident.motion)
     log_spike = _median_spike(ident.signals["e2"], ident)
