@@ -20,10 +20,11 @@ noise and resolution (0.5-10 um). The pipeline, per rig, with nothing typed in b
 Share of the removable error = (none - it) / (none - floor) of the total RMS(e1) + RMS(e2),
 seed by seed, averaged; worst seed = max over seeds of (it - none) / none.
 
-    python benchmarks/unseen_rigs.py [RIG ...] [--seeds N] [--json FILE]
+    python benchmarks/unseen_rigs.py [RIG ...] [--seeds N] [--json FILE] [--out DIR]
 
-prints the facts (true / identified), the chosen kind and every kind's share. Minutes on two
-cores.
+prints the facts (true / identified), the chosen kind and every kind's share (and writes
+``DIR/unseen.md`` and ``DIR/unseen.json``; docs/unseen holds the last run). About ten minutes
+on two cores.
 """
 
 from __future__ import annotations
@@ -153,9 +154,22 @@ def evaluate(name: str, folder: Path, seeds) -> dict:
                     "share": float(np.mean((none - it) / (none - floor))),
                     "worst_seed": float(np.max((it - none) / none)),
                     "cut": float(np.mean(1.0 - it / none))}
+    predicted = {r["kind"]: r for r in (summary.get("kinds") or {}).get("rows", [])}
+    for k, row in kinds.items():
+        pr = predicted.get(k, {})
+        row["predicted_share"] = pr.get("share")
+        row["predicted_worst_share"] = pr.get("worst_share")
+        row["suitable"] = pr.get("suitable")
+        row["reason"] = pr.get("reason")
     return {"name": name, "true": truth(cfg), "identified": identified(comp_toml),
             "chosen": chosen, "none": float(none.mean()), "floor": float(floor.mean()),
-            "kinds": kinds, "identify_s": ident_s, "summary_kinds": summary.get("kinds")}
+            "kinds": kinds, "identify_s": ident_s}
+
+
+def _cell(k: dict) -> str:
+    pred = "–" if k["predicted_share"] is None else f"{k['predicted_share']:.0%}"
+    mark = "*" if k["suitable"] is False else ""
+    return f"{k['share']:.0%} ({k['worst_seed']:+.0%}) [{pred}{mark}]"
 
 
 def _total(cfg) -> float:
@@ -180,12 +194,15 @@ def markdown(records: list[dict]) -> str:
             f"{r['chosen']} | {share} |")
     kinds = KINDS[1:]
     lines += ["", "Every kind tuned from the same identification: share of the removable error "
-              "(worst seed against none).", "",
+              "on the rig (worst seed against none); identify's prediction on the fitted plant "
+              "in brackets, * where identify called the kind unsuitable.", "",
               "| rig | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
     for r in records:
-        lines.append(f"| {r['name']} | " + " | ".join(
-            f"{r['kinds'][k]['share']:.0%} ({r['kinds'][k]['worst_seed']:+.0%})" for k in kinds)
-            + " |")
+        lines.append(f"| {r['name']} | " + " | ".join(_cell(r["kinds"][k]) for k in kinds) + " |")
+    worse = [(r["name"], k) for r in records for k in kinds
+             if r["kinds"][k]["worst_seed"] > 0 and r["kinds"][k]["suitable"] is not False]
+    lines += ["", "Kinds worse than none on some seed that identify did not call unsuitable: "
+              + (", ".join(f"{k} on {n}" for n, k in worse) or "none") + "."]
     shares = [r["kinds"][r["chosen"]]["share"] if r["chosen"] in r["kinds"] else 0.0
               for r in records]
     worst = max((r["kinds"][r["chosen"]]["worst_seed"] for r in records
@@ -198,6 +215,7 @@ def markdown(records: list[dict]) -> str:
 def main(argv: list[str]) -> None:
     seeds = range(int(argv[argv.index("--seeds") + 1])) if "--seeds" in argv else SEEDS
     save = argv[argv.index("--json") + 1] if "--json" in argv else None
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
     names = [a for a in argv if a in RIGS] or list(RIGS)
     with tempfile.TemporaryDirectory() as tmp:
         records = []
@@ -207,8 +225,17 @@ def main(argv: list[str]) -> None:
             print(f"{n}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     if save:
         Path(save).write_text(json.dumps(records, indent=1))
-    print(f"{len(seeds)} seeds per kind and rig, log seed {LOG_SEED}\n")
-    print(markdown(records))
+    import platform
+
+    text = (f"# Rigs milrig was not written for\n\nWritten by `python benchmarks/unseen_rigs.py"
+            f" --out DIR` ({platform.machine()}, {time.strftime('%Y-%m-%d')}): {len(seeds)} "
+            f"seeds per kind and rig, log seed {LOG_SEED}, 44 s road runs; the rigs and the "
+            "pipeline are in the script's docstring.\n\n" + markdown(records) + "\n")
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "unseen.json").write_text(json.dumps(records, indent=1) + "\n")
+        (out / "unseen.md").write_text(text)
+    print(text, end="")
 
 
 if __name__ == "__main__":
