@@ -217,3 +217,17 @@ def test_the_rule_takes_the_best_worst_case_among_the_suitable():
     assert c.kind == "none" and identify_kinds.Tuned(None, None, none, c).warnings
     # without a plant: the paper's own choice, as its prediction over the log made it
     assert identify_kinds.choose(None, fallback="complete").kind == "complete"
+
+
+@pytest.mark.parametrize("buffer", [0.012, 0.03, 0.05])
+def test_shaped_takes_a_buffer_shorter_than_its_profile(buffer):
+    """A rig of short spikes gets a short buffer; shaped's learnt profile then lasts the buffer
+    (its module's rule), so the written table loads (it did not: profile_time > buffer)."""
+    cfg = config.load()
+    paper = {k: getattr(cfg.compensator.paper, k) for k in identify_kinds.SHAPED_DETECTION}
+    paper["buffer"] = buffer
+    shaped = identify_kinds.kind_tables(paper)["shaped"]
+    assert shaped["buffer"] == buffer
+    assert shaped.get("profile_time", 0.03) <= buffer
+    p = registry.from_table({"kind": "shaped", "shaped": shaped}, 1000.0)
+    assert p.buffer == round(buffer * 1000.0)

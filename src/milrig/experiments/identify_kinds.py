@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control import registry
+from ..control import shaped as cshaped
 from ..errors import UserError
 from ..schema import SchemaError
 from . import identify as idf
@@ -95,10 +96,17 @@ def kind_tables(paper: dict) -> dict:
     """What the other kinds take from the paper's tuned table: the velocity estimate's cutoff
     (coulomb, lugre: "the paper compensator's estimate") and, for shaped, whose trigger is the
     paper's, the detection keys. Everything else of theirs derives from the facts by their own
-    modules' rules, or is a design constant left at its default."""
+    modules' rules, or is a design constant left at its default - except shaped's learnt
+    profile, which lasts at most the buffer its trigger keeps (its module's rule), so on a rig
+    whose spikes are short enough for a buffer below the default profile_time it lasts the
+    buffer."""
+    shaped = {key: paper[key] for key in SHAPED_DETECTION}
+    profile = next(k.default for k in cshaped.KEYS if k.name == "profile_time")
+    if shaped["buffer"] < profile:
+        shaped["profile_time"] = shaped["buffer"]
     return {"coulomb": {"velocity_cutoff": paper["velocity_cutoff"]},
             "lugre": {"velocity_cutoff": paper["velocity_cutoff"]},
-            "shaped": {key: paper[key] for key in SHAPED_DETECTION}}
+            "shaped": shaped}
 
 
 # --- the perturbations --------------------------------------------------------------------------
