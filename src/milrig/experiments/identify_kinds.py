@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import config as config_mod
 from ..control import registry
 from ..control import shaped as cshaped
 from ..errors import UserError
@@ -196,16 +197,6 @@ class Prediction:
         return next((r for r in self.rows if r.kind == kind), None)
 
 
-def _flat(table: dict, prefix: str = "compensator") -> dict:
-    out = {}
-    for k, v in table.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}.{k}"))
-        else:
-            out[f"{prefix}.{k}"] = v
-    return out
-
-
 def n_runs(facts: RigFacts, rate: float, seeds=SEEDS) -> int:
     """At most how many runs :func:`predict` makes (before identical configs are merged)."""
     return len(seeds) * (2 + len(KINDS) * (1 + len(perturbations(facts, rate))))
@@ -239,7 +230,7 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
                 if key in seen:      # the kind does not read the perturbed fact
                     alias[(kind, label)] = seen[key]
                     continue
-                flat = _flat(table)
+                flat = config_mod.flatten_toml({"compensator": table}, "identify")
                 made = [plant_fit.plant_config(ident, fitted.values, extra={**flat, "sim.seed": s})
                         for s in seeds]
             except (SchemaError, UserError) as exc:
