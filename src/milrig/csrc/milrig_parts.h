@@ -460,12 +460,9 @@ static inline double milrig__rls1(double *th, double *p, double phi, double y, d
 
 /* ---- the harm guard (control/harm.py) -------------------------------------------------------- */
 
-/* initial_state: full gain, nothing correlated. */
-static inline void milrig__harm_init(milrig_harm_state *s)
+/* the filters and correlations cleared (at start-up, and after a non-finite update) */
+static inline void milrig__harm_clear(milrig_harm_state *s)
 {
-    s->hist_head = 0;
-    milrig__zero(s->hist, MILRIG_MAX_DELAY + 1);
-    s->c_prev = 0.0;
     s->ch = 0.0;
     s->cz1 = 0.0;
     s->cz2 = 0.0;
@@ -473,6 +470,15 @@ static inline void milrig__harm_init(milrig_harm_state *s)
     s->ez2 = 0.0;
     s->rec = 0.0;
     s->rcc = 0.0;
+}
+
+/* initial_state: full gain, nothing correlated. */
+static inline void milrig__harm_init(milrig_harm_state *s)
+{
+    s->hist_head = 0;
+    milrig__zero(s->hist, MILRIG_MAX_DELAY + 1);
+    s->c_prev = 0.0;
+    milrig__harm_clear(s);
     s->lam = 1.0;
     s->primed = 0;
 }
@@ -529,13 +535,7 @@ static inline void milrig__harm_step(const milrig_harm *p, milrig_harm_state *s,
     s->primed = 1;
     if (!(isfinite(rec) && isfinite(rcc) && isfinite(lam) && isfinite(cz1) && isfinite(cz2) &&
           isfinite(ez1) && isfinite(ez2))) {
-        s->ch = 0.0;
-        s->cz1 = 0.0;
-        s->cz2 = 0.0;
-        s->ez1 = 0.0;
-        s->ez2 = 0.0;
-        s->rec = 0.0;
-        s->rcc = 0.0;
+        milrig__harm_clear(s);
         return;
     }
     s->ch = ch;
