@@ -104,3 +104,78 @@ def test_streaming_observe_equals_step_shortcut():
         ua = a.step(e2, pos)
         ob = b.observe(interface.observation(z=e2 + 10.0, x=10.0, position=pos))
         assert ua == ob.u_c and a.diagnostics == ob
+
+
+# --- the streaming API takes what a config file takes, and checkpoints ------------------------
+
+@pytest.mark.parametrize("rate", [np.float32(1000.0), np.int64(1000), np.float64(1e3), 1000])
+def test_numpy_scalars_are_rates(rate):
+    assert build({"kind": "complete"}, rate=rate).params == build({"kind": "complete"},
+                                                                  rate=1000.0).params
+
+
+@pytest.mark.parametrize("rate", [np.bool_(True), True, np.float32("nan"), np.int64(0)])
+def test_numpy_non_rates_are_refused(rate):
+    with pytest.raises(SchemaError, match="rate"):
+        build({"kind": "complete"}, rate=rate)
+
+
+@pytest.mark.parametrize("short", sorted(registry.ALIASES))
+def test_the_short_names_a_config_file_takes_build(short, tmp_path):
+    table, name = registry.ALIASES[short]
+    value = {"steps": 2, "force_threshold": 3.5, "horizon": 0.025, "buffer": 0.05}[short]
+    path = tmp_path / "c.toml"
+    path.write_text(f"[compensator]\nkind = 'complete'\n{short} = {value}\n")
+    cfg = config.load(path)
+    assert build({"kind": "complete", short: value}, rate=1000.0).params == \
+        registry.build(cfg.compensator, cfg.sim.rate)
+    with pytest.raises(SchemaError, match=f"compensator.{table}.{name}: given twice"):
+        build({"kind": "complete", short: value, table: {name: value}}, rate=1000.0)
+
+
+def test_the_compensator_table_milrig_writes_builds(tmp_path):
+    """config.toml as ``milrig run --out`` writes it (with the simulation-only references'
+    tables) builds the same compensator as the config it came from."""
+    cfg = config.load(overrides=["compensator.kind=shaped", "compensator.paper.steps=2"])
+    import tomllib
+
+    table = tomllib.loads(config.to_toml(cfg))["compensator"]
+    assert set(references.KINDS) <= set(table)
+    assert build(table, rate=cfg.sim.rate).params == registry.build(cfg.compensator, cfg.sim.rate)
+    with pytest.raises(SchemaError, match="compensator.ideal: must be a table"):
+        build({**table, "ideal": 1.0}, rate=1000.0)
+
+
+@pytest.mark.parametrize("kind", ["complete", "shaped", "predictive"])
+def test_a_compensator_copies_and_pickles_as_a_checkpoint(kind):
+    import copy
+    import pickle
+
+    comp = build({"kind": kind}, rate=1000.0)
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        comp.step(float(rng.normal(0.0, 4.0)), 0.01 * np.sin(0.02 * k), u=0.01)
+    copies = [copy.deepcopy(comp), pickle.loads(pickle.dumps(comp)), copy.copy(comp)]
+    e2 = rng.normal(0.0, 4.0, 200)
+    pos = 0.01 * np.sin(0.02 * np.arange(300, 500))
+    ref = [comp.step(float(e), float(p)) for e, p in zip(e2, pos, strict=True)]
+    for c in copies:
+        assert [c.step(float(e), float(p)) for e, p in zip(e2, pos, strict=True)] == ref
+
+
+def test_an_integer_beyond_a_float_is_named():
+    comp = build({"kind": "complete"}, rate=1000.0)
+    with pytest.raises(ValueError, match="e2"):
+        comp.step(10 ** 400, 0.0)
+    with pytest.raises(ValueError, match="position"):
+        comp.step(0.0, -10 ** 400)
+
+
+def test_a_state_of_other_sizes_is_refused():
+    small = registry.from_table({"kind": "shaped"}, 1000.0)
+    other, _ = streaming.replay(registry.from_table({"kind": "shaped"}, 2000.0), np.zeros(5),
+                                np.zeros(5))
+    with pytest.raises(TypeError, match="other sizes"):
+        streaming.replay(small, np.zeros(5), np.zeros(5), state=other)
+    own, _ = streaming.replay(small, np.zeros(5), np.zeros(5))
+    streaming.replay(small, np.zeros(5), np.zeros(5), state=own)   # its own continues

@@ -258,8 +258,8 @@ SCHEMA: tuple[Key, ...] = (
     *_references.KEYS,
 )
 
-ALIASES: dict[str, str] = {f"compensator.{n}": f"compensator.paper.{n}"
-                           for n in ("steps", "force_threshold", "horizon", "buffer")}
+ALIASES: dict[str, str] = {f"compensator.{n}": f"compensator.{t}.{k}"
+                           for n, (t, k) in _compensators.ALIASES.items()}
 
 SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(k.section for k in SCHEMA))
 _BY_PATH = {k.path: k for k in SCHEMA}

@@ -21,6 +21,8 @@ from collections.abc import Mapping
 from types import ModuleType
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from ..schema import Key, SchemaError, table_class, validate_table
 from . import coulomb, dob, facts, interface, lugre, paper, predictive, shaped
 
@@ -47,6 +49,18 @@ for _m in MODULES:
     interface.register_kernel(_m.Params, _m.step)
 
 _C = "compensator"
+
+# Short names that the project's first contract gave four [compensator.paper] keys: "steps" in
+# the [compensator] table means "paper.steps" (milrig.config takes the same names).
+ALIASES: dict[str, tuple[str, str]] = {n: (paper.TABLE, n)
+                                       for n in ("steps", "force_threshold", "horizon", "buffer")}
+
+# The kinds and [compensator] sub-tables of the simulation-only references
+# (milrig.sim.references declares their keys and kernels): they see the rig's truth, so a
+# config file may hold their tables (milrig writes them), and a real-time build, with nothing to
+# run them on, takes the tables and leaves them aside.
+SIMULATION_ONLY: tuple[str, ...] = ("oracle", "ideal")
+
 COMMON_KEYS: tuple[Key, ...] = (
     Key(_C, "kind", str, "none", "-",
         "compensation algorithm: the paper's (complete, profile-only, threshold-only - Table 1), "
@@ -139,34 +153,52 @@ for _cls in (*_TableClasses.values(), _Section):
 
 
 def section_from_mapping(table: Mapping[str, Any], origin: str = "compensator table"):
-    """A validated ``[compensator]`` table from a mapping like a parsed TOML table."""
+    """A validated ``[compensator]`` table from a mapping like a parsed TOML table: any table a
+    config file's ``[compensator]`` takes, with the short names of :data:`ALIASES` and the
+    simulation-only references' sub-tables (:data:`SIMULATION_ONLY`, left aside)."""
     if not isinstance(table, Mapping):
         raise SchemaError(f"{_C}: must be a table (a mapping of keys to values) in {origin}, "
                           f"got {type(table).__name__}")
     flat: dict[str, Any] = {}
     known = {k.name for k in COMMON_KEYS}
     for name, value in table.items():
-        if name in _TableClasses:
+        if not isinstance(name, str):
+            raise SchemaError(f"{_C}: key {name!r} is not a name in {origin}")
+        if name in _TableClasses or name in SIMULATION_ONLY:
             if not isinstance(value, Mapping):
                 raise SchemaError(f"{_C}.{name}: must be a table in {origin}")
+            if name in SIMULATION_ONLY:
+                continue
             sub_known = {k.name for k in KINDS_TABLE_KEYS[name]}
             for sub, v in value.items():
                 if sub not in sub_known:
                     raise SchemaError(f"{_C}.{name}.{sub}: unknown key in {origin}")
-                flat[f"{_C}.{name}.{sub}"] = v
+                _put(flat, f"{_C}.{name}.{sub}", v, origin)
         elif name in known:
             flat[f"{_C}.{name}"] = value
+        elif name in ALIASES:
+            _put(flat, f"{_C}.{'.'.join(ALIASES[name])}", value, origin)
         else:
             raise SchemaError(f"{_C}.{name}: unknown key in {origin}")
+    if flat.get(f"{_C}.kind") in SIMULATION_ONLY:
+        raise SchemaError(f"{_C}.kind: {flat[f'{_C}.kind']!r} is a simulation-only reference "
+                          f"(it sees the rig's truth), not a real-time compensator")
     tables = {name: cls(**validate_table(KINDS_TABLE_KEYS[name], flat))
               for name, cls in _TableClasses.items()}
     return _Section(**validate_table(COMMON_KEYS, flat), **tables)
 
 
+def _put(flat: dict, path: str, value, origin: str) -> None:
+    """One key into ``flat``; a key given twice (by its short and its full name) is refused."""
+    if path in flat:
+        raise SchemaError(f"{path}: given twice in {origin} (by its short and its full name)")
+    flat[path] = value
+
+
 def from_table(table: Mapping[str, Any], rate: float, origin: str = "compensator table"):
     """Params of the compensator described by a plain ``[compensator]`` mapping at ``rate`` (Hz)."""
-    if not (isinstance(rate, int | float) and not isinstance(rate, bool)
-            and 0 < rate < float("inf")):
+    if not (isinstance(rate, int | float | np.integer | np.floating)
+            and not isinstance(rate, bool | np.bool_) and 0 < float(rate) < float("inf")):
         raise SchemaError(f"rate: must be a positive number of Hz, got {rate!r}")
     section = section_from_mapping(table, origin)
     return build(section, float(rate))

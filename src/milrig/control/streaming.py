@@ -45,6 +45,16 @@ class Compensator:
         """A compensator from a plain ``[compensator]`` table at control rate ``rate`` (Hz)."""
         return cls(registry.from_table(table, rate), armed=armed)
 
+    def __getstate__(self) -> dict:
+        """For copy and pickle (a checkpoint): the params, the state and the last output; the
+        compiled entry point is made again on restore."""
+        return {"params": self.params, "armed": self.armed, "state": self.state,
+                "diagnostics": self.diagnostics}
+
+    def __setstate__(self, saved: dict) -> None:
+        self.__init__(saved["params"], saved["armed"])
+        self.state, self.diagnostics = saved["state"], saved["diagnostics"]
+
     def reset(self) -> None:
         self.state = self._module.initial_state(self.params)
         self.diagnostics = Output(0.0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
@@ -76,7 +86,11 @@ def _real(value, name: str) -> float:
                                                              | np.floating):
         raise TypeError(f"step: {name} must be one real number, got {type(value).__name__} "
                         f"{value!r:.40}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:   # an integer beyond a float's range
+        raise ValueError(f"step: {name} = an integer of {len(str(abs(int(value))))} digits, "
+                         f"beyond a float's range") from None
 
 
 def _samples(values, name: str) -> np.ndarray:
@@ -95,6 +109,18 @@ def _samples(values, name: str) -> np.ndarray:
         raise ValueError(f"replay: {name} must be a vector (one sample per control period), got "
                          f"shape {a.shape}")
     return np.ascontiguousarray(a, dtype=np.float64).ravel()
+
+
+def _same_layout(a, b) -> bool:
+    """Whether state ``a`` has the layout of ``b``: the same classes, tuple lengths and array
+    shapes and dtypes all the way down (a state of the same kind built for another rate or
+    horizon has other sizes)."""
+    if isinstance(b, tuple):
+        return (type(a) is type(b) and len(a) == len(b)
+                and all(_same_layout(x, y) for x, y in zip(a, b, strict=True)))
+    if isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and a.shape == b.shape and a.dtype == b.dtype
+    return isinstance(a, type(b)) or (isinstance(b, float) and isinstance(a, int | float))
 
 
 class ReplayTrace(NamedTuple):
@@ -151,9 +177,11 @@ def replay(params, e2, position, z=None, x=None, u=None, armed_from: int = 0, st
                          f"{armed_from!r}")
     armed_from = min(max(int(armed_from), 0), n)   # before this chunk: armed from its start
     initial = registry.initial_state(params)
-    if state is not None and type(state) is not type(initial):
+    if state is not None and not _same_layout(state, initial):
         raise TypeError(f"replay: state must be the state a replay of this compensator returned "
-                        f"({type(initial).__name__}), got {type(state).__name__}")
+                        f"({type(initial).__name__} of the same sizes), got "
+                        f"{type(state).__name__}" + (" of other sizes" if type(state) is
+                                                      type(initial) else ""))
     s = initial if state is None else state
     out = ReplayTrace(np.empty(n), np.empty(n, np.int8), np.empty(n, np.int8),
                       np.empty(n, np.int8), np.empty(n, np.int8), np.empty(n))

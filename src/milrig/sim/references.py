@@ -42,7 +42,7 @@ from ..control import compensation, interface, registry, scoring
 from ..control.interface import Observation, Output
 from ..schema import Key
 
-KINDS = ("oracle", "ideal")
+KINDS = registry.SIMULATION_ONLY   # declared there: a table milrig writes builds outside sim/
 KEYS: tuple[Key, ...] = (
     Key("compensator.oracle", "offset", float, 0.0, "s",
         "oracle (simulation only): trigger this long after the true reversal (negative: before)",
