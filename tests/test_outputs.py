@@ -176,3 +176,23 @@ def test_sigterm_during_a_run_leaves_the_previous_result(tmp_path):
     assert outputs.read_manifest(out) == before
     assert {q.name: q.read_bytes() for q in out.iterdir() if q.is_file()} == snapshot
     assert not list(out.glob(outputs.STAGE_PREFIX + "*"))
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o002, 0o077])
+def test_a_file_written_atomically_honours_the_umask(tmp_path, mask):
+    """Like a file opened for writing: 0666 less the umask (mkstemp alone gives 0600)."""
+    import os
+    import stat
+
+    from milrig.io import outputs
+
+    old = os.umask(mask)
+    try:
+        assert outputs.file_mode() == 0o666 & ~mask
+        p = outputs.write_atomic(tmp_path / "a.bin", b"x")
+        with open(tmp_path / "b.bin", "wb"):
+            pass
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(p.stat().st_mode) == stat.S_IMODE((tmp_path / "b.bin").stat().st_mode) \
+        == 0o666 & ~mask

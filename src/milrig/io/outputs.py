@@ -58,6 +58,23 @@ def ensure_dir(path: str | Path) -> Path:
     return p
 
 
+def file_mode() -> int:
+    """The mode a new file gets under the process's umask (0o666 less it), as ``open`` gives;
+    a temporary file from ``mkstemp`` is 0600 whatever the umask, so a file written through
+    one is given this mode before it is put in place. Read from /proc where there is one (no
+    change to the process), else by setting the umask and back."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write_atomic(path: str | Path, data: bytes | str) -> Path:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
     p = Path(path)
@@ -70,6 +87,7 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
     fd, tmp = None, None
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+        os.fchmod(fd, file_mode())
         with os.fdopen(fd, "wb") as fh:
             fd = None
             fh.write(raw)
