@@ -152,7 +152,28 @@ def test_closed_pipe_is_not_an_error():
     p.stdout.read(10)
     p.stdout.close()
     err = p.stderr.read().decode()
-    assert p.wait(timeout=300) in (0, 1) and "Traceback" not in err
+    assert p.wait(timeout=300) == 0 and err == ""
+
+
+def test_a_pipe_closed_before_the_output_is_not_an_error():
+    """``milrig run --json | true``: the reader is gone before anything is written."""
+    p = subprocess.Popen([*MILRIG, "run", "--json", "--set", "sim.duration=2"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=300) == 0 and err == ""
+
+
+def test_stdout_closed_from_the_start_is_not_a_traceback():
+    """``milrig run >&-``: nothing can be printed; the command runs and says nothing wrong."""
+    import shlex
+
+    cmd = shlex.join([*MILRIG, "run", "--set", "sim.duration=2"]) + " >&-"
+    p = subprocess.run(["sh", "-c", cmd], stderr=subprocess.PIPE, text=True, timeout=300)
+    assert p.returncode == 0 and p.stderr == ""
+    bad = shlex.join([*MILRIG, "run", "--set", "sim.duration=x"]) + " >&-"
+    p = subprocess.run(["sh", "-c", bad], stderr=subprocess.PIPE, text=True, timeout=300)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "sim.duration" in p.stderr
 
 
 def test_sigterm_during_a_run_leaves_the_previous_result(tmp_path):

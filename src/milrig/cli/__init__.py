@@ -51,6 +51,8 @@ def main() -> None:
         app()
     except SystemExit as exc:
         code = exc.code
+        if type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            code = 0   # click met a closed pipe on stdout (`milrig run --json | true`): not an error
     except OSError as exc:
         if exc.errno not in (errno.ENOSPC, errno.EPIPE, errno.EIO, errno.EDQUOT, errno.EFBIG):
             raise
@@ -58,7 +60,8 @@ def main() -> None:
     finally:
         _process.before_exit()
     try:
-        sys.stdout.flush()
+        if sys.stdout is not None:   # None: started with stdout closed (`>&-`), nothing to flush
+            sys.stdout.flush()
     except OSError as exc:
         _stdout_failed(exc)
     sys.exit(code)
