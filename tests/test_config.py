@@ -152,6 +152,23 @@ INCONSISTENT = [
     (["model.damper_velocity=[1.0, 0.0]", "model.damper_force=[0.0, 1.0]"],
      "model.damper_velocity"),
     (["sim.duration=10", "sim.warmup=20"], "sim.warmup"),
+    (["friction.harmonic_amplitude=[0.1]"], "friction.harmonic_wavelength"),
+    (["friction.harmonic_amplitude=[0.1]", "friction.harmonic_wavelength=[0.01]"],
+     "friction.harmonic_phase"),
+    (["friction.harmonic_amplitude=[0.1]", "friction.harmonic_wavelength=[0.0]",
+      "friction.harmonic_phase=[0.0]"], "friction.harmonic_wavelength"),
+    (["friction.harmonic_amplitude=[0.6, -0.5]", "friction.harmonic_wavelength=[0.01, 0.02]",
+      "friction.harmonic_phase=[0.0, 0.0]"], "friction.harmonic_amplitude"),
+    (["friction.table_position=[0.0, 0.01]", "friction.table_multiplier=[1.0]"],
+     "friction.table_multiplier"),
+    (["friction.table_position=[0.0]", "friction.table_multiplier=[1.0]"],
+     "friction.table_position"),
+    (["friction.table_position=[0.01, 0.0]", "friction.table_multiplier=[1.0, 1.0]"],
+     "friction.table_position"),
+    (["friction.table_position=[0.0, 0.01]", "friction.table_multiplier=[1.0, -0.1]"],
+     "friction.table_multiplier"),
+    (["friction.gms_elements=3", "friction.gms_weights=[1.0, 2.0]"], "friction.gms_weights"),
+    (["friction.gms_elements=2", "friction.gms_stiffness=[1.0, 0.0]"], "friction.gms_stiffness"),
 ]
 
 
@@ -256,6 +273,15 @@ def _valid_change(key: config.Key) -> dict:
             return {key.path: [-1.0, 0.0, 1.0], "model.damper_force": [-40.0, 0.0, 70.0]}
         if key.path == "model.damper_force":
             return {key.path: [-30.0, 30.0], "model.damper_velocity": [-1.0, 1.0]}
+        if key.path.startswith("friction.harmonic_"):   # the three lists go together
+            return {"friction.harmonic_amplitude": [0.1, 0.05],
+                    "friction.harmonic_wavelength": [0.02, 0.005],
+                    "friction.harmonic_phase": [0.0, 1.5]}
+        if key.path.startswith("friction.table_"):
+            return {"friction.table_position": [-0.05, 0.0, 0.05],
+                    "friction.table_multiplier": [1.2, 1.0, 0.9]}
+        if key.path in ("friction.gms_weights", "friction.gms_stiffness"):
+            return {key.path: [0.5, 0.25, 0.125], "friction.gms_elements": 3}
         return {key.path: [0.5, 0.25, 0.125]}
     if key.type is int:
         v = d + 1 if key.hi is None or d + 1 <= key.hi else d - 1

@@ -164,7 +164,9 @@ _CORE: tuple[Key, ...] = (
       source="estimate: lightly damped steel flexure"),
     # --- true friction ----------------------------------------------------------------------
     K("friction", "model", str, "lugre", "-", "true rig friction model",
-      choices=("coulomb", "coulomb-viscous", "stribeck", "lugre", "none"), source="choice"),
+      choices=("coulomb", "coulomb-viscous", "stribeck", "lugre", "none", "gms", "elastoplastic"),
+      source="choice (gms: Al-Bender, Lampaert & Swevers 2005, IEEE TAC 50(11); elastoplastic: "
+             "Dupont, Hayward, Armstrong & Altpeter 2002, IEEE TAC 47(5); plant/friction.py)"),
     K("friction", "coulomb", float, 11.25, "N",
       "Coulomb level F_c; 2 F_c = 22.5 N = 0.15 V of command (paper section 4)", 0.0, 1e4, source="paper"),
     K("friction", "static", float, 16.0, "N", "static level F_s of the Stribeck curve (estimate)",
@@ -180,6 +182,61 @@ _CORE: tuple[Key, ...] = (
              "spike starts (section 5.2)"),
     K("friction", "bristle_damping", float, 100.0, "N s/m",
       "LuGre bristle damping sigma_1 (estimate)", 0.0, 1e8, source="estimate"),
+    K("friction", "breakaway", float, 0.7, "-",
+      "elasto-plastic model: break-away deflection z_ba as a fraction beta of F_c / sigma_0 "
+      "(below it the bristle is purely elastic)", 0.0, 0.99, lo_open=True,
+      source="estimate (Dupont et al. 2002 require 0 < z_ba < z_max)"),
+    K("friction", "gms_elements", int, 10, "-",
+      "GMS model: number of Maxwell-slip elements N (the lengths of friction.gms_weights and "
+      "friction.gms_stiffness when they are given)", 1, 100,
+      source="choice (Al-Bender et al. 2005 fit a few to tens of elements)"),
+    K("friction", "gms_weights", list, (), "-",
+      "GMS model: element weights alpha_i, normalised to sum 1 (alpha_i g(v) is element i's "
+      "slip force); empty: alpha_i proportional to i", hi=100,
+      source="rule: with equal stiffnesses the elements break away at evenly spaced "
+             "displacements up to about 2 F_s / sigma_0"),
+    K("friction", "gms_stiffness", list, (), "-",
+      "GMS model: element stiffnesses as fractions of friction.stiffness (normalised to sum 1: "
+      "sigma_0 is the virgin curve's slope at rest); empty: equal", hi=100,
+      source="rule: equal stiffnesses"),
+    K("friction", "gms_attraction", float, 1.0e4, "N/s",
+      "GMS model: attraction parameter C, the rate at which a slipping element's force is drawn "
+      "to alpha_i g(v)", 0.0, 1e12, lo_open=True,
+      source="estimate: a slipping element settles within g / C, about 1-2 ms"),
+    K("friction", "harmonic_amplitude", list, (), "-",
+      "levels F_c, F_s times 1 + sum a_j sin(2 pi x / lambda_j + phi_j) along the stroke x: the "
+      "relative amplitudes a_j (sum of abs(a_j) below 1); empty: none", hi=32, source="choice"),
+    K("friction", "harmonic_wavelength", list, (), "m",
+      "the harmonics' wavelengths lambda_j (positive, one per friction.harmonic_amplitude)",
+      hi=32, source="choice"),
+    K("friction", "harmonic_phase", list, (), "rad",
+      "the harmonics' phases phi_j (one per friction.harmonic_amplitude)", hi=32,
+      source="choice"),
+    K("friction", "table_position", list, (), "m",
+      "levels F_c, F_s times a table along the stroke: its positions (strictly increasing, at "
+      "least two), the multiplier interpolated linearly between them and held beyond the ends; "
+      "empty: none", hi=1000, source="choice"),
+    K("friction", "table_multiplier", list, (), "-",
+      "the table's multipliers (>= 0, one per friction.table_position)", hi=1000,
+      source="choice"),
+    K("friction", "asymmetry", float, 1.0, "-",
+      "levels F_c, F_s for negative velocity as a fraction of those for positive velocity "
+      "(1: symmetric)", 0.0, 10.0, lo_open=True, source="choice"),
+    K("friction", "thermal_coefficient", float, 0.0, "1/K",
+      "slow drift: levels times 1 + kappa theta, theta the contact's temperature rise, "
+      "tau dtheta/dt = -theta + R abs(F_f v); kappa per kelvin (negative: friction falls as "
+      "the contact warms); 0: off", -1.0, 1.0,
+      source="choice (estimate of a size: grease-lubricated contacts lose of the order of "
+             "1 %/K)"),
+    K("friction", "thermal_time_constant", float, 60.0, "s",
+      "slow drift: the thermal time constant tau", 0.0, 1e6, lo_open=True, source="estimate"),
+    K("friction", "thermal_resistance", float, 2.0, "K/W",
+      "slow drift: the thermal resistance R, the steady temperature rise per watt dissipated",
+      0.0, 1e4, source="estimate"),
+    K("friction", "drift_rate", float, 0.0, "1/s",
+      "slow drift: levels times 1 + rho t over the run's time t (a prescribed ramp; with the "
+      "thermal drift, 1 + kappa theta + rho t, never below 0); 0: off", -1.0, 1.0,
+      source="choice"),
     # --- hydraulic actuator -----------------------------------------------------------------
     K("actuator", "ideal", bool, False, "-", "ideal actuator: stroke follows its demand exactly",
       source="choice"),
@@ -335,6 +392,7 @@ def _check_consistency(c) -> None:
         raise ConfigError("loadcell.enabled: a compliant load cell needs motor.moving_mass > 0")
     if c.friction.static < c.friction.coulomb:
         raise ConfigError("friction.static: must be >= friction.coulomb")
+    _check_friction(c.friction)
     dv, df = c.model.damper_velocity, c.model.damper_force
     if len(dv) != len(df):
         raise ConfigError("model.damper_force: must have as many entries as model.damper_velocity")
@@ -352,6 +410,37 @@ def _check_consistency(c) -> None:
         raise ConfigError(f"sim.duration: {c.sim.duration:g} s is fewer than 2 samples at "
                           f"sim.rate = {c.sim.rate:g} Hz")
     _compensators.check(c.compensator, c.sim.rate)
+
+
+def _check_friction(f) -> None:
+    """The friction tables: lists of matching lengths and sensible entries."""
+    n = len(f.harmonic_amplitude)
+    for name in ("harmonic_wavelength", "harmonic_phase"):
+        if len(getattr(f, name)) != n:
+            raise ConfigError(f"friction.{name}: must have as many entries as "
+                              f"friction.harmonic_amplitude ({n})")
+    if any(w <= 0.0 for w in f.harmonic_wavelength):
+        raise ConfigError("friction.harmonic_wavelength: every wavelength must be > 0 m")
+    if sum(abs(a) for a in f.harmonic_amplitude) >= 1.0:
+        raise ConfigError("friction.harmonic_amplitude: the sum of abs(a_j) must be below 1 "
+                          "(the levels would reach zero)")
+    tx, tm = f.table_position, f.table_multiplier
+    if len(tx) != len(tm):
+        raise ConfigError("friction.table_multiplier: must have as many entries as "
+                          "friction.table_position")
+    if len(tx) == 1:
+        raise ConfigError("friction.table_position: a table needs at least two points")
+    if any(b <= a for a, b in zip(tx, tx[1:], strict=False)):
+        raise ConfigError("friction.table_position: must be strictly increasing")
+    if any(m < 0.0 for m in tm):
+        raise ConfigError("friction.table_multiplier: multipliers must be >= 0")
+    for name in ("gms_weights", "gms_stiffness"):
+        values = getattr(f, name)
+        if values and len(values) != f.gms_elements:
+            raise ConfigError(f"friction.{name}: must have friction.gms_elements "
+                              f"({f.gms_elements}) entries, got {len(values)}")
+        if any(v <= 0.0 for v in values):
+            raise ConfigError(f"friction.{name}: every entry must be > 0")
 
 
 def _check_model_stable(c) -> None:

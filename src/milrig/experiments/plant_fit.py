@@ -80,7 +80,7 @@ def _run(pm, pf, pr, ps, pc, cp, cs, s_mot, s_fric, s_ctrl, z, y, v, noise, subs
         for m in range(substeps):
             vel = v0 + (v1 - v0) * (m + 1) / substeps
             pos = y0 + (y1 - y0) * (m + 0.5) / substeps
-            s_fric, f_f = friction.step(pf, s_fric, vel, h)
+            s_fric, f_f = friction.step_at(pf, s_fric, vel, h, pos)
             s_mot, f_m = motor.step(pm, s_mot, u_app, vel)
             f_load = f_m + ripple.force(pr, pos, f_m) - f_f - rod_mass * acc
     return cs
@@ -103,7 +103,7 @@ def replay_plant(cfg, ident: idf.Identification, table: dict | None = None,
     comp = registry.from_table(table or {"kind": "none"}, rate, origin="plant fit")
     e2, uc = np.empty(n), np.empty(n)
     _run(p.motor, p.fric, p.ripple, p.sens, p.ctrl, comp, registry.initial_state(comp),
-         motor.initial_state(), friction.initial_state(), force_controller.initial_state(),
+         motor.initial_state(), friction.initial_state(p.fric), force_controller.initial_state(),
          np.ascontiguousarray(z), np.ascontiguousarray(m.p), np.ascontiguousarray(m.v), noise,
          int(p.substeps), float(p.h), float(p.rod_mass), int(p.ctrl_delay),
          int(round(ident.warmup * rate)), e2, uc)

@@ -35,6 +35,17 @@ over a substep h with v frozen: with alpha = sigma_0 |v| / g(v) and z_ss = v / a
 (with g = 0, i.e. no Coulomb or static level, there is no bristle force: F_f = sigma_2 v), which
 is unconditionally stable and cannot chatter: z moves monotonically toward z_ss and never
 overshoots it. dz/dt in the damping term is the substep average (z[n+1] - z[n]) / h.
+
+More models and levels that vary. The generalized Maxwell-slip model
+(:mod:`.friction_gms`, Al-Bender, Lampaert & Swevers 2005) and the elasto-plastic model
+(:mod:`.friction_elastoplastic`, Dupont, Hayward, Armstrong & Altpeter 2002), and levels
+F_c, F_s that vary along the stroke, with the direction of motion and slowly in time
+(:mod:`.friction_levels`), run in the general kernel of :mod:`.friction_general`, whose params
+(``GeneralParams``) and state (``GeneralState``) carry what they need. :func:`step_at` takes
+the rod position x as well (the levels may depend on it) and runs the kernel that the type of
+the params selects: :class:`FrictionParams` the classic kernel :func:`classic_step` (x
+unused), ``GeneralParams`` the general one; numba compiles one specialisation of the caller per
+params type. :func:`step` is :func:`step_at` at x = 0.
 """
 
 from __future__ import annotations
@@ -42,7 +53,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .._jit import kernel
+from .._jit import kernel, when_numba_loads
+from . import friction_general as general
 
 COULOMB = 0
 COULOMB_VISCOUS = 1
@@ -50,8 +62,14 @@ STRIBECK = 2
 LUGRE = 3
 NONE = 4
 
+GMS = general.GMS
+ELASTOPLASTIC = general.ELASTOPLASTIC
+
+# the classic models (this module's kernel); the general kernel runs these and GENERAL_CODES
 MODEL_CODES = {"coulomb": COULOMB, "coulomb-viscous": COULOMB_VISCOUS, "stribeck": STRIBECK,
                "lugre": LUGRE, "none": NONE}
+GENERAL_CODES = {"gms": GMS, "elastoplastic": ELASTOPLASTIC}
+ALL_CODES = {**MODEL_CODES, **GENERAL_CODES}
 
 
 class FrictionParams(NamedTuple):
@@ -68,7 +86,11 @@ class FrictionState(NamedTuple):
     z: float
 
 
-def initial_state() -> FrictionState:
+def initial_state(p=None):
+    """The friction at rest: a :class:`FrictionState` for the classic params (or none given),
+    a ``GeneralState`` for the general ones."""
+    if isinstance(p, general.GeneralParams):
+        return general.initial_state(p)
     return FrictionState(0.0)
 
 
@@ -89,8 +111,8 @@ def _sgn(v):
 
 
 @kernel
-def step(p, s, v, h):
-    """Advance the friction state over a substep of length ``h`` at rod velocity ``v``.
+def classic_step(p, s, v, h):
+    """Advance the classic friction state over a substep of length ``h`` at rod velocity ``v``.
 
     Returns ``(new_state, F_f)`` with F_f the force resisting motion (N).
     """
@@ -115,3 +137,49 @@ def step(p, s, v, h):
     zdot = (z_new - s.z) / h
     force = p.sigma0 * z_new + p.sigma1 * zdot + p.viscous * v
     return FrictionState(z_new), force
+
+
+def step_at(p, s, v, h, x):
+    """Advance the friction over a substep of length ``h`` at rod velocity ``v`` and rod
+    position ``x`` (m): ``(new_state, F_f)``, the kernel chosen by the type of ``p``."""
+    if isinstance(p, general.GeneralParams):
+        return general.step(p, s, v, h, x)
+    return classic_step(p, s, v, h)
+
+
+def step(p, s, v, h):
+    """:func:`step_at` at position 0 (the classic models do not use the position)."""
+    return step_at(p, s, v, h, 0.0)
+
+
+@when_numba_loads
+def _register_step_overloads():
+    from numba.core import types as _nbtypes
+    from numba.extending import overload as _overload
+
+    def _is(p, cls):
+        return isinstance(p, _nbtypes.BaseNamedTuple) and p.instance_class is cls
+
+    @_overload(step_at)
+    def _step_at_overload(p, s, v, h, x):
+        if _is(p, FrictionParams):
+            def impl(p, s, v, h, x):
+                return classic_step(p, s, v, h)
+            return impl
+        if _is(p, general.GeneralParams):
+            def impl(p, s, v, h, x):
+                return general.step(p, s, v, h, x)
+            return impl
+        return None
+
+    @_overload(step)
+    def _step_overload(p, s, v, h):
+        if _is(p, FrictionParams):
+            def impl(p, s, v, h):
+                return classic_step(p, s, v, h)
+            return impl
+        if _is(p, general.GeneralParams):
+            def impl(p, s, v, h):
+                return general.step(p, s, v, h, 0.0)
+            return impl
+        return None

@@ -3,7 +3,8 @@
 Everything derived lives here: the amplifier's force per volt (nominal, as the controller
 assumes it, and true, with the drive's gain error), the discretised actuator, load cell and
 current loop (matrix exponentials), the RL decay, the ripple's spatial frequency, filter
-coefficients, the prediction weights, delays in whole samples.
+coefficients, the prediction weights, delays in whole samples, the friction's element
+stiffnesses and weights and the flags of the levels' modifiers.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import numpy as np
 
 from ..control import estimation, force_controller, registry
 from ..models import structure, suspension
-from ..plant import actuator, faults, friction, loadcell, motor, ripple, sensors
+from ..plant import actuator, faults, friction, friction_gms, loadcell, motor, ripple, sensors
+from ..plant import friction_levels as friction_levels_mod
 from . import references, rig
 from .memory import n_samples, rest_samples  # noqa: F401  (this module's API)
 
@@ -141,6 +143,35 @@ def ripple_params(cfg) -> ripple.RippleParams:
     return ripple.params(r.enabled, r.pitch, r.offset, r.detent, r.thrust)
 
 
+def friction_levels(cfg) -> friction_levels_mod.LevelParams:
+    """The levels' modifiers of ``[friction]`` (flags set where one acts)."""
+    fr = cfg.friction
+    return friction_levels_mod.level_params(
+        fr.harmonic_amplitude, fr.harmonic_wavelength, fr.harmonic_phase, fr.table_position,
+        fr.table_multiplier, fr.asymmetry, fr.thermal_time_constant, fr.thermal_resistance,
+        fr.thermal_coefficient, fr.drift_rate)
+
+
+def friction_params(cfg, general: bool | None = None):
+    """The true friction's params: the classic kernel's :class:`~milrig.plant.friction.
+    FrictionParams` when the model is a classic one and no level varies, else the general
+    kernel's (``general=True`` forces them, e.g. to compare the two kernels)."""
+    fr = cfg.friction
+    lev = friction_levels(cfg)
+    if general is None:
+        general = fr.model in friction.GENERAL_CODES or friction_levels_mod.is_active(lev)
+    if not general:
+        return friction.FrictionParams(
+            friction.MODEL_CODES[fr.model], fr.coulomb, fr.static, fr.stribeck_velocity,
+            fr.viscous, fr.stiffness, fr.bristle_damping)
+    n = fr.gms_elements if fr.model == "gms" else 0
+    return friction.general.GeneralParams(
+        friction.ALL_CODES[fr.model], fr.coulomb, fr.static, fr.stribeck_velocity, fr.viscous,
+        fr.stiffness, fr.bristle_damping, fr.breakaway,
+        friction_gms.params(fr.stiffness, fr.bristle_damping, n, fr.gms_weights if n else (),
+                            fr.gms_stiffness if n else (), fr.gms_attraction), lev)
+
+
 def suspension_params(cfg) -> suspension.SuspensionParams:
     m = cfg.model
     use_table = len(m.damper_velocity) > 0
@@ -166,7 +197,7 @@ def compensator_params(cfg):
 def rig_params(cfg) -> rig.RigParams:
     T = period(cfg)
     h = T / cfg.sim.substeps
-    mo, fr, ac, se, co = cfg.motor, cfg.friction, cfg.actuator, cfg.sensors, cfg.controller
+    mo, ac, se, co = cfg.motor, cfg.actuator, cfg.sensors, cfg.controller
     wn = 2.0 * math.pi * ac.bandwidth
     drive = motor.MotorParams(
         int(mo.ideal), mo.amplifier_gain * (1.0 + mo.gain_error), mo.force_constant,
@@ -190,9 +221,7 @@ def rig_params(cfg) -> rig.RigParams:
         motor=drive,
         motor_faulty=drive._replace(i_limit=mo.current_limit * cfg.faults.saturation),
         faults=faults.FaultParams(cfg.faults.dropout_force),
-        fric=friction.FrictionParams(
-            friction.MODEL_CODES[fr.model], fr.coulomb, fr.static, fr.stribeck_velocity,
-            fr.viscous, fr.stiffness, fr.bristle_damping),
+        fric=friction_params(cfg),
         act=actuator.ActuatorParams(int(ac.ideal), *discretize(wn, ac.damping, h), T),
         ripple=ripple_params(cfg),
         lc=loadcell_params(cfg, h),
@@ -211,7 +240,7 @@ def initial_state(p: rig.RigParams, x_s0: float = 0.0, v_s0: float = 0.0,
     """Rig at rest except for the sprung mass (x_s0, v_s0) and the stroke (r0, v_r0)."""
     s0 = structure.StructureState(x_s0, v_s0)
     return rig.RigState(
-        struct=s0, emu=s0, motor=motor.initial_state(), fric=friction.initial_state(),
+        struct=s0, emu=s0, motor=motor.initial_state(), fric=friction.initial_state(p.fric),
         act=actuator.ActuatorState(r0, v_r0), lc=loadcell.initial_state(),
         est=estimation.initial_state(p.est),
         ctrl=force_controller.initial_state(), comp=registry.initial_state(p.comp),

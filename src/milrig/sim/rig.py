@@ -20,8 +20,9 @@ Per control sample k (t_k = k T), in this order:
 5. transfer:            u[k] reaches the amplifier after ``ctrl_delay`` samples, r[k] the
                         actuator after ``act_delay`` samples; both held over the sample (ZOH)
 6. plant:               ``substeps`` substeps of h = T / substeps: actuator (exact), friction
-                        (exact LuGre) at the rod velocity, motor current loop, force ripple
-                        at the stroke position, load cell and rod (exact oscillator, or rigid):
+                        (exact LuGre) at the rod velocity and mid-substep position, motor
+                        current loop, force ripple at that position, load cell and rod
+                        (exact oscillator, or rigid):
                         F_load = F_m + F_ripple - F_f - m_rod a   (rigid load cell)
 
 State lives entirely in :class:`RigState`, an immutable value (the transfer delay lines are
@@ -170,9 +171,10 @@ def plant_substeps(pa, pf, pm, pr, pl, substeps, h, rod_mass, s_act, s_fric, s_m
         y0 = s_act.y
         s_act, acc = actuator.step(pa, s_act, r_app, r_prev, (n + 1) / substeps, h)
         vel = (s_act.y - y0) * inv_h + s_lc.qd   # rod velocity: actuator + load-cell deflection rate
-        s_fric, f_f = friction.step(pf, s_fric, vel, h)
+        pos = 0.5 * (y0 + s_act.y) + s_lc.q    # rod position at mid-substep
+        s_fric, f_f = friction.step_at(pf, s_fric, vel, h, pos)
         s_mot, f_m = motor.step(pm, s_mot, u_app, vel)
-        f_rod = f_m + ripple.force(pr, 0.5 * (y0 + s_act.y) + s_lc.q, f_m) - f_f
+        f_rod = f_m + ripple.force(pr, pos, f_m) - f_f
         s_lc, f_load = loadcell.step(pl, s_lc, f_rod, rod_mass, acc)
     return s_act, s_fric, s_mot, s_lc, f_load, f_f
 
