@@ -45,7 +45,13 @@ Integration over a substep h, v (and so g(v)) frozen, exact for each element:
     v = 0:     every element sticks, F_i held
 
 which is unconditionally stable (no element overshoots its equilibrium) and needs no event
-location. dz_i/dt in the damping term is the substep average (F_i[n+1] - F_i[n]) / (k_i h).
+location. One bound is added to the published equations: a slipping element's force never
+grows faster than a sticking one's, (F_i[n+1] - F_i[n]) sgn(v) <= k_i |v| h. Its force grows
+while it slips only when the level g(v) rises (the rod slowing down in the Stribeck region);
+faster than k_i |v| its block would slide against the motion, and the element would hand
+energy back to the rod. With the bound the elements are passive: the work done on them is
+never less than the energy sum_i F_i^2 / (2 k_i) their springs hold (tested).
+dz_i/dt in the damping term is the substep average (F_i[n+1] - F_i[n]) / (k_i h).
 With g(v) <= 0 (no Coulomb or static level) there is no element force: F_i = 0.
 
 Symbols -> names
@@ -123,7 +129,11 @@ def step(gp, f, slip, g, v, h):
         cap = gp.alpha[i] * g
         if slip[i] == sv:
             eq = sv * cap
-            f_new[i] = eq + (f[i] - eq) * decay
+            fi = eq + (f[i] - eq) * decay
+            rise = gp.k[i] * v * h   # the force a sticking element would gain
+            if sv * (fi - f[i]) > sv * rise:
+                fi = f[i] + rise
+            f_new[i] = fi
             s_new[i] = sv
         else:
             fi = f[i] + gp.k[i] * v * h
