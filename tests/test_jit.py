@@ -23,6 +23,18 @@ from milrig.sim.run import simulate
 SIM_OVERRIDES = ["sim.duration=1.5", "sim.warmup=0.5", "compensator.kind=complete",
                  "compensator.steps=2"]
 REPLAY_CASES = [(kind, steps) for kind in registry.KINDS for steps in (1, 2)]
+# the general friction kernel (plant/friction_general.py): its models and modifiers, in short
+# runs with reversals
+FRICTION_BASE = ["sim.duration=0.6", "sim.warmup=0.1", "scenario.kind=sine",
+                 "scenario.frequency=5"]
+FRICTION_CASES = {
+    "gms": ["friction.model=gms", "friction.gms_elements=4"],
+    "elastoplastic-drift": ["friction.model=elastoplastic", "friction.asymmetry=1.2",
+                            "friction.thermal_coefficient=-0.01", "friction.drift_rate=0.01"],
+    "lugre-position": ["friction.harmonic_amplitude=[0.1]", "friction.harmonic_wavelength=[0.005]",
+                       "friction.harmonic_phase=[0.3]", "friction.table_position=[-0.01, 0.01]",
+                       "friction.table_multiplier=[0.9, 1.1]"],
+}
 N_REPLAY = 4000
 
 CHILD = textwrap.dedent("""
@@ -42,6 +54,21 @@ CHILD = textwrap.dedent("""
         for name, arr in replay_case(kind, steps, inp).items():
             out[case + ":" + name] = arr
     np.savez(out_dir + "/replay.npz", **out)
+""")
+
+
+FRICTION_CHILD = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from milrig import _jit, config
+    from milrig.sim.run import simulate
+
+    out = {"jit": np.array(_jit.JIT_ENABLED)}
+    for case in sys.argv[2].split("|"):
+        name, sets = case.split("=", 1)
+        res = simulate(config.load(overrides=sets.split(";")))
+        out.update({name + ":" + col: arr for col, arr in res.columns().items()})
+    np.savez(sys.argv[1] + "/friction.npz", **out)
 """)
 
 
@@ -130,3 +157,32 @@ def test_replay_jit_equals_nojit(nojit, kind, steps):
     assert np.count_nonzero(got["fault"]) == 5
     if kind != "none":
         assert np.count_nonzero(got["u_c"]) > 3
+
+
+@pytest.fixture(scope="module")
+def friction_nojit(tmp_path_factory):
+    if not _jit.JIT_ENABLED:
+        pytest.skip("this process is not compiled (MILRIG_JIT=0): nothing to compare against")
+    out = tmp_path_factory.mktemp("friction_nojit")
+    env = dict(os.environ, MILRIG_JIT="0")
+    cases = "|".join(f"{name}={';'.join(FRICTION_BASE + sets)}"
+                     for name, sets in FRICTION_CASES.items())
+    proc = subprocess.run([sys.executable, "-P", "-c", FRICTION_CHILD, str(out), cases],
+                          env=env, cwd=out, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    got = dict(np.load(out / "friction.npz"))
+    assert not bool(got.pop("jit"))
+    return got
+
+
+@pytest.mark.parametrize("case", sorted(FRICTION_CASES))
+def test_friction_models_jit_equal_nojit(friction_nojit, case):
+    from milrig.plant import friction_general
+    from milrig.sim import build
+
+    cfg = config.load(overrides=FRICTION_BASE + FRICTION_CASES[case])
+    assert isinstance(build.rig_params(cfg).fric, friction_general.GeneralParams)
+    cols = simulate(cfg).columns()
+    for name, arr in cols.items():
+        assert_same(f"{case}:{name}", arr, friction_nojit[f"{case}:{name}"])
+    assert np.ptp(cols["friction"]) > 10.0   # the friction reversed
