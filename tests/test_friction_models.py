@@ -461,3 +461,43 @@ def test_friction_force_is_bounded_by_the_levels(model, prof, amp, table, asym):
     m_max = (1.0 + 2.0 * amp) * max(1.0, table) * max(1.0, asym)
     viscous = 0.0 * v if model in ("coulomb", "none") else p.viscous * v
     assert np.all(np.abs(f - viscous) <= m_max * p.fs * (1.0 + 1e-12))
+
+
+# --------------------------------------------------------------------------------------------
+# in the rig
+# --------------------------------------------------------------------------------------------
+
+RIG_CASES = {
+    "gms": dict(model="gms", gms_elements=5, asymmetry=0.8),
+    "elastoplastic": dict(model="elastoplastic", thermal_coefficient=-0.01, drift_rate=-0.01,
+                          harmonic_amplitude=[0.1], harmonic_wavelength=[0.004],
+                          harmonic_phase=[0.0]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(RIG_CASES))
+def test_general_friction_in_chunks_equals_the_whole_run_and_leaves_the_state_given(short_cfg,
+                                                                                    case):
+    """The general friction state (arrays of GMS elements, thermal state, time) is carried
+    across chunks, and a chunk never changes the state it was given."""
+    from milrig.sim import inputs
+    from milrig.sim.run import run_chunks, simulate, slice_inputs
+
+    cfg = config.replace(short_cfg, sim__duration=3.0,
+                         **{f"friction__{k}": v for k, v in RIG_CASES[case].items()})
+    whole = simulate(cfg)
+    parts = simulate(cfg, chunk=777)
+    for name in whole.trace._fields:
+        assert np.array_equal(getattr(whole.trace, name), getattr(parts.trace, name)), name
+    p = build.rig_params(cfg)
+    inp, ic = inputs.make(cfg)
+    s0 = build.initial_state(p, ic.x_s, ic.v_s, ic.r, ic.v_r)
+    s_a, _ = run_chunks(p, s0, slice_inputs(inp, 0, 1500))
+    f_a, slip_a = s_a.fric.f.copy(), s_a.fric.slip.copy()
+    s_b, _ = run_chunks(p, s_a, slice_inputs(inp, 1500, 3000), k0=1500)
+    assert np.array_equal(s_a.fric.f, f_a) and np.array_equal(s_a.fric.slip, slip_a)
+    assert s_b.fric.t > s_a.fric.t or case == "gms"
+    if case == "gms":
+        assert s_b.fric.f.size == 5 and np.any(s_b.fric.f != f_a)
+    else:
+        assert s_b.fric.theta > s_a.fric.theta > 0.0
