@@ -1,7 +1,8 @@
 """Elasto-plastic single-state friction (Dupont, Hayward, Armstrong & Altpeter).
 
 Source: P. Dupont, V. Hayward, B. Armstrong and F. Altpeter, "Single state elastoplastic
-friction models", IEEE Trans. Automatic Control 47(5), 787-792, 2002 (their eqs. (9)-(12)).
+friction models", IEEE Trans. Automatic Control 47(5), 787-792, 2002 (the model with
+their smooth alpha_m between the break-away and the steady-state deflection).
 
 The bristle deflection z of LuGre, with LuGre's plastic term switched off below a break-away
 deflection, so that motion that does not break the contact away is purely elastic:

@@ -2,8 +2,8 @@
 
 Source: F. Al-Bender, V. Lampaert and J. Swevers, "The generalized Maxwell-slip model: a novel
 model for friction simulation and compensation", IEEE Trans. Automatic Control 50(11),
-1883-1887, 2005 (the element equations of their section II; the structure is the
-Maxwell-slip model of Lampaert, Al-Bender and Swevers 2003).
+1883-1887, 2005 (their element equations; the structure is the Maxwell-slip model of
+Lampaert, Al-Bender and Swevers 2003).
 
 Element i (i = 1..N) is a massless block on a spring of stiffness k_i, pulled by the rod. Its
 force F_i = k_i z_i (z_i its spring's deflection) obeys
