@@ -3,9 +3,11 @@ files, the effective configuration, and the paper preset."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
+import tempfile
 import tomllib
 from pathlib import Path
 
@@ -14,6 +16,7 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
+from milrig.schema import Matrix
 from milrig.sim.run import simulate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -81,6 +84,11 @@ def _bad_values(key: config.Key) -> list[str]:
                  "[[1.0]]", "{a = 1}"]
         if key.hi is not None:  # too many entries
             vals.append("[" + ", ".join(["1.0"] * (int(key.hi) + 1)) + "]")
+    elif key.type is Matrix:
+        vals += ["abc", "1.0", "true", "[1.0, 2.0]", "[[1.0], [1.0, 2.0]]", "[[nan]]",
+                 "[[1.0, inf]]", '[["a"]]', "[[true]]", "[[]]", "{a = 1}"]
+        if key.hi is not None:  # too many rows
+            vals.append("[" + ", ".join(["[1.0]"] * (int(key.hi) + 1)) + "]")
     else:  # pragma: no cover - a new key type needs bad values here
         raise AssertionError(f"{key.path}: no bad values for type {key.type}")
     return vals
@@ -244,9 +252,34 @@ def _effective(*args: str) -> dict:
     return _flat(tomllib.loads(res.output))
 
 
+_MODAL = {"structure.kind": "modal", "structure.frequencies": [12.0, 40.0],
+          "structure.damping_ratios": [0.02, 0.05], "structure.shapes": [0.2, 0.1]}
+_STATE_SPACE = {"structure.kind": "state-space", "structure.a": [[0.0, 1.0], [-400.0, -2.0]],
+                "structure.b": [[0.0], [0.1]], "structure.c": [[1.0, 0.0], [0.0, 1.0]]}
+STRUCTURE_CHANGES = {   # a structure key belongs to its kind: the kind and its partners with it
+    **{k: _MODAL for k in _MODAL if k != "structure.kind"},
+    **{k: _STATE_SPACE for k in _STATE_SPACE if k != "structure.kind"},
+    "structure.d": {**_STATE_SPACE, "structure.d": [[0.0], [0.0]]},
+}
+
+
+@functools.cache
+def _structure_file() -> str:
+    """A state-space structure file (the 2-state rigid mass of 25 kg), written once."""
+    import numpy as np
+
+    path = Path(tempfile.mkdtemp(prefix="milrig-test-")) / "structure.npz"
+    np.savez(path, A=[[0.0, 1.0], [0.0, 0.0]], B=[[0.0], [0.04]], C=[[1.0, 0.0], [0.0, 1.0]])
+    return str(path)
+
+
 def _valid_change(key: config.Key) -> dict:
     """A valid, non-default value for ``key`` (plus any partner key it needs)."""
     d = key.default
+    if key.path in STRUCTURE_CHANGES:
+        return STRUCTURE_CHANGES[key.path]
+    if key.path == "structure.file":
+        return {"structure.kind": "state-space", "structure.file": _structure_file()}
     if key.type is bool:
         return {key.path: not d}
     if key.type is str or key.choices:

@@ -6,7 +6,8 @@ defaults, validation, ``--set`` overrides and ``docs/config.md``. The rig's keys
 here; the ``[compensator]`` table and each compensator's own sub-table (``[compensator.paper]``,
 ...) are declared by the compensators in :mod:`milrig.control.registry`, and the
 simulation-only references' tables (``[compensator.oracle]``, ``[compensator.ideal]``) by
-:mod:`milrig.sim.references`. Derived quantities (amplifier force per volt, filter
+:mod:`milrig.sim.references`, and the ``[structure]`` table by
+:mod:`milrig.models.structure`. Derived quantities (amplifier force per volt, filter
 coefficients, discretised matrices, durations in samples) are computed when parameters are
 built, never stored here.
 
@@ -30,7 +31,8 @@ from typing import Any
 
 from . import _inputs
 from .control import registry as _compensators
-from .schema import Key, SchemaError, attr, coerce, format_value, parse_value, table_class
+from .models import structure as _structure
+from .schema import Key, Matrix, SchemaError, attr, coerce, format_value, parse_value, table_class
 from .sim import references as _references
 
 ConfigError = SchemaError  # a user's configuration mistake; the message names the key
@@ -249,8 +251,11 @@ _CORE: tuple[Key, ...] = (
 )
 
 _KIND = next(k for k in _compensators.COMMON_KEYS if k.name == "kind")
+_AFTER_MODEL = next(i for i, k in enumerate(_CORE) if k.section == "motor")
 SCHEMA: tuple[Key, ...] = (
-    *_CORE,
+    *_CORE[:_AFTER_MODEL],
+    *_structure.KEYS,   # [structure], declared by milrig.models.structure, after [model]
+    *_CORE[_AFTER_MODEL:],
     *(dataclasses.replace(k, choices=(*_KIND.choices, *_references.KINDS),
                           doc=k.doc + "; simulation-only references: " + ", ".join(_references.KINDS))
       if k is _KIND else k for k in _compensators.COMMON_KEYS),
@@ -342,6 +347,7 @@ def _check_consistency(c) -> None:
         raise ConfigError("model.damper_velocity: a table needs at least two points")
     if any(b <= a for a, b in zip(dv, dv[1:], strict=False)):
         raise ConfigError("model.damper_velocity: must be strictly increasing")
+    _structure.check(c.structure, c.model, c.sim.rate, c.model.gravity)
     if c.scenario.kind == "road":
         _check_model_stable(c)
     if c.faults.repeat > 0.0 and c.faults.duration >= c.faults.repeat:
@@ -355,27 +361,34 @@ def _check_consistency(c) -> None:
 
 
 def _check_model_stable(c) -> None:
-    """The emulated sprung mass on its spring and damper, stepped once per control sample with
-    the force held (models/structure.py), must not blow up: its update matrix may grow a
-    disturbance by at most 2x per second (an undamped spring grows a little: 1.0035x at the
-    default 25 kg, 350 N/m, 1 kHz). A mass too light, a spring too stiff or a damper too hard
-    for sim.rate gave a non-finite RMS(e1)."""
+    """The emulated structure on its spring and damper, stepped once per control sample with
+    the force held (models/structure.py), must not blow up: the coupled loop's discrete matrix
+    (:func:`milrig.models.structure.closed_loop`) may grow a disturbance by at most 2x per
+    second, i.e. its spectral radius rho may exceed 1 by at most ln 2 / sim.rate (an undamped
+    spring on the rigid mass grows a little: 1.0035x per second at the default 25 kg, 350 N/m,
+    1 kHz; strict rho < 1 would refuse it). A mass too light, a spring too stiff or a damper
+    too hard for sim.rate gave a non-finite RMS(e1). A tabulated damper counts with its
+    steepest slope."""
     import math
 
-    T, m, k = 1.0 / c.sim.rate, c.model.mass, c.model.stiffness
+    import numpy as np
+
+    k = c.model.stiffness
     dv, df = c.model.damper_velocity, c.model.damper_force
     damping = max((abs((f1 - f0) / (v1 - v0)) for v0, v1, f0, f1
                    in zip(dv, dv[1:], df, df[1:], strict=False)), default=0.0) if dv \
         else c.model.damping
-    a, b = 1.0 - k * T * T / (2 * m), T - damping * T * T / (2 * m)
-    cc, d = -k * T / m, 1.0 - damping * T / m
-    tr, det = a + d, a * d - b * cc
-    disc = tr * tr / 4.0 - det
-    rho = (abs(tr / 2.0) + math.sqrt(disc)) if disc >= 0.0 else math.sqrt(max(det, 0.0))
+    ad, gd, cm = _structure.discrete(c.structure, c.model, 1.0 / c.sim.rate)
+    with np.errstate(all="ignore"):
+        eig = np.linalg.eigvals(_structure.closed_loop(ad, gd, cm, k, damping))
+    rho = float(np.max(np.abs(eig))) if np.all(np.isfinite(eig)) else math.inf
     per_second = math.exp(min(c.sim.rate * math.log(max(rho, 1e-300)), 700.0))
     if per_second > 2.0:
+        what = (f"model.mass: {c.model.mass:g} kg" if c.structure.kind == "rigid" else
+                f"structure.kind: the {c.structure.kind} structure (model.mass = "
+                f"{c.model.mass:g} kg)")
         raise ConfigError(
-            f"model.mass: {m:g} kg on model.stiffness = {k:g} N/m and a damping of {damping:g} "
+            f"{what} on model.stiffness = {k:g} N/m and a damping of {damping:g} "
             f"N s/m is numerically unstable at sim.rate = {c.sim.rate:g} Hz (the emulated "
             f"suspension grows {per_second:.3g}x per second); raise model.mass or sim.rate, or "
             "lower model.stiffness or the damping")
@@ -611,6 +624,9 @@ def markdown_table() -> str:
                 allowed = ", ".join(format_value(c) for c in k.choices)
             elif k.type is list:
                 allowed = "" if k.hi is None else f"at most {k.hi:.0f} entries"
+            elif k.type is Matrix:
+                allowed = "rows of numbers" + ("" if k.hi is None else
+                                               f", at most {k.hi:.0f} x {k.hi:.0f}")
             elif k.lo is not None or k.hi is not None:
                 lo = "" if k.lo is None else (("(" if k.lo_open else "[") + f"{k.lo:.12g}")
                 hi = "" if k.hi is None else f"{k.hi:.12g}]"

@@ -27,11 +27,17 @@ class SchemaError(UserError):
     """A configuration mistake; the message names the key."""
 
 
+class Matrix:
+    """The type of a key whose value is a matrix: a TOML array of rows, each an array of finite
+    numbers, all rows as long (``[[0.0, 1.0], [-4.0, -0.4]]``); ``[]`` is the empty matrix. Held
+    as a tuple of tuples of floats; a key's ``hi`` bounds the number of rows and of columns."""
+
+
 @dataclass(frozen=True)
 class Key:
     section: str
     name: str
-    type: type          # float, int, str, bool or list (of floats)
+    type: type          # float, int, str, bool, list (of floats) or Matrix (rows of floats)
     default: Any
     unit: str
     doc: str
@@ -90,6 +96,8 @@ def coerce(key: Key, value: Any) -> Any:
         if key.hi is not None and len(value) > key.hi:
             raise SchemaError(f"{key.path}: at most {key.hi:.0f} entries, got {len(value)}")
         return value
+    elif t is Matrix:
+        return _matrix(key, value)
     if key.choices and value not in key.choices:
         allowed = ", ".join(repr(c) for c in key.choices)
         raise SchemaError(f"{key.path}: {_short(value)} is not one of {allowed}")
@@ -99,6 +107,32 @@ def coerce(key: Key, value: Any) -> Any:
     if key.hi is not None and value > key.hi:
         raise SchemaError(f"{key.path}: must be <= {key.hi:.12g} {key.unit}, got {_short(value)}")
     return value
+
+
+def _matrix(key: Key, value: Any) -> tuple:
+    """A :class:`Matrix` value checked: rows of finite numbers of one length."""
+    def number(v):
+        return isinstance(v, int | float) and not isinstance(v, bool)
+
+    if not isinstance(value, list | tuple) or not all(
+            isinstance(row, list | tuple) and all(number(v) for v in row) for row in value):
+        raise SchemaError(f"{key.path}: expected a matrix (an array of rows of numbers, "
+                          f"[[1.0, 0.0], [0.0, 1.0]]), got {_short(value)}")
+    try:
+        rows = tuple(tuple(float(v) + 0.0 for v in row) for row in value)
+    except OverflowError:
+        raise SchemaError(f"{key.path}: an entry is too large a number") from None
+    if not all(math.isfinite(v) for row in rows for v in row):
+        raise SchemaError(f"{key.path}: expected finite numbers, got {_short(value)}")
+    if any(len(row) != len(rows[0]) for row in rows):
+        raise SchemaError(f"{key.path}: rows of different lengths "
+                          f"({', '.join(str(len(r)) for r in rows)})")
+    if rows and not rows[0]:
+        raise SchemaError(f"{key.path}: rows without entries (write [] for none)")
+    if key.hi is not None and (len(rows) > key.hi or (rows and len(rows[0]) > key.hi)):
+        raise SchemaError(f"{key.path}: at most {key.hi:.0f} rows and columns, got "
+                          f"{len(rows)} x {len(rows[0])}")
+    return rows
 
 
 def _short(value: Any, limit: int = 40) -> str:

@@ -13,7 +13,11 @@ be read without the docs.
 * :func:`motion`: road, suspension displacement and velocity (paper Fig. 7);
 * :func:`compensation`: e2 without / with compensation, Rule-1 window, triggers, true reversals
   and u_c (paper Figs 15/16; :func:`zoom_range` gives the tight window of Fig. 16);
-* :func:`replay_figure`: the same for a replayed log, whose e2 is the logged one.
+* :func:`replay_figure`: the same for a replayed log, whose e2 is the logged one;
+* :func:`structure_response`: a flexible structure's response (``structure.kind`` modal or
+  state-space, paper section 2): the suspension point's deviation from the emulated structure
+  and its acceleration, without / with compensation, and the deviation's acceleration
+  spectrum with the structure's modes marked.
 
 Drawing uses matplotlib's object API (``matplotlib.figure.Figure``), never pyplot: importing
 this module selects no backend and keeps no global figure state.
@@ -96,7 +100,9 @@ def describe(cfg) -> str:
 def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
     """Write the figures of one run into ``out_dir``; returns their paths.
 
-    Always ``timeline.png``, ``motion.png`` and ``error_vs_velocity.png``; for a compensated run
+    Always ``timeline.png``, ``motion.png`` and ``error_vs_velocity.png``; for a flexible
+    structure in a road run also ``structure.png`` (:func:`structure_response`, against
+    ``baseline`` when it is given); for a compensated run
     (kind other than "none", or any trigger) also ``compensation.png`` and, if there is a
     trigger, ``compensation_zoom.png``, compared with ``baseline`` (the uncompensated
     :class:`~milrig.sim.run.Result` of the same config) when it is given.
@@ -112,12 +118,22 @@ def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
              motion(cols, out / "motion.png", t_range=motion_range(cfg, cols["t"]),
                     title=f"Motion: {describe_scenario(cfg)}{_cycles(cfg)}",
                     period=cfg.road.period if cfg.scenario.kind == "road" else None)]
+    base = None if baseline is None else baseline.columns()
+    if cfg.structure.kind != "rigid" and cfg.scenario.kind == "road":
+        from ..models import structure
+        from ..sim import inputs
+
+        paths.append(structure_response(
+            base if kind != "none" else None, cols, out / "structure.png",
+            emulated=inputs.emulated_structure(cfg), warmup=warmup,
+            modes=structure.mode_frequencies(cfg.structure, cfg.model),
+            label=describe_compensator(cfg),
+            title=f"Structure ({cfg.structure.kind}): {what}"))
     scatter = out / "error_vs_velocity.png"
     title = f"Force error against velocity: {what}"
     if not triggered and kind == "none":
         paths.append(error_vs_velocity(cols, scatter, warmup, label="no compensation", title=title))
         return paths
-    base = None if baseline is None else baseline.columns()
     label = describe_compensator(cfg)
     if base is None:
         paths.append(error_vs_velocity(None, scatter, warmup, others={label: cols}, title=title))
@@ -278,6 +294,72 @@ def motion(cols: Cols, path: str | Path, t_range: tuple[float, float] | None = N
                 ax.vlines(starts, 0.0, 1.0, transform=ax.get_xaxis_transform(), color="0.3",
                           lw=0.8, ls="--", label="road period starts" if i == 0 else None)
         _finish(axes, lo, hi)
+    return Path(path)
+
+
+STRUCTURE_SPAN = 2.0   # s: the time panels of the structure figure
+
+
+def structure_response(cols_none: Cols | None, cols: Cols, path: str | Path,
+                       emulated: np.ndarray, warmup: float = 0.0, modes=(),
+                       label: str = "compensated", title: str = "Structure") -> Path:
+    """A flexible structure's response to the rig's force errors (paper section 2).
+
+    The rig's structure is driven by the measured force x, the emulated one by z*; their
+    suspension points x_s and x*_s (``emulated``, per sample) differ by what the force errors
+    did to the structure. Panels: x_s - x*_s (mm) and the suspension point's acceleration
+    (second difference of x_s, m/s^2) over :data:`STRUCTURE_SPAN` s, and the amplitude
+    spectral density of the deviation's acceleration after ``warmup`` (Welch, 1 s Hann
+    segments) with the structure's mode frequencies ``modes`` (Hz) marked. ``cols_none``: the
+    uncompensated run of the same config, drawn in grey when given (``cols`` is then the
+    compensated run, named ``label``).
+    """
+    from scipy.signal import welch
+
+    t = cols["t"]
+    dt = float(t[1] - t[0])
+    lo, hi = timeline_range(t, warmup)
+    hi = min(hi, lo + STRUCTURE_SPAN)
+    k = _within(t, lo, hi)
+    after = t >= warmup
+    runs = [(label, cols, "C0", 0.8)] if cols_none is None else [
+        ("no compensation", cols_none, C_NONE, 1.2), (label, cols, C_COMP, 0.8)]
+    nyq = 0.5 / dt
+    f_hi = min(nyq, max((*modes, 10.0)) * 2.5)
+    floor = np.inf
+    with saving(path, nrows=3, ncols=1, figsize=(WIDTH, 9.0)) as (_fig, axes):
+        ax_d, ax_a, ax_f = axes
+        for name, c, colour, lw in runs:
+            dev = c["x_s"] - emulated
+            acc = np.gradient(np.gradient(c["x_s"], dt), dt)
+            ax_d.plot(t[k], dev[k] * 1e3, color=colour, lw=lw, label=name)
+            ax_a.plot(t[k], acc[k], color=colour, lw=lw, label=name)
+            dev_acc = np.gradient(np.gradient(dev[after], dt), dt)
+            f, pxx = welch(dev_acc, fs=1.0 / dt, nperseg=min(dev_acc.size, int(round(1.0 / dt))))
+            ax_f.semilogy(f[1:], np.sqrt(pxx[1:]), color=colour, lw=lw, label=name)
+            shown = np.sqrt(pxx[(f > 0.0) & (f <= f_hi)])
+            floor = min(floor, float(np.min(shown[shown > 0.0], initial=np.inf)))
+        _title(ax_d, f"{title}, {lo:g}-{hi:g} s")
+        ax_d.set_ylabel("x_s - x*_s (mm)")
+        ax_a.set_ylabel("suspension point\nacceleration (m/s^2)")
+        ax_a.set_xlabel("time (s)")
+        for ax in (ax_d, ax_a):
+            ax.set_xlim(lo, hi)
+        if "velocity_true" in cols:
+            mark_reversals((ax_d, ax_a), t, cols["velocity_true"], lo, hi)
+        for i, fm in enumerate(modes):
+            ax_f.axvline(fm, color="0.3", lw=0.8, ls="--",
+                         label="structure's modes" if i == 0 else None)
+        ax_f.set_xlim(0.0, f_hi)
+        if np.isfinite(floor):
+            ax_f.set_ylim(bottom=0.5 * floor)
+        ax_f.set_xlabel("frequency (Hz)")
+        ax_f.set_ylabel("ASD of the deviation's\nacceleration (m/s^2/sqrt(Hz))")
+        ax_f.set_title(f"spectrum after {warmup:g} s", fontsize="small")
+        for ax in axes:
+            ax.grid(True, lw=0.4, alpha=0.5)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     return Path(path)
 
 

@@ -1,9 +1,9 @@
 """Assemble the rig's immutable parameters and initial state from a validated config.
 
 Everything derived lives here: the amplifier's force per volt (nominal, as the controller
-assumes it, and true, with the drive's gain error), the discretised actuator, load cell and
-current loop (matrix exponentials), the RL decay, the ripple's spatial frequency, filter
-coefficients, the prediction weights, delays in whole samples.
+assumes it, and true, with the drive's gain error), the discretised actuator, load cell,
+current loop and flexible structure (matrix exponentials), the RL decay, the ripple's spatial
+frequency, filter coefficients, the prediction weights, delays in whole samples.
 """
 
 from __future__ import annotations
@@ -152,8 +152,10 @@ def suspension_params(cfg) -> suspension.SuspensionParams:
 
 
 def structure_params(cfg) -> structure.StructureParams:
-    return structure.StructureParams(cfg.model.mass, GRAVITY if cfg.model.gravity else 0.0,
-                                     period(cfg))
+    """The structure model's params: the rigid mass, or the modal / state-space system
+    discretised exactly for the held force (:func:`milrig.models.structure.params`)."""
+    return structure.params(cfg.structure, cfg.model, period(cfg),
+                            GRAVITY if cfg.model.gravity else 0.0)
 
 
 def compensator_params(cfg):
@@ -207,9 +209,11 @@ def rig_params(cfg) -> rig.RigParams:
 
 
 def initial_state(p: rig.RigParams, x_s0: float = 0.0, v_s0: float = 0.0,
-                  r0: float = 0.0, v_r0: float = 0.0) -> rig.RigState:
-    """Rig at rest except for the sprung mass (x_s0, v_s0) and the stroke (r0, v_r0)."""
-    s0 = structure.StructureState(x_s0, v_s0)
+                  r0: float = 0.0, v_r0: float = 0.0, q0=None) -> rig.RigState:
+    """Rig at rest except for the sprung mass (x_s0, v_s0) and the stroke (r0, v_r0). A flexible
+    structure starts in state ``q0`` (:attr:`milrig.sim.inputs.InitialCondition.q`), or if it
+    is not given in the least-norm state with its suspension point at (x_s0, v_s0)."""
+    s0 = structure.state(p.struct, x_s0, v_s0, q0)
     return rig.RigState(
         struct=s0, emu=s0, motor=motor.initial_state(), fric=friction.initial_state(),
         act=actuator.ActuatorState(r0, v_r0), lc=loadcell.initial_state(),

@@ -113,7 +113,7 @@ def simulate(cfg, chunk: int | None = None,
     check_fits(cfg)
     p = build.rig_params(cfg)
     inp, ic = inputs.make(cfg)
-    s0 = build.initial_state(p, ic.x_s, ic.v_s, ic.r, ic.v_r)
+    s0 = build.initial_state(p, ic.x_s, ic.v_s, ic.r, ic.v_r, ic.q)
     if references.needs_schedule(cfg):
         inp = inp._replace(oracle=oracle_schedule(cfg, p, inp, s0))
     t0 = time.perf_counter()
