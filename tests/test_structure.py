@@ -180,8 +180,7 @@ def test_state_space_energy_never_increases_in_free_response():
 
 def test_default_structure_is_the_rigid_mass_code_path():
     p = build.structure_params(config.load())
-    assert p.kind == structure.RIGID and p.ad.size == 0
-    assert (p.mass, p.gravity, p.period) == (25.0, 0.0, 1e-3)
+    assert p == structure.StructureParams(25.0, 0.0, 1e-3)   # the rigid mass's own kernel
 
 
 def _assert_runs_close(a, b, what):
@@ -201,7 +200,7 @@ def test_zero_modes_and_the_state_space_rigid_mass_equal_the_rigid_mass(gravity)
     rigid = simulate(_cfg(*SHORT, *g))
     zero = simulate(_cfg(*SHORT, *g, "structure.kind=modal"))
     ss = simulate(_cfg(*SHORT, *g, *RIGID_SS))
-    assert build.structure_params(zero.cfg).kind == structure.LINEAR
+    assert isinstance(build.structure_params(zero.cfg), structure.LinearParams)
     _assert_runs_close(rigid, zero, "modal, no modes")
     _assert_runs_close(rigid, ss, "state-space rigid mass")
     assert np.count_nonzero(rigid.trace.trigger) > 0

@@ -8,9 +8,13 @@ use. F is the *measured* load-cell force x in the rig, and the model's own z* in
 system; both systems use the same structure model. F is held over a control sample T
 (zero-order hold, as the real-time computer does), so every kind below is updated exactly.
 
+Symbols (paper -> code): x_s, x_s' -> ``State.x``, ``State.v`` (the trace's ``x_s``); m ->
+``model.mass``; g -> ``p.gravity``; F -> ``force`` (x or z*); T -> ``p.period``.
+
 ``structure.kind``:
 
-* ``rigid`` (default): the sprung mass m = ``model.mass`` alone, eq. (1), m x_s'' = F - m g::
+* ``rigid`` (default): the sprung mass m = ``model.mass`` alone, eq. (1), m x_s'' = F - m g
+  (:func:`rigid_step`, params :class:`StructureParams`, state :class:`StructureState`)::
 
       a        = F / m - g
       x_s[k+1] = x_s[k] + T v_s[k] + a T^2 / 2
@@ -38,13 +42,17 @@ system; both systems use the same structure model. F is held over a control samp
   outputs y = (x_s, v_s). D must be zero: a displacement or velocity that jumps with the force
   would make z[k] depend on itself (an algebraic loop).
 
-``modal`` and ``state-space`` share one update: with the continuous system (A, B) the held
-inputs give, exactly (Van Loan's augmented matrix exponential, computed once at build time by
-:func:`discretize`),
+``modal`` and ``state-space`` share one update (:func:`linear_step`, params
+:class:`LinearParams`, state :class:`LinearState` with the system's state in a small array, a
+new one each step): with the continuous system (A, B) the held inputs give, exactly (Van
+Loan's augmented matrix exponential, computed once at build time by :func:`discretize`),
 
     exp([[A, B], [0, 0]] T) = [[Ad, Gd], [0, I]]
     q[k+1] = Ad q[k] + Gd[:, 0] F[k] + Gd[:, 1] (-g)
     x_s[k+1] = C[0] q[k+1],   v_s[k+1] = C[1] q[k+1]
+
+The rig loop calls :func:`step`, which selects the kernel from the params' type, so the rigid
+mass keeps its own loop, bit for bit the one it had before the flexible kinds existed.
 
 The *pseudo mass* m_p = 1 / (C[1] B[:, 0]) is the mass a force step accelerates at the
 suspension point (for the rigid mass m; for the modal model 1 / (1/m + sum_i phi_i^2), below
@@ -67,51 +75,61 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, when_numba_loads
 from ..schema import Key, Matrix, SchemaError
 
-RIGID = 0
-LINEAR = 1   # modal and state-space: the discretised linear system
 KINDS = ("rigid", "modal", "state-space")
-KIND_CODES = {"rigid": RIGID, "modal": LINEAR, "state-space": LINEAR}
-
 MAX_STATES = 200      # states of a state-space structure (two per mode)
 MAX_MODES = 99
 OPEN_LOOP_TOL = 1e-6  # an eigenvalue of A with Re > this x max(1, max |eig|) 1/s is unstable
 
-_NO_VECTOR = np.zeros(0)
-_NO_MATRIX = np.zeros((0, 0))
-
 
 class StructureParams(NamedTuple):
-    mass: float     # m (kg): the rigid mass, or the rigid-body mode's
+    """The rigid mass (``structure.kind = "rigid"``)."""
+    mass: float     # m (kg)
     gravity: float  # g (m/s^2) or 0
     period: float   # T (s)
-    kind: int = RIGID
-    ad: np.ndarray = _NO_MATRIX   # Ad (n x n), LINEAR only
-    bd: np.ndarray = _NO_VECTOR   # Gd[:, 0]: the held force's column
-    bg: np.ndarray = _NO_VECTOR   # Gd[:, 1] (-g): gravity's held term
-    cx: np.ndarray = _NO_VECTOR   # C[0]: the suspension point's displacement
-    cv: np.ndarray = _NO_VECTOR   # C[1]: its velocity
 
 
 class StructureState(NamedTuple):
     x: float   # x_s (m)
     v: float   # v_s (m/s)
-    q: np.ndarray = _NO_VECTOR   # the linear system's state (LINEAR), empty for the rigid mass
+
+
+class LinearParams(NamedTuple):
+    """A modal or state-space structure, discretised (:func:`discretize`)."""
+    mass: float         # model.mass (kg): the rigid-body mode's, and the spring's preload
+    gravity: float      # g (m/s^2) or 0
+    period: float       # T (s)
+    ad: np.ndarray      # Ad (n x n)
+    bd: np.ndarray      # Gd[:, 0]: the held force's column
+    bg: np.ndarray      # Gd[:, 1] (-g): gravity's held term
+    cx: np.ndarray      # C[0]: the suspension point's displacement
+    cv: np.ndarray      # C[1]: its velocity
+
+
+class LinearState(NamedTuple):
+    x: float            # x_s = C[0] q (m)
+    v: float            # v_s = C[1] q (m/s)
+    q: np.ndarray       # the linear system's state (n)
 
 
 def initial_state() -> StructureState:
-    return StructureState(0.0, 0.0, _NO_VECTOR)
+    return StructureState(0.0, 0.0)
 
 
 @kernel
-def step(p, s, force):
-    """One control sample with ``force`` held: the new state (``s`` is not changed)."""
-    if p.kind == RIGID:
-        a = force / p.mass - p.gravity
-        T = p.period
-        return StructureState(s.x + T * s.v + 0.5 * a * T * T, s.v + a * T, s.q)
+def rigid_step(p, s, force):
+    """The rigid mass over one control sample with ``force`` held."""
+    a = force / p.mass - p.gravity
+    T = p.period
+    return StructureState(s.x + T * s.v + 0.5 * a * T * T, s.v + a * T)
+
+
+@kernel
+def linear_step(p, s, force):
+    """A linear structure over one control sample with ``force`` held: a new state, its
+    array new (``s`` is not changed)."""
     n = s.q.size
     q = np.empty(n)
     for i in range(n):
@@ -124,7 +142,34 @@ def step(p, s, force):
     for i in range(n):
         x += p.cx[i] * q[i]
         v += p.cv[i] * q[i]
-    return StructureState(x, v, q)
+    return LinearState(x, v, q)
+
+
+_KERNELS = {StructureParams: rigid_step, LinearParams: linear_step}
+
+
+def step(p, s, force):
+    """One control sample of the structure whose params are ``p``, ``force`` held: the new
+    state. The kernel is selected from the *type* of ``p`` (as compensators are,
+    :mod:`milrig.control.interface`), so numba compiles the rig loop once per structure type
+    and the rigid mass's loop holds no code of the linear one."""
+    return _KERNELS[type(p)](p, s, force)
+
+
+@when_numba_loads
+def _register_step_overload():
+    from numba.core import types as _nbtypes
+    from numba.extending import overload as _overload
+
+    @_overload(step)
+    def _step_overload(p, s, force):
+        if isinstance(p, _nbtypes.BaseNamedTuple):
+            k = _KERNELS.get(p.instance_class)
+            if k is not None:
+                def impl(p, s, force):
+                    return k(p, s, force)
+                return impl
+        return None
 
 
 # --- configuration ------------------------------------------------------------------------------
@@ -343,28 +388,28 @@ def closed_loop(ad: np.ndarray, gd: np.ndarray, c: np.ndarray, stiffness: float,
     return ad - np.outer(gd[:, 0], stiffness * c[0] + damping * c[1])
 
 
-def params(st, model, period: float, gravity: float) -> StructureParams:
+def params(st, model, period: float, gravity: float) -> StructureParams | LinearParams:
     """The kernel's params; the rigid mass keeps its own (bit-identical) update."""
     if st.kind == "rigid":
         return StructureParams(model.mass, gravity, period)
     a, b, c = system(st, model)
     ad, gd = discretize(a, b, period)
     bg = gd[:, 1] * (-gravity) if gd.shape[1] == 2 else np.zeros(ad.shape[0])
-    return StructureParams(model.mass, gravity, period, LINEAR, ad,
-                           np.ascontiguousarray(gd[:, 0]), np.ascontiguousarray(bg + 0.0),
-                           np.ascontiguousarray(c[0]), np.ascontiguousarray(c[1]))
+    return LinearParams(model.mass, gravity, period, ad, np.ascontiguousarray(gd[:, 0]),
+                        np.ascontiguousarray(bg + 0.0), np.ascontiguousarray(c[0]),
+                        np.ascontiguousarray(c[1]))
 
 
-def state(p: StructureParams, x0: float, v0: float, q0=None) -> StructureState:
+def state(p, x0: float, v0: float, q0=None) -> StructureState | LinearState:
     """A state with the suspension point at (x0, v0): the rigid mass's, or for a linear system
     ``q0`` if given, else the least-norm q with C q = (x0, v0)."""
-    if p.kind == RIGID:
-        return StructureState(float(x0), float(v0), _NO_VECTOR)
+    if isinstance(p, StructureParams):
+        return StructureState(x0, v0)
     if q0 is None:
         cm = np.vstack((p.cx, p.cv))
         q0 = np.linalg.lstsq(cm, np.array([x0, v0], dtype=np.float64), rcond=None)[0]
     q0 = np.array(q0, dtype=np.float64)
-    return StructureState(float(p.cx @ q0), float(p.cv @ q0), q0)
+    return LinearState(float(p.cx @ q0), float(p.cv @ q0), q0)
 
 
 def check(st, model, rate: float, gravity: bool) -> None:

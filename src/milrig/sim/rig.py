@@ -9,6 +9,8 @@ Per control sample k (t_k = k T), in this order:
                             z*[k] = suspension(x*_s[k] - x_g[k], v*_s[k] - v_g[k])  (emulated)
                             r[k]  = x_s[k] - x_g[k]          stroke demand to the actuator
                             x_s[k+1] <- structure(x[k]),  x*_s[k+1] <- structure(z*[k])
+                                 (the rigid mass, or a modal / state-space flexible body:
+                                 :mod:`milrig.models.structure`; x_s is its suspension point)
                         prescribed scenarios: z[k] = z*[k] = scenario.force, r[k] given
                         e1[k] = z*[k] - z[k]
                         at rest before the scenario (k < k_rest, ``scenario.rest``) the
@@ -71,7 +73,7 @@ class RigParams(NamedTuple):
     act_delay: int
     frozen: int     # frozen-sensor monitor: repeats that make a reading invalid (0: off)
     susp: suspension.SuspensionParams
-    struct: structure.StructureParams
+    struct: tuple   # structure.StructureParams (the rigid mass) or structure.LinearParams
     motor: motor.MotorParams
     motor_faulty: motor.MotorParams   # the amplifier during an amplifier-saturation fault
     faults: faults.FaultParams
@@ -87,8 +89,8 @@ class RigParams(NamedTuple):
 
 
 class RigState(NamedTuple):
-    struct: structure.StructureState
-    emu: structure.StructureState
+    struct: tuple   # structure.StructureState, or LinearState with LinearParams
+    emu: tuple      # the same type: the emulated system uses the same structure model
     motor: motor.MotorState
     fric: friction.FrictionState
     act: actuator.ActuatorState
