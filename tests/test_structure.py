@@ -423,3 +423,12 @@ def test_a_bad_structure_file_is_refused_in_one_line(tmp_path):
         conf = tmp_path / "c.toml"
         conf.write_text(f'[structure]\nkind = "state-space"\nfile = {path!r}\n')
         _one_line(["run", "-c", str(conf)], expect.format(path))
+
+
+def test_the_example_flexible_config_loads_with_the_documented_pseudo_mass():
+    from pathlib import Path
+
+    cfg = config.load(Path(__file__).resolve().parents[1] / "configs" / "flexible.toml")
+    a, b, c = structure.system(cfg.structure, cfg.model)
+    assert structure.pseudo_mass(b, c) == pytest.approx(8.0, rel=1e-12)   # docs/structure.md
+    assert structure.mode_frequencies(cfg.structure, cfg.model) == pytest.approx((14.0, 38.0))
