@@ -76,8 +76,8 @@ def test_commands_that_compute_nothing_do_not_load_numba():
 def test_kernels_are_lazy_dispatchers():
     from milrig.models import structure
 
-    k = structure.step
-    assert isinstance(k, _jit.Kernel) and k.__name__ == "step" and k.__doc__ == k.py_func.__doc__
+    k = structure.rigid_step   # the rigid mass's kernel (structure.step selects it by type)
+    assert isinstance(k, _jit.Kernel) and k.__name__ == "rigid_step" and k.__doc__ == k.py_func.__doc__
     assert pickle.loads(pickle.dumps(k)) is k
     p, s = structure.StructureParams(2.0, 0.0, 1e-3), structure.StructureState(0.0, 0.0)
     assert k(p, s, 4.0) == k.py_func(p, s, 4.0)  # compiled, through the dispatcher

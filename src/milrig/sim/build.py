@@ -151,7 +151,7 @@ def suspension_params(cfg) -> suspension.SuspensionParams:
         tuple(float(f) for f in (m.damper_force if use_table else (0.0, m.damping))))
 
 
-def structure_params(cfg) -> structure.StructureParams:
+def structure_params(cfg) -> structure.StructureParams | structure.LinearParams:
     """The structure model's params: the rigid mass, or the modal / state-space system
     discretised exactly for the held force (:func:`milrig.models.structure.params`)."""
     return structure.params(cfg.structure, cfg.model, period(cfg),
