@@ -308,7 +308,9 @@ def test_state_space_from_npz_and_mat_files_equals_the_toml_arrays(tmp_path):
 
     _, _, a, b, cm = _mechanical_chain()
     np.savez(tmp_path / "chain.npz", A=a, B=b, C=cm, D=np.zeros((2, 2)))
-    savemat(tmp_path / "chain.mat", {"A": a, "B": b, "C": cm})
+    import scipy.sparse
+
+    savemat(tmp_path / "chain.mat", {"A": scipy.sparse.csr_matrix(a), "B": b, "C": cm})
     ref = build.structure_params(_cfg("structure.kind=state-space", f"structure.a={_matrix(a)}",
                                       f"structure.b={_matrix(b)}", f"structure.c={_matrix(cm)}"))
     for name in ("chain.npz", "chain.mat"):

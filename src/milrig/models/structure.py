@@ -252,6 +252,9 @@ def _read_cached(path: str, _mtime_ns: int, _size: int) -> tuple:
                 continue
             raise _err(f"structure.file: {path}: has no array {name} (it holds "
                        f"{', '.join(sorted(arrays)) or 'none'})")
+        if hasattr(arr, "toarray"):   # a sparse matrix, as FE tools often export
+            arr = arr.toarray()
+        arr = np.asarray(arr)
         if arr.dtype.kind not in "biuf" or arr.ndim > 2:
             raise _err(f"structure.file: {path}: {name} is not a real matrix "
                        f"({arr.dtype}, {arr.ndim} dimensions)")
