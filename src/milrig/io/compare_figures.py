@@ -3,7 +3,9 @@
 * :func:`e2_velocity`: force error e2 against the true stroke velocity, one panel per
   compensator, over the uncompensated run in grey (paper Figs 8/21, for every compensator);
 * :func:`robustness`: total RMS(e1) + RMS(e2) (mean over the seeds) against each grid
-  parameter, one line per compensator.
+  parameter, one line per compensator;
+* :func:`share_map`: the share of the removable error of one kind over the robustness map
+  (``milrig compare --robustness``), friction class x the other axes' levels.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.patches import Rectangle
 
 from .figures import WIDTH, saving
 
@@ -67,4 +70,51 @@ def robustness(grids: list[dict], path: str | Path, baseline: str = "none",
             ax.set_ylabel("total RMS e1 + RMS e2 (N)")
             ax.grid(True, lw=0.4, alpha=0.5)
         axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    return Path(path)
+
+
+def share_map(payload: dict, kind: str, path: str | Path) -> Path:
+    """``milrig compare --robustness``: the share of the removable error of ``kind``, a heat map
+    over friction class (rows) x the level of every other axis (columns; each cell the mean over
+    the class's rigs at that level and the seeds), and a last column for the class's nominal
+    rig tuned by identification. A cell where the kind is worse than none on some rig and seed
+    is marked with a red frame."""
+    from ..experiments import compare_map as cm
+
+    s = payload["summary"]
+    classes = list(s["by_class"])
+    cols = [lab for levels in payload["meta"]["axes"].values() for lab in levels]
+    cols = [c for c in cols if c in s["by_class_axis"][classes[0]]]
+    has_id = bool(s["identified"])
+    grid = np.full((len(classes), len(cols) + 1 + has_id), np.nan)
+    worse = np.zeros(grid.shape, bool)
+    true_rigs = [r for r in payload["rigs"] if r["tuning"] == cm.TRUE]
+    for i, c in enumerate(classes):
+        grid[i, 0] = s["by_class"][c][kind]["share"]
+        worse[i, 0] = s["by_class"][c][kind]["worst"]["vs_none"] > 0
+        for j, lab in enumerate(cols):
+            grid[i, j + 1] = s["by_class_axis"][c][lab][kind]
+            a_i, v = next((a_i, labels.index(lab)) for a_i, labels in
+                          enumerate(payload["meta"]["axes"].values()) if lab in labels)
+            sel = [r for r in true_rigs if r["friction"] == c and r["point"][a_i] == v]
+            worse[i, j + 1] = cm._cell(sel, kind)["worst"]["vs_none"] > 0
+        if has_id and c in s["identified"]:
+            grid[i, -1] = s["identified"][c][kind]["share"]
+            worse[i, -1] = s["identified"][c][kind]["worst"]["vs_none"] > 0
+    xl = ["all", *cols] + (["identified\n(nominal rig)"] if has_id else [])
+    with saving(path, nrows=1, ncols=1, figsize=(WIDTH * 1.5, 1.0 + 0.5 * len(classes))) as (fig, ax):
+        im = ax.imshow(np.clip(grid, -1.0, 1.0), cmap="RdYlGn", vmin=-1.0, vmax=1.0, aspect="auto")
+        for i in range(grid.shape[0]):
+            for j in range(grid.shape[1]):
+                if np.isfinite(grid[i, j]):
+                    ax.text(j, i, f"{100 * grid[i, j]:.0f}", ha="center", va="center",
+                            fontsize="x-small")
+                if worse[i, j]:
+                    ax.add_patch(Rectangle((j - 0.47, i - 0.47), 0.94, 0.94, fill=False, ec="C3",
+                                           lw=1.5))
+        ax.set_xticks(range(len(xl)), xl, rotation=40, ha="right", fontsize="x-small")
+        ax.set_yticks(range(len(classes)), classes, fontsize="small")
+        ax.set_title(f"{kind}: share of the removable error (%), tuned from each rig's true facts; "
+                     "red frame: worse than none on some rig and seed", fontsize="small")
+        fig.colorbar(im, ax=ax, fraction=0.03, pad=0.01, label="share")
     return Path(path)
