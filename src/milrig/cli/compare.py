@@ -88,7 +88,8 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
         from ..experiments import compare_map as cm
         from ..io.console import wrote
 
-        plan = cm.options(vary, design, kind_list(classes, "--classes"), map_duration)
+        plan = cm.options(vary, design, kind_list(classes, "--classes"), map_duration, names,
+                          cfg)
         with outputs.staged(out, "milrig compare --robustness") as stage, \
                 progress("mapping", "runs") as update:
             payload = cm.run_map(cfg, names, seeds, *plan, identified=identify, workers=workers,

@@ -66,7 +66,8 @@ LEVELS = (6.0, 11.25, 20.0)          # N: Coulomb level
 ASYMMETRY = (1.0, 1.4)
 DRIFT = 0.2                          # the level's fall over the run (fraction)
 NOISE = 3.0                          # the noisy sensors: force and position noise x this
-LAG = ((30.0, 1), (15.0, 2))         # (current-loop bandwidth Hz, computation delay samples)
+LAG = ((30.0, 1), (15.0, 2))         # (current-loop bandwidth Hz, computation delay samples);
+                                     # the first is the base rig's own loop and delay
 DURATION = 11.0                      # s: the first second and one 10 s road period
 LOG_SEED = 100                       # the identification log's seed: not an evaluation seed
 LOG_REST = 5.0                       # s at rest at the start of the identification log
@@ -132,9 +133,11 @@ def sensor_overrides(cfg, point) -> tuple[str, ...]:
     _lv, _a, _b, c, d = point
     f = NOISE if c else 1.0
     hz, delay = LAG[d]
+    loop = _loop(cfg, hz) if d else (f"motor.current_kp={cfg.motor.current_kp!r}",
+                                      f"motor.current_ki={cfg.motor.current_ki!r}")
     return (f"sensors.force_noise={cfg.sensors.force_noise * f!r}",
             f"sensors.position_noise={cfg.sensors.position_noise * f!r}",
-            *_loop(cfg, hz), f"controller.delay={delay}")
+            *loop, f"controller.delay={cfg.controller.delay if not d else delay}")
 
 
 def plant_overrides(cfg, friction: str, point, duration: float) -> tuple[str, ...]:
@@ -250,8 +253,11 @@ def kind_entries(names: Sequence[str] | None) -> list[cmp.Entry]:
 
 
 def options(vary: str, design_name: str | None, classes: Sequence[str] | None,
-            duration: float | None) -> tuple[str, tuple[str, ...], float]:
-    """The map's (design, friction classes, run length) from the command's options, checked."""
+            duration: float | None, names: Sequence[str] | None = None,
+            cfg=None) -> tuple[str, tuple[str, ...], float]:
+    """The map's (design, friction classes, run length) from the command's options, checked
+    (and the kinds ``names``, and the run length against ``cfg``'s warm-up, when given)."""
+    kind_entries(names)
     if vary != "builtin":
         raise MapError("--vary: not used with --robustness (the map has its own axes)")
     design_name = "half" if design_name is None else design_name
@@ -264,6 +270,9 @@ def options(vary: str, design_name: str | None, classes: Sequence[str] | None,
     duration = DURATION if duration is None else float(duration)
     if not (math.isfinite(duration) and 0.0 < duration <= 3600.0):
         raise MapError(f"--map-duration {duration:g}: must be > 0 and at most 3600 s")
+    if cfg is not None and duration <= cfg.sim.warmup:
+        raise MapError(f"--map-duration {duration:g}: must be longer than sim.warmup "
+                       f"({cfg.sim.warmup:g} s)")
     return design_name, chosen, duration
 
 
