@@ -24,7 +24,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import _jit, config
-from milrig.control import detector, dob, drive, facts, harm, interface, paper, predictive, registry, shaped
+from milrig.control import (
+    detector,
+    dither,
+    dob,
+    drive,
+    facts,
+    harm,
+    interface,
+    paper,
+    predictive,
+    registry,
+    shaped,
+)
 from milrig.control.interface import Observation
 from milrig.export import clib, cparams
 from milrig.sim.run import simulate
@@ -34,6 +46,7 @@ C_KINDS = cparams.C_KINDS
 PAPER_KINDS = tuple(k for k in C_KINDS if registry.KINDS[k].module is paper)
 OTHER_KINDS = tuple(k for k in C_KINDS if k not in PAPER_KINDS)
 DURATION = 12.0
+NO_TRIGGER = ("dob", "dither")   # kinds that never change an estimated friction direction
 
 
 @pytest.fixture(scope="session")
@@ -144,6 +157,11 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
         "MILRIG_DETECT_COMPLETE": detector.COMPLETE,
         "MILRIG_DETECT_PROFILE_ONLY": detector.PROFILE_ONLY,
         "MILRIG_DETECT_THRESHOLD_ONLY": detector.THRESHOLD_ONLY}
+    assert cparams.header_defines("MILRIG_WAVE_") == {
+        "MILRIG_WAVE_SINE": dither.SINE, "MILRIG_WAVE_SQUARE": dither.SQUARE,
+        "MILRIG_WAVE_TRIANGLE": dither.TRIANGLE}
+    assert dither.WAVEFORMS[dither.SINE] == "sine" and dither.WAVEFORMS[dither.TRIANGLE] == "triangle"
+    assert cparams.header_defines("MILRIG_DITHER_") == {"MILRIG_DITHER_MIN_PERIOD": dither.MIN_PERIOD}
     consts = cparams.header_float_defines()
     assert consts == {"MILRIG_RLS_PRIOR_LEVEL": drive.RLS_PRIOR[0],
                       "MILRIG_RLS_PRIOR_OFFSET": drive.RLS_PRIOR[1],
@@ -152,7 +170,8 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
                       "MILRIG_LEVEL_MIN": 1e-6,
                       "MILRIG_SWITCH_MARGIN": predictive.SWITCH_MARGIN,
                       "MILRIG_HARM_R_MIN": harm.R_MIN,
-                      "MILRIG_HARM_BETA_MAX": harm.BETA_MAX}
+                      "MILRIG_HARM_BETA_MAX": harm.BETA_MAX,
+                      "MILRIG_TWO_PI": dither.TWO_PI}
     lo = consts["MILRIG_LEVEL_MIN"]
     assert not shaped.th_ok(lo) and shaped.th_ok(math.nextafter(lo, 1.0))
     # every config of the paper's compensator milrig accepts fits the C library's buffers, and
@@ -224,9 +243,13 @@ BAD_PARAMS = {
                    ("drive_delay", -1), ("drive_a", math.nan), ("adapt", 3), ("limit", 0.0),
                    ("harm_hp", -0.1), ("harm_mu", 1.5), ("harm_step", -1.0), ("harm_on", -1),
                    ("harm_lp_a1", math.inf)],
+    "dither": [("n_weights", 0), ("period", 0.0), ("vel_a1", math.inf), ("cycle", 3),
+               ("cycle", -1), ("waveform", 3), ("waveform", -1), ("amplitude", -0.1),
+               ("amplitude", math.nan), ("vfade", -1.0), ("vfade", math.inf), ("limit", 0.0),
+               ("apply", 2)],
 }
 KIND_OF = {"paper": "complete", "coulomb": "coulomb", "lugre": "lugre", "dob": "dob",
-           "shaped": "shaped", "predictive": "predictive"}
+           "shaped": "shaped", "predictive": "predictive", "dither": "dither"}
 
 
 def _set_member(struct, spec, name, value):
@@ -268,6 +291,7 @@ CONFIG_CASES = [
     ("compensator.kind=dob", "compensator.drive.delay=3"),
     ("compensator.kind=shaped", "compensator.shaped.learn_gain=0.35"),
     ("compensator.kind=predictive", "compensator.predictive.models=3"),
+    ("compensator.kind=dither", "compensator.dither.waveform=triangle", "compensator.dither.fade=3.0"),
 ]
 
 
@@ -310,6 +334,9 @@ ROAD_CASES = [(k, f"compensator.steps={s}") for k in PAPER_KINDS for s in (1, 2)
     ("shaped", "compensator.shaped.adapt_time=0.0", "compensator.limit=0.1"),
     ("predictive", "compensator.predictive.adapt_time=1.0", "compensator.predictive.highpass=5.0"),
     ("predictive", "compensator.apply=false"),
+    ("dither", "compensator.dither.waveform=square", "compensator.dither.frequency_ratio=3.0"),
+    ("dither", "compensator.dither.waveform=triangle", "compensator.dither.fade=2.0",
+     "compensator.dither.amplitude_ratio=0.3"),
 ]
 
 
@@ -328,7 +355,7 @@ def test_c_replays_the_loops_own_trace_bit_for_bit(lib, case):
     assert_bit_equal(out, loop, f"{case} vs loop trace")
     if kind != "none":
         assert np.count_nonzero(out["u_c"]) > 0 or "compensator.apply=false" in extra
-        assert np.count_nonzero(out["trigger"]) > 0 or kind == "dob"  # the stream exercised them
+        assert np.count_nonzero(out["trigger"]) > 0 or kind in NO_TRIGGER  # the stream exercised them
 
 
 @pytest.fixture(scope="module")
@@ -350,7 +377,7 @@ def test_simulated_sine_runs_bit_equal(lib, freq, amp, kind):
     tr = simulate(cfg).trace
     out = check_against_kernel(lib, params_of(cfg), trace_observations(tr, cfg),
                                f"sine {freq} Hz {kind}")
-    assert np.count_nonzero(out["trigger"]) > 5 or kind == "dob"
+    assert np.count_nonzero(out["trigger"]) > 5 or kind in NO_TRIGGER
     assert np.count_nonzero(out["u_c"]) > 100
 
 
@@ -670,9 +697,31 @@ def predictive_overrides(draw):
             *_common(draw)]
 
 
+def dither_overrides(draw):
+    C = "compensator.dither."
+    k, fc = draw(st.floats(30.0, 600.0)), draw(st.floats(1.0, 400.0))
+    limit = 0.075 + draw(st.floats(0.0, 0.5))
+    mine = {"frequency_ratio": draw(st.floats(0.1, 50.0)),
+            "amplitude_ratio": draw(st.floats(0.0, 2.0)),
+            "waveform": draw(st.sampled_from(dither.WAVEFORMS)),
+            "fade": draw(st.sampled_from([0.0, 0.5, 3.0])),
+            "velocity_cutoff": draw(st.floats(1.0, 200.0))}
+    # a Coulomb level whose dither peak fits the limit (a larger one is refused)
+    unit = registry.from_table({"kind": "dither", "limit": 10.0, "dither": mine,
+                                "drive": {"force_per_volt": k, "bandwidth": fc},
+                                "friction": {"coulomb": 1.0}}, 1000.0).amplitude
+    fcoul = draw(st.floats(0.0, 0.99)) * limit / unit if unit > 0 else 11.25
+    return ["compensator.kind=dither", f"{D}force_per_volt={k!r}", f"{D}bandwidth={fc!r}",
+            f"{F}coulomb={min(fcoul, 1e5)!r}", f"{F}stribeck_velocity={_f(draw, 1e-4, 0.1)}",
+            *(f"{C}{name}={config.format_value(v)}" for name, v in mine.items()),
+            f"compensator.apply={draw(st.sampled_from(['true', 'false']))}",
+            f"compensator.limit={limit!r}",
+            f"compensator.fault_force={draw(st.sampled_from([1e5, 250.0, 25.0, 9.0]))!r}"]
+
+
 OVERRIDES = {"paper": paper_overrides, "coulomb": coulomb_overrides, "lugre": lugre_overrides,
              "dob": dob_overrides, "shaped": shaped_overrides,
-             "predictive": predictive_overrides}
+             "predictive": predictive_overrides, "dither": dither_overrides}
 
 
 @st.composite
@@ -704,7 +753,7 @@ def test_random_paper_params_and_streams_bit_equal(lib, road, case):
     _random_check(lib, road, case)
 
 
-@pytest.mark.parametrize("which", ["coulomb", "lugre", "dob", "shaped", "predictive"])
+@pytest.mark.parametrize("which", ["coulomb", "lugre", "dob", "shaped", "predictive", "dither"])
 @settings(max_examples=15, deadline=None)
 @given(data=st.data())
 def test_random_params_and_streams_bit_equal(lib, road, which, data):

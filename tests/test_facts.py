@@ -53,12 +53,15 @@ def test_the_plant_truth_never_reaches_a_compensator():
 DERIVED = [
     ("compensator.drive.force_per_volt", 100.0,
      ("none", "complete", "profile-only", "threshold-only", "coulomb", "lugre", "dob", "shaped",
-      "predictive")),
-    ("compensator.drive.bandwidth", 60.0, ("dob", "shaped", "predictive")),
+      "predictive", "dither")),
+    ("compensator.drive.bandwidth", 60.0, ("dob", "shaped", "predictive", "dither")),
     ("compensator.drive.delay", 2, ("dob", "shaped", "predictive")),
     ("compensator.friction.coulomb", 8.0,
-     ("none", "complete", "profile-only", "threshold-only", "coulomb", "lugre", "shaped", "predictive")),
+     ("none", "complete", "profile-only", "threshold-only", "coulomb", "lugre", "shaped", "predictive",
+      "dither")),
     ("compensator.friction.static", 15.0, ("lugre",)),
+    # (dither reads v_s only when it fades: its default does not)
+    ("compensator.friction.stribeck_velocity", 0.02, ("lugre",)),
     ("compensator.friction.presliding", 1e-4, ("lugre", "predictive")),
     ("compensator.friction.spike_sign", 1, ("none", "complete", "profile-only", "threshold-only",
                                            "shaped")),
@@ -72,6 +75,14 @@ def test_every_kind_derives_its_parameters_from_the_facts(path, value, moved):
     got = _params(config.load(overrides=[f"{path}={value!r}"]))
     changed = {k for k in KINDS if got[k] != base[k]}
     assert changed == set(moved), path
+
+
+def test_a_fading_dither_reads_the_stribeck_velocity():
+    fade = ["compensator.dither.fade=2.0"]
+    base = _params(config.load(overrides=fade))
+    got = _params(config.load(overrides=[*fade, "compensator.friction.stribeck_velocity=0.02"]))
+    assert {k for k in KINDS if got[k] != base[k]} == {"lugre", "dither"}
+    assert got["dither"].vfade == 2.0 * 0.02
 
 
 def test_the_default_facts_give_the_papers_steps_exactly():

@@ -122,7 +122,7 @@ def test_every_kinds_table_is_configured_from_the_facts(rig):
     # that turns force into volts
     k = comp.compensator.drive.force_per_volt
     other = config.replace(comp, compensator__drive__force_per_volt=2.0 * k)
-    for kind in ("complete", "coulomb", "lugre", "dob", "shaped", "predictive"):
+    for kind in ("complete", "coulomb", "lugre", "dob", "shaped", "predictive", "dither"):
         a, b = (registry.build(config.replace(c, compensator__kind=kind).compensator,
                                c.sim.rate) for c in (comp, other))
         assert a != b, kind
@@ -151,6 +151,10 @@ def test_the_chosen_kind_is_the_best_predicted(rig):
     assert floor < none
     for r in suitable:
         assert r["share"] > 0 and r["total_n"] < none
+    # dither's force lands in e2 (the stroke is imposed): predicted, and unsuitable
+    dither = next(r for r in rows if r["kind"] == "dither")
+    assert dither["total_n"] > none and not dither["suitable"]
+    assert dither["reason"].startswith("predicted worse than none"), dither
 
 
 def test_the_table_of_kinds_is_reported(rig):

@@ -1,5 +1,5 @@
-"""The field's standard compensators (coulomb, lugre, dob): their rules on hand-built signals,
-closed-form oracles, and the shared fault, bound and chunking invariants."""
+"""The field's standard compensators (coulomb, lugre, dob, dither): their rules on hand-built
+signals, closed-form oracles, and the shared fault, bound and chunking invariants."""
 
 from __future__ import annotations
 
@@ -11,13 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from milrig.control import coulomb, lugre, registry, streaming
+from milrig.control import coulomb, dither, lugre, registry, streaming
 from milrig.control.interface import Observation
 from milrig.plant import friction
 
 RATE = 1000.0
 T = 1.0 / RATE
-STANDARD = ("coulomb", "lugre", "dob")
+STANDARD = ("coulomb", "lugre", "dob", "dither")
 
 
 def p_of(kind, limit=None, drive=None, friction=None, noise=None, **keys):
@@ -234,6 +234,93 @@ def test_dob_fault_on_force_or_command_holds_and_recovers_without_kick(bad):
     assert np.max(np.abs(uc[620:] - 10.0 / 150.0)) < 1e-3      # no kick on recovery
 
 
+# --- dither ----------------------------------------------------------------------------------------
+
+
+def fundamental_at(u, cycle):
+    """(frequency bin, amplitude) of the largest FFT peak of ``u`` (a whole number of periods),
+    and the amplitude in the bin of one cycle per ``cycle`` samples."""
+    spec = np.abs(np.fft.rfft(u)) * 2.0 / len(u)
+    k = int(np.argmax(spec[1:])) + 1
+    return k, spec[k], spec[len(u) // cycle]
+
+
+@pytest.mark.parametrize("waveform", dither.WAVEFORMS)
+@pytest.mark.parametrize("rate,k,fc,coulomb_n,ratio_f,ratio_a", [
+    (1000.0, 150.0, 30.0, 11.25, 1.0, 1.0),     # the default rig: N = 33, f_d = 30.3 Hz
+    (1000.0, 80.0, 50.0, 6.0, 2.0, 0.5),        # N = 10
+    (2000.0, 300.0, 20.0, 20.0, 3.0, 0.25),     # N = 33
+    (1000.0, 150.0, 300.0, 11.25, 1.0, 1.0),    # capped at a quarter of the rate: N = 4
+])
+def test_dither_frequency_and_amplitude_at_the_drive_follow_the_rule(waveform, rate, k, fc,
+                                                                     coulomb_n, ratio_f, ratio_a):
+    """From the kernel's output on a hand-built stream (the rod moving slowly): the FFT peak
+    at f_d = rate / max(4, round(rate / (r_f f_c))), and the force the drive's sampled lag
+    makes of it has a fundamental of r_a F_c (the drive simulated here, not the formula)."""
+    table = {"kind": "dither", "limit": 5.0, "drive": {"force_per_volt": k, "bandwidth": fc},
+             "friction": {"coulomb": coulomb_n},
+             "dither": {"frequency_ratio": ratio_f, "amplitude_ratio": ratio_a,
+                        "waveform": waveform}}
+    p = registry.from_table(table, rate)
+    cycle = max(4, round(rate / (ratio_f * fc)))
+    assert p.cycle == cycle and dither.frequency(p) == pytest.approx(rate / cycle, rel=1e-12)
+    f_rule = min(ratio_f * fc, rate / 4)        # |N - rate / f_rule| <= 1/2: f_d within f_rule / 2N
+    assert abs(dither.frequency(p) - f_rule) <= 0.5 * f_rule / cycle
+    n = 64 * cycle
+    t = np.arange(n) / rate
+    pos = 0.005 * np.sin(2 * np.pi * 0.7 * t)
+    _, rt = streaming.replay(p, np.zeros(n), pos)
+    u = np.asarray(rt.u_c)
+    kb, peak, _ = fundamental_at(u, cycle)
+    assert kb == n // cycle                                        # the peak at f_d
+    assert np.abs(u).max() <= p.amplitude                          # A_u, the peak
+    assert peak == pytest.approx(p.amplitude * dither.fundamental(p.waveform, cycle), rel=1e-9)
+    a = math.exp(-2 * math.pi * fc / rate)
+    force = np.zeros(2 * n)                                        # the drive's sampled lag
+    uu = np.r_[u, u]
+    for j in range(1, 2 * n):
+        force[j] = a * force[j - 1] + (1 - a) * k * uu[j - 1]
+    _, fpeak, _ = fundamental_at(force[n:], cycle)
+    assert fpeak == pytest.approx(ratio_a * coulomb_n, rel=1e-6)
+    for j in range(cycle):                                         # no mean force
+        assert abs(np.sum(u[j:j + cycle])) < 1e-12
+
+
+def test_dither_is_zero_when_not_armed_or_not_applied_and_its_clock_runs():
+    p = p_of("dither")
+    n = 10 * p.cycle
+    s, off = run(p, e2=np.zeros(n), armed_from=n)
+    assert np.all(off.u_c == 0.0) and s.count == n % p.cycle
+    _, late = run(p, e2=np.zeros(n), armed_from=7)
+    _, whole = run(p, e2=np.zeros(n))
+    np.testing.assert_array_equal(late.u_c[7:], whole.u_c[7:])     # the phase of the clock
+    _, dry = run(p._replace(guard=p.guard._replace(apply=0)), e2=np.zeros(n))
+    assert np.all(dry.u_c == 0.0)
+    assert not whole.trigger.any() and not whole.window.any()
+
+
+def test_dither_fades_with_the_velocity():
+    p = p_of("dither", fade=2.0, friction={"stribeck_velocity": 0.01})
+    assert p.vfade == pytest.approx(0.02)
+    v = np.full(4000, 0.0)
+    v[2000:] = 0.01                                 # half v_f: half the amplitude
+    _, slow = run(p, ramp_position(v))
+    v[2000:] = 0.05                                 # beyond v_f: gone
+    _, fast = run(p, ramp_position(v))
+    assert np.abs(slow.u_c[:1900]).max() == pytest.approx(p.amplitude, rel=0.01)
+    assert np.abs(slow.u_c[3000:]).max() == pytest.approx(0.5 * p.amplitude, rel=0.01)
+    assert np.all(fast.u_c[3000:] == 0.0)
+
+
+def test_dither_refuses_a_limit_below_its_peak_and_a_period_beyond_int32():
+    from milrig.schema import SchemaError
+
+    with pytest.raises(SchemaError, match=r"^compensator\.limit: .*dither"):
+        p_of("dither", limit=0.05)
+    with pytest.raises(SchemaError, match=r"^compensator\.dither\.frequency_ratio: "):
+        p_of("dither", drive={"bandwidth": 1e-9})
+
+
 # --- shared invariants -----------------------------------------------------------------------------
 
 
@@ -291,7 +378,10 @@ _u = st.one_of(st.floats(-10.0, 10.0), _wild, st.sampled_from([math.nan, -math.i
 
 @functools.cache
 def _limited(kind, limit):
-    return registry.from_table({"kind": kind, "limit": limit}, RATE)
+    table = {"kind": kind, "limit": limit}
+    if kind == "dither":   # its peak must fit the limit (refused otherwise): 0.106 V at ratio 1
+        table["dither"] = {"amplitude_ratio": min(1.0, 9.0 * limit)}
+    return registry.from_table(table, RATE)
 
 
 @st.composite

@@ -22,7 +22,7 @@ from types import ModuleType
 from typing import Any, NamedTuple
 
 from ..schema import Key, SchemaError, table_class, validate_table
-from . import coulomb, dob, facts, interface, lugre, paper, predictive, shaped
+from . import coulomb, dither, dob, facts, interface, lugre, paper, predictive, shaped
 
 
 class Kind(NamedTuple):
@@ -40,6 +40,7 @@ KINDS: dict[str, Kind] = {
     "dob": Kind(dob, {}),
     "shaped": Kind(shaped, {}),
     "predictive": Kind(predictive, {}),
+    "dither": Kind(dither, {}),
 }
 
 MODULES: tuple[ModuleType, ...] = tuple(dict.fromkeys(k.module for k in KINDS.values()))

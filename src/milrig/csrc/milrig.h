@@ -9,6 +9,7 @@
  *     dob.c         disturbance observer on the force loop (kind dob)
  *     shaped.c      the paper's trigger, a drive-shaped learnt step (kind shaped)
  *     predictive.c  position-predicted Dahl friction through the drive's inverse (kind predictive)
+ *     dither.c      a periodic dither command of fixed frequency and amplitude (kind dither)
  *
  * (milrig_parts.h: the parts several of them share, as static inline functions.) No heap, no
  * global state, no I/O: each compensator is a fixed-size params struct (the DERIVED values:
@@ -423,6 +424,36 @@ void milrig_predictive_step(const milrig_predictive_params *p, milrig_predictive
                             const milrig_obs *obs, milrig_out *out);
 void milrig_predictive_run(const milrig_predictive_params *p, milrig_predictive_state *s,
                            long n, const milrig_obs *obs, milrig_out *out);
+
+/* ---- dither.c: a periodic dither command ---------------------------------------------------- */
+
+/* Waveforms of the dither (control/dither.py WAVEFORMS), each of peak 1. */
+#define MILRIG_WAVE_SINE 0
+#define MILRIG_WAVE_SQUARE 1
+#define MILRIG_WAVE_TRIANGLE 2
+#define MILRIG_DITHER_MIN_PERIOD 4 /* samples per dither period at least (control/dither.py) */
+
+typedef struct {
+    milrig_estimator_params est; /* the velocity estimate (2 weights; accelerations unused) */
+    int32_t cycle;             /* N: samples per dither period, >= MILRIG_DITHER_MIN_PERIOD */
+    int32_t waveform;          /* MILRIG_WAVE_* */
+    double amplitude;          /* A_u: peak of the dither command (V) */
+    double vfade;              /* v_f: |v_hat| at which a faded dither is gone (m/s); 0: no fade */
+    milrig_guard guard;
+} milrig_dither_params;
+
+typedef struct {
+    milrig_estimator_state est;
+    int32_t count;             /* n: the sample counter, 0 .. cycle - 1 */
+    double u;                  /* last output (V) */
+    double v;                  /* last velocity estimate (m/s) */
+} milrig_dither_state;
+
+int milrig_dither_init(const milrig_dither_params *p, milrig_dither_state *s);
+void milrig_dither_step(const milrig_dither_params *p, milrig_dither_state *s,
+                        const milrig_obs *obs, milrig_out *out);
+void milrig_dither_run(const milrig_dither_params *p, milrig_dither_state *s, long n,
+                       const milrig_obs *obs, milrig_out *out);
 
 #ifdef __cplusplus
 }

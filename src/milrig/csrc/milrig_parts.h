@@ -29,6 +29,7 @@
 #define MILRIG_SWITCH_MARGIN 0.02     /* control/predictive.py SWITCH_MARGIN */
 #define MILRIG_HARM_R_MIN 0.01        /* control/harm.py R_MIN (N^2) */
 #define MILRIG_HARM_BETA_MAX 1.0      /* control/harm.py BETA_MAX */
+#define MILRIG_TWO_PI 6.283185307179586 /* control/dither.py TWO_PI = 2 pi */
 
 /* ---- checks of params (init) ---------------------------------------------------------------- */
 

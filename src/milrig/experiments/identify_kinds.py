@@ -95,18 +95,19 @@ def compensator_table(ident: idf.Identification, facts: RigFacts, kind: str) -> 
 
 def kind_tables(paper: dict) -> dict:
     """What the other kinds take from the paper's tuned table: the velocity estimate's cutoff
-    (coulomb, lugre: "the paper compensator's estimate") and, for shaped, whose trigger is the
-    paper's, the detection keys. Everything else of theirs derives from the facts by their own
-    modules' rules, or is a design constant left at its default - except shaped's learnt
-    profile, which lasts at most the buffer its trigger keeps (its module's rule), so on a rig
-    whose spikes are short enough for a buffer below the default profile_time it lasts the
-    buffer."""
+    (coulomb, lugre, dither: "the paper compensator's estimate") and, for shaped, whose trigger
+    is the paper's, the detection keys. Everything else of theirs derives from the facts by
+    their own modules' rules, or is a design constant left at its default - except shaped's
+    learnt profile, which lasts at most the buffer its trigger keeps (its module's rule), so on
+    a rig whose spikes are short enough for a buffer below the default profile_time it lasts
+    the buffer."""
     shaped = {key: paper[key] for key in SHAPED_DETECTION}
     profile = next(k.default for k in cshaped.KEYS if k.name == "profile_time")
     if shaped["buffer"] < profile:
         shaped["profile_time"] = shaped["buffer"]
     return {"coulomb": {"velocity_cutoff": paper["velocity_cutoff"]},
             "lugre": {"velocity_cutoff": paper["velocity_cutoff"]},
+            "dither": {"velocity_cutoff": paper["velocity_cutoff"]},
             "shaped": shaped}
 
 

@@ -26,7 +26,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..control import coulomb, detector, dob, drive, harm, lugre, paper, predictive, registry, shaped
+from ..control import (
+    coulomb,
+    detector,
+    dither,
+    dob,
+    drive,
+    harm,
+    lugre,
+    paper,
+    predictive,
+    registry,
+    shaped,
+)
 from ..errors import UserError
 
 
@@ -378,6 +390,22 @@ PREDICTIVE_STATE = _state(
 
 # --- values of the Python kernel's params ------------------------------------------------------
 
+DITHER = Spec("milrig_dither_params", (
+    _inline("est", ESTIMATOR),
+    M("cycle", i32, "N: samples per dither period", None,
+      "{t}.frequency_ratio, compensator.drive.bandwidth, sim.rate"),
+    M("waveform", i32, "MILRIG_WAVE_* dither waveform", None, "{t}.waveform"),
+    M("amplitude", f64, "A_u: peak of the dither command", "V",
+      "{t}.amplitude_ratio, waveform, compensator.friction.coulomb, "
+      "compensator.drive.force_per_volt, bandwidth, sim.rate"),
+    M("vfade", f64, "v_f: |velocity| at which a faded dither is gone (0: no fade)", "m/s",
+      "{t}.fade * compensator.friction.stribeck_velocity"),
+    _inline("guard", GUARD),
+))
+DITHER_STATE = _state("milrig_dither_state", ("est", EST_STATE), ("count", i32), ("u", f64),
+                      ("v", f64))
+
+
 def _key(module: ModuleType, name: str) -> str:
     return f"compensator.{module.TABLE}.{name}"
 
@@ -447,6 +475,11 @@ def dob_values(p: dob.Params) -> dict:
                           f"MILRIG_MAX_DELAY = {MAX_DELAY}")
     return {"gain": float(p.gain), "a": float(p.a), "b": float(p.b), "delay": int(p.delay),
             **_guard(p.guard)}
+
+
+def dither_values(p: dither.Params) -> dict:
+    return {**_estimator(p.est, dither), "cycle": int(p.cycle), "waveform": int(p.waveform),
+            "amplitude": float(p.amplitude), "vfade": float(p.vfade), **_guard(p.guard)}
 
 
 def _harm(h: harm.HarmParams) -> dict:
@@ -521,6 +554,7 @@ CKINDS: tuple[CKind, ...] = (
     CKind("dob", dob, DOB, DOB_STATE, dob_values),
     CKind("shaped", shaped, SHAPED, SHAPED_STATE, shaped_values),
     CKind("predictive", predictive, PREDICTIVE, PREDICTIVE_STATE, predictive_values),
+    CKind("dither", dither, DITHER, DITHER_STATE, dither_values),
 )
 _BY_MODULE = {k.module: k for k in CKINDS}
 
@@ -616,9 +650,12 @@ def c_double(x: float) -> str:
 
 
 # integer members written with the header's names
-SYMBOLS = {"detect_mode": {v: k for k, v in header_defines("MILRIG_DETECT_").items()}}
+SYMBOLS = {"detect_mode": {v: k for k, v in header_defines("MILRIG_DETECT_").items()},
+           "waveform": {v: k for k, v in header_defines("MILRIG_WAVE_").items()}}
 assert set(SYMBOLS["detect_mode"]) == {detector.COMPLETE, detector.PROFILE_ONLY,
                                        detector.THRESHOLD_ONLY}
+assert SYMBOLS["waveform"] == {dither.SINE: "MILRIG_WAVE_SINE", dither.SQUARE: "MILRIG_WAVE_SQUARE",
+                               dither.TRIANGLE: "MILRIG_WAVE_TRIANGLE"}
 
 
 def _c_value(m: M, v) -> str:

@@ -3,9 +3,9 @@
 One FMU per config, its compensator kind baked in at export: model identifier
 ``milrig_<name>`` for the C compensator ``<name>.c`` of the kind (``milrig_paper`` for the
 paper's kinds, ``milrig_coulomb``, ``milrig_lugre``, ``milrig_dob``, ``milrig_shaped``,
-``milrig_predictive``), its parameters those of that compensator. (The kind selects the source
-and the size of everything; a kind switch at run time would carry every kind's params and state
-in every FMU for nothing.)
+``milrig_predictive``, ``milrig_dither``), its parameters those of that compensator. (The kind
+selects the source and the size of everything; a kind switch at run time would carry every
+kind's params and state in every FMU for nothing.)
 
 The FMU is a *source and binary* FMU in the layout FMPy's build tooling (and the Modelica
 Reference-FMUs) use: ``modelDescription.xml``, ``sources/`` (the C library, the generated
@@ -87,6 +87,8 @@ _ZERO = "0 (not used by this compensator)"
 OUTPUT_DOCS = {
     "coulomb": {"window": _ZERO, "detect": _ZERO, "accel_pred": _ZERO, "accel_lpf": _ZERO},
     "lugre": {"window": _ZERO, "detect": _ZERO, "accel_pred": _ZERO, "accel_lpf": _ZERO},
+    "dither": {"trigger": _ZERO, "window": _ZERO, "detect": _ZERO, "accel_pred": _ZERO,
+               "accel_lpf": _ZERO},
     "dob": {"trigger": _ZERO, "window": _ZERO, "detect": _ZERO, "velocity": _ZERO,
             "accel_pred": _ZERO, "accel_lpf": _ZERO},
     "shaped": {"accel_lpf": ("N", "the learnt Coulomb level F_c")},
