@@ -572,18 +572,19 @@ static double moved(double y)
 }
 double ulp_exp(double x) { return moved(exp(x)); }
 double ulp_expm1(double x) { return moved(expm1(x)); }
+double ulp_sin(double x) { return moved(sin(x)); }
 """
 
 
 def test_a_libm_one_ulp_off_moves_the_outputs_by_far_less_than_1e_12(tmp_path, road):
-    """lugre.c calls exp and predictive.c expm1: bit-equal here because numba calls the same
-    libm; a target's libm may round them differently in the last bit. With every result moved
-    by one ulp, u_c and the Coulomb level stay within 1e-12 of the kernels' (docs/deploy.md
-    quotes the measured differences) and every flag and estimate is the same."""
+    """lugre.c calls exp, predictive.c expm1 and dither.c sin: bit-equal here because numba calls
+    the same libm; a target's libm may round them differently in the last bit. With every
+    result moved by one ulp, u_c and the Coulomb level stay within 1e-12 of the kernels'
+    (docs/deploy.md quotes the measured differences) and every flag and estimate is the same."""
     import re
 
     extra = {"ulp.c": ULP_SHIM}
-    for name, fn in (("lugre.c", "exp"), ("predictive.c", "expm1")):
+    for name, fn in (("lugre.c", "exp"), ("predictive.c", "expm1"), ("dither.c", "sin")):
         text = (cparams.csrc() / name).read_text()
         moved = re.sub(rf"\b{fn}\(", f"ulp_{fn}(", text)
         assert moved.count(f"ulp_{fn}(") >= 1
@@ -592,7 +593,7 @@ def test_a_libm_one_ulp_off_moves_the_outputs_by_far_less_than_1e_12(tmp_path, r
     ulp = clib.Library(clib.compile_shared(tmp_path, extra_sources=extra, name="ulp",
                                            lib_sources=()))
     _, obs = road
-    for kind in ("lugre", "predictive"):
+    for kind in ("lugre", "predictive", "dither"):
         p = params_of(cfg_of(f"compensator.kind={kind}"))
         out, _ = c_outputs(ulp, p, obs)
         want = kernel_outputs(p, obs)

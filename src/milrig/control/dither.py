@@ -1,6 +1,6 @@
 """Dither: a periodic command of fixed frequency and amplitude added to smooth the friction.
 
-The oldest friction compensator (Zames & Shneydor, 1976, "Dither in nonlinear systems", IEEE
+A classic friction compensator (Zames & Shneydor, 1976, "Dither in nonlinear systems", IEEE
 Transactions on Automatic Control 21(5); Armstrong-Helouvry, Dupont & Canudas de Wit, 1994, "A
 survey of models, analysis tools and compensation methods for the control of machines with
 friction", Automatica 30(7), section on dither; tuned for force control by Ipri & Asada, 1995,
