@@ -1,10 +1,15 @@
 """Rigs milrig was not written for: a log of each, ``milrig identify``, then every kind on the rig.
 
-Six rigs, built after the rig facts, the identification and the compensators were written and
-not used to change any of them, each unlike the paper's rig in several ways at once: the drive
+Twelve rigs in two sets. The first six (``RIGS``) were built after the rig facts, the
+identification and the compensators were written; one of them since changed the
+identification (quiet-fast, whose static friction showed that identify took milrig's default
+pre-sliding length where the log shows a transition shorter than it resolves; identify now
+writes that bound). The second six (``FRESH``) were built after that change and run once. Each
+rig is unlike the paper's rig in several ways at once: the drive
 (force per volt, current-loop bandwidth 15-200 Hz), the computation delay (0-2 samples), the
-control rate (500 Hz - 2 kHz), the friction (Coulomb 6-22 N, a Stribeck hump, a Stribeck
-model with no pre-sliding), the load cell's noise (level and spectrum) and the stroke sensor's
+control rate (500 Hz - 2 kHz), the friction (Coulomb 6-22 N, a Stribeck hump, static
+Stribeck, plain Coulomb and Coulomb + viscous models with no pre-sliding, a pre-sliding length
+of 150 um), the load cell's noise (level and spectrum) and the stroke sensor's
 noise and resolution (0.5-10 um). The pipeline, per rig, with nothing typed in by hand:
 
 1. a no-compensation log: 5 s with the stroke held still, then the road (seed ``LOG_SEED``,
@@ -86,9 +91,43 @@ RIGS = {
                "model.stiffness": 300.0, "road.speed_kmh": 200.0}, "csv-units"),
 }
 
+# A second set, built after identify's pre-sliding bound (which quiet-fast above informed: its
+# static friction reverses at once, and identify took milrig's default of 40 um instead) and run
+# once with it: other friction classes (static Stribeck, plain Coulomb, Coulomb + viscous, a
+# long pre-sliding), rates 600-2000 Hz, delays 0-2.
+FRESH = {
+    "stribeck-800Hz": ({"sim.rate": 800.0, "controller.delay": 1, "motor.amplifier_gain": 4.5,
+                        "loop_hz": 40.0, "friction.model": "stribeck", "friction.coulomb": 12.0,
+                        "friction.static": 15.0, "friction.stribeck_velocity": 0.02,
+                        "sensors.force_noise": 1.5, "model.mass": 35.0}, "parquet"),
+    "coulomb-2kHz": ({"sim.rate": 2000.0, "controller.delay": 1, "motor.amplifier_gain": 5.5,
+                      "loop_hz": 120.0, "friction.model": "coulomb", "friction.coulomb": 9.0,
+                      "friction.static": 9.0, "sensors.force_noise": 1.0,
+                      "sensors.force_noise_bandwidth": 0.0, "sensors.position_resolution": 1e-6},
+                     "csv"),
+    "viscous-heavy": ({"controller.delay": 2, "motor.amplifier_gain": 3.0, "loop_hz": 30.0,
+                       "friction.model": "coulomb-viscous", "friction.coulomb": 16.0,
+                       "friction.static": 16.0, "friction.viscous": 40.0, "model.mass": 50.0,
+                       "road.speed_kmh": 100.0}, "mat"),
+    "lugre-long": ({"controller.delay": 0, "motor.amplifier_gain": 4.0, "loop_hz": 60.0,
+                    "friction.coulomb": 10.0, "friction.static": 14.0,
+                    "friction.stiffness": 6.7e4, "sensors.force_noise": 3.5,
+                    "sensors.force_noise_bandwidth": 8.0}, "tdms"),
+    "stribeck-600Hz": ({"sim.rate": 600.0, "controller.delay": 1, "motor.amplifier_gain": 5.0,
+                        "loop_hz": 20.0, "friction.model": "stribeck", "friction.coulomb": 7.0,
+                        "friction.static": 11.0, "friction.stribeck_velocity": 0.005,
+                        "sensors.position_noise": 4e-6}, "mdf"),
+    "lugre-1500Hz": ({"sim.rate": 1500.0, "controller.delay": 2, "motor.amplifier_gain": 6.5,
+                      "loop_hz": 150.0, "friction.coulomb": 18.0, "friction.static": 22.0,
+                      "friction.stiffness": 6e5, "sensors.force_resolution": 0.05,
+                      "model.mass": 30.0}, "csv-units"),
+}
+ALL = {**RIGS, **FRESH}
+FRESH_MARK = " (2nd set)"
+
 
 def rig_config(name: str):
-    return heldout.rig_config(name, RIGS, ripple=True)   # the default plant: force ripple on
+    return heldout.rig_config(name, ALL, ripple=True)   # the default plant: force ripple on
 
 
 def export(log: dict, cfg, name: str, fmt: str, folder: Path):
@@ -129,7 +168,7 @@ def evaluate(name: str, folder: Path, seeds) -> dict:
     rig_toml = folder / f"{name}-rig.toml"
     rig_toml.write_text(config.to_toml(cfg))
     log = heldout.no_compensation_log(cfg, seed=LOG_SEED)
-    path, opts = export(log, cfg, name, RIGS[name][1], folder)
+    path, opts = export(log, cfg, name, ALL[name][1], folder)
     t0 = time.perf_counter()
     summary = heldout.identify_cli(path, opts, folder / "ident")
     ident_s = time.perf_counter() - t0
@@ -187,7 +226,8 @@ def markdown(records: list[dict]) -> str:
         share = (f"{c['share']:.0%} | {c['cut']:.0%} | {c['worst_seed']:+.1%}" if c
                  else "0 % | 0 % | 0.0 %")
         lines.append(
-            f"| {r['name']} ({t['rate']:g} Hz, {t['friction_model']}) | "
+            f"| {r['name']}{FRESH_MARK if r['name'] in FRESH else ''} ({t['rate']:g} Hz, "
+            f"{t['friction_model']}) | "
             f"{t['force_per_volt']:.1f} / {i['force_per_volt']:.1f} | "
             f"{t['bandwidth']:.0f} / {i['bandwidth']:.0f} | {t['delay']} / {i['delay']} | "
             f"{t['coulomb']:.2f} / {i['coulomb']:.2f} | {t['static']:.1f} / {i['static']:.1f} | "
@@ -216,7 +256,7 @@ def main(argv: list[str]) -> None:
     seeds = range(int(argv[argv.index("--seeds") + 1])) if "--seeds" in argv else SEEDS
     save = argv[argv.index("--json") + 1] if "--json" in argv else None
     out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
-    names = [a for a in argv if a in RIGS] or list(RIGS)
+    names = [a for a in argv if a in ALL] or list(ALL)
     with tempfile.TemporaryDirectory() as tmp:
         records = []
         for n in names:

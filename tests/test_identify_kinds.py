@@ -11,6 +11,7 @@ import json
 import math
 
 import heldout
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -235,3 +236,43 @@ def test_shaped_takes_a_buffer_shorter_than_its_profile(buffer):
     assert shaped.get("profile_time", 0.03) <= buffer
     p = registry.from_table({"kind": "shaped", "shaped": shaped}, 1000.0)
     assert p.buffer == round(buffer * 1000.0)
+
+
+# --- the pre-sliding length of a friction that has none ---------------------------------------
+
+STATIC_RIG = {"friction.model": "stribeck", "friction.coulomb": 9.0, "friction.static": 12.0,
+              "motor.amplifier_gain": 4.2, "loop_hz": 90.0, "model.mass": 28.0}
+
+
+def test_the_half_crossing_of_hand_built_transitions():
+    from milrig.experiments.identify_facts import _half_crossing
+
+    grid = np.array([0.0, 1.0, 2.0, 3.0])
+    nan = float("nan")
+    assert _half_crossing(grid, np.array([0.0, 1.0, 3.0, 4.0]), 4.0) == (1.5, False)
+    # past half at its first defined point: that point, flagged as a bound
+    assert _half_crossing(grid, np.array([nan, 5.0, 6.0, 7.0]), 4.0) == (1.0, True)
+    x, within = _half_crossing(grid, np.array([nan, 0.0, 1.0, 1.0]), 4.0)   # never
+    assert math.isnan(x) and not within
+
+
+def test_friction_without_presliding_gives_a_bound_below_the_noise_not_the_default():
+    """Static Stribeck friction reverses at once: the transition is shorter than the log shows,
+    and identify says so with a bound (one sample's travel after the turning point), instead of
+    milrig's default of 40 um, which on such a rig costs predictive about half its share."""
+    from milrig.experiments import identify as idf
+    from milrig.experiments import identify_facts as idff
+
+    cfg = heldout.rig_config("static", {"static": (STATIC_RIG, "csv")})
+    ident = idf.identify(heldout.no_compensation_log(cfg), cfg.sim.rate)
+    noise, _ = idff.position_noise(ident)
+    pre = idff.presliding(ident, noise)
+    assert pre.resolved and pre.bound, pre.reason
+    m = ident.motion
+    one_sample = 0.5 * np.median(np.abs(m.a[m.rev_index])) / cfg.sim.rate ** 2
+    assert one_sample / math.log(2.0) <= pre.value < noise < idff.PRESLIDING_DEFAULT / 10
+    # and a rig with pre-sliding is not taken for one without (the rig of this file's fixture)
+    lugre = heldout.rig_config("test", {"test": (RIG, "csv")})
+    ident = idf.identify(heldout.no_compensation_log(lugre), lugre.sim.rate)
+    pre = idff.presliding(ident, idff.position_noise(ident)[0])
+    assert pre.resolved and not pre.bound

@@ -26,7 +26,12 @@ the stroke sensor's noise. :func:`estimate` takes them from an
   the median over the reversals crosses the midpoint of its levels before and after at
   x_1/2, and lambda = x_1/2 / ln 2 (a Dahl transition F = F_c (1 - 2 exp(-x / lambda)));
   bootstrap over the reversals. Kept only if the log resolves it (:func:`presliding`); else
-  the default, and the report says so.
+  the default, and the report says so. A median already past its midpoint at the first
+  displacement it reaches (static friction, no pre-sliding) is a transition shorter than the
+  log can show: x_1/2 is then at most that displacement, or the travel in one sample after a
+  turning point, x_1 = a T^2 / 2 (the median |a| at the reversals), whichever is larger;
+  lambda is that bound / ln 2 (a controller at this rate cannot tell a shorter transition
+  from it).
 
 Each fact is a :class:`Fact`: the value (the identification's own estimate), the bootstrap's
 standard deviation and its 90 % interval.
@@ -52,7 +57,8 @@ INTERVAL = (5.0, 95.0)   # percentiles: the 90 % interval
 PRESLIDING_DEFAULT = 4e-5   # m: milrig's default (predictive.transition)
 PRESLIDING_SPAN = 0.03   # s after the turning point searched for the transition
 PRESLIDING_BASE = (-0.03, -0.01)   # s before it: the level before the reversal
-PRESLIDING_GRID = 200    # points of the displacement grid
+PRESLIDING_GRID = 200    # points of the displacement grid (log-spaced, and 0)
+PRESLIDING_FINE = 1e-4   # its finest displacement, a share of its span
 PRESLIDING_MAX_REL_SD = 0.5   # the log resolves lambda if its bootstrap sd is below this share
 PRESLIDING_MIN_NOISE = 3.0    # ... and x_1/2 is above this many position-noise rms
 
@@ -295,6 +301,7 @@ class Presliding:
     reason: str            # why not, if not
     displacement: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # m
     curve: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))   # N, median
+    bound: bool = False    # the transition is shorter than the log shows: value is its bound
 
 
 def _transition_rows(ident: idf.Identification, grid: np.ndarray) -> np.ndarray:
@@ -324,38 +331,51 @@ def _transition_rows(ident: idf.Identification, grid: np.ndarray) -> np.ndarray:
     return np.array(rows).reshape(-1, grid.size)
 
 
-def _half_crossing(grid: np.ndarray, curve: np.ndarray, rise: float) -> float:
-    """The first displacement at which ``curve`` reaches half of ``rise`` (NaN if never)."""
+def _half_crossing(grid: np.ndarray, curve: np.ndarray, rise: float) -> tuple[float, bool]:
+    """The first displacement at which ``curve`` reaches half of ``rise`` (NaN if never), and
+    whether it is past half already at its first defined point (the transition is shorter than
+    the displacements the log shows; that point's displacement is then an upper bound)."""
+    finite = np.flatnonzero(np.isfinite(curve))
     above = np.flatnonzero(np.nan_to_num(curve, nan=-np.inf) >= 0.5 * rise)
-    if not above.size or above[0] == 0:
-        return float("nan")
+    if not above.size:
+        return float("nan"), False
     i = above[0]
+    if i == finite[0] or not math.isfinite(curve[i - 1]):
+        return float(grid[i]), i == finite[0]
     x0, x1, y0, y1 = grid[i - 1], grid[i], curve[i - 1], curve[i]
-    return float(x0 + (0.5 * rise - y0) / (y1 - y0) * (x1 - x0)) if y1 != y0 else float(x1)
+    return (float(x0 + (0.5 * rise - y0) / (y1 - y0) * (x1 - x0)) if y1 != y0 else float(x1),
+            False)
 
 
 def presliding(ident: idf.Identification, noise: float) -> Presliding:
     """The pre-sliding length (module docstring), and whether the log resolves it: the median
     transition must reach its half within the span, its bootstrap sd be below
     ``PRESLIDING_MAX_REL_SD`` of it, and x_1/2 exceed ``PRESLIDING_MIN_NOISE`` x the position
-    noise ``noise``."""
-    d = ident.drive
+    noise ``noise``, unless the transition is shorter than the log shows (then the bound of
+    the module docstring)."""
+    d, m = ident.drive, ident.motion
     rise = 2.0 * d.coulomb                      # from -F_c to +F_c (oriented)
     top = 20.0 * PRESLIDING_DEFAULT
-    grid = np.linspace(0.0, top, PRESLIDING_GRID)
+    grid = np.concatenate(([0.0], np.geomspace(PRESLIDING_FINE * top, top, PRESLIDING_GRID - 1)))
     rows = _transition_rows(ident, grid)
     if rows.shape[0] < idf.MIN_REVERSALS:
         return Presliding(PRESLIDING_DEFAULT, np.zeros(0), False,
                           f"only {rows.shape[0]} reversals give a transition")
+    one_sample = 0.5 * float(np.median(np.abs(m.a[m.rev_index]))) / ident.rate ** 2
+
+    def half(r):
+        x, within = _half_crossing(grid, np.nanmedian(r, axis=0), rise)
+        return (max(x, one_sample) if within else x), within
 
     def lam(r):
-        return _half_crossing(grid, np.nanmedian(r, axis=0), rise) / math.log(2.0)
+        return half(r)[0] / math.log(2.0)
 
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN columns at the far end
-        value = lam(rows)
+        x_half, within = half(rows)
+        value = x_half / math.log(2.0)
         curve = np.nanmedian(rows, axis=0)
         rng = np.random.default_rng(SEED + 4)
         n = rows.shape[0]
@@ -370,6 +390,8 @@ def presliding(ident: idf.Identification, noise: float) -> Presliding:
         return Presliding(PRESLIDING_DEFAULT, samples, False,
                           f"too uncertain (x_1/2 / ln 2 = {value * 1e6:.3g} um, bootstrap sd "
                           f"{sd * 1e6:.3g} um)", grid, curve)
+    if within:
+        return Presliding(value, samples, True, "", grid, curve, bound=True)
     if value * math.log(2.0) < PRESLIDING_MIN_NOISE * noise:
         return Presliding(PRESLIDING_DEFAULT, samples, False,
                           f"the transition ({value * math.log(2.0) * 1e6:.3g} um to half) is "
@@ -411,7 +433,9 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
     pre = presliding(ident, pos_value)
     agree = spike_sign_agreement(ident)
     lam_fact = (_fact(pre.value, pre.samples, "m", "the friction transition against the "
-                      "displacement after the turning point; bootstrap over the reversals")
+                      "displacement after the turning point" + (
+                          ": complete at the first displacement the log shows, an upper bound"
+                          if pre.bound else "") + "; bootstrap over the reversals")
                 if pre.resolved else
                 Fact(pre.value, unit="m", source=f"default: not resolved by the log ({pre.reason})"))
     delay_fact = _fact(d.delay - 1, boot["delay"] - 1, "samples",
