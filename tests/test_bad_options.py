@@ -106,6 +106,10 @@ SETS = [
     ("sim.duration", "expected section.key=value"), ("sim.nokey=1", "sim.nokey: unknown key"),
     ("sim.duration=" + "9" * 5000, "sim.duration"), ("sim.duration=" + "[" * 3000, "sim.duration"),
     ("model.damper_velocity=[0, 1" + "0" * 400 + "]", "model.damper_velocity"),
+    # invisible characters in a key are shown escaped (the key is not taken for sim.rate)
+    ("sim.ra\u200bte=5", "sim.ra\\u200bte: unknown key"),
+    ("sim.\u202erate=5", "sim.\\u202erate: unknown key"),
+    ("\ufeffsim.rate=5", "\\ufeffsim.rate"),
 ]
 
 

@@ -55,6 +55,7 @@ def test_bad_kinds_name_the_option(kinds, msg):
                                        ("friction.coulomb=1", "--vary"),
                                        ("friction.coulomb=a,b", "--vary"),
                                        ("model.mass=-1,2", "model.mass"),
+                                       ("friction.coulomb=5,5.0,7", "5 given twice"),
                                        ("nothing", "--vary")])
 def test_bad_vary_names_the_key(base, text, key):
     with pytest.raises(UserError, match=key.replace(".", r"\.")):

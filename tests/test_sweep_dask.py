@@ -107,7 +107,8 @@ def test_api_on_a_dask_cluster_resumes_a_local_sweep(cluster, spec_file, local_t
 
 def test_unreachable_scheduler_is_a_user_error(monkeypatch, spec_file):
     monkeypatch.setattr(sw, "CONNECT_TIMEOUT", 0.5)
-    with pytest.raises(sw.SweepError, match=r"tcp://127.0.0.1:9: cannot use the Dask scheduler"):
+    with pytest.raises(sw.SweepError,
+                       match=r"--scheduler 'tcp://127.0.0.1:9': cannot use the Dask scheduler"):
         sw.sweep(sw.load(spec_file), scheduler="tcp://127.0.0.1:9", figures=False)
 
 

@@ -226,15 +226,20 @@ def _argument_name(p) -> str:
     return p.metavar or (p.name or "").upper()
 
 
-_BREAKS = re.compile(r"[\x00-\x1f\x7f\x85\u2028\u2029]")
+# shown escaped: control characters and line breaks, and the invisible format characters
+# (zero-width spaces and joiners, the byte-order mark, bidirectional overrides and isolates)
+# that would make a key look like another or reorder the line
+_BREAKS = re.compile(r"[\x00-\x1f\x7f-\x9f\u00ad\u061c\u180e\u200b-\u200f\u2028-\u202e"
+                     r"\u2060-\u206f\ufeff\ufff9-\ufffb]")
 MAX_LINE = 5000
 
 
 def one_line(message: str) -> str:
-    """``message`` as one line of at most about :data:`MAX_LINE` characters: a control character
-    (a newline in a key, a column or a path) is shown escaped, and the middle of a longer text
+    """``message`` as one line of at most about :data:`MAX_LINE` characters: a control or an
+    invisible format character (a newline in a key, a column or a path; a zero-width space or a
+    right-to-left override) is shown escaped, and the middle of a longer text
     (a 100 000-character key) is cut, keeping what it names first and why last."""
-    text = _BREAKS.sub(lambda m: repr(m.group())[1:-1], str(message))
+    text = _BREAKS.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), str(message))
     if len(text) > MAX_LINE:
         text = text[: MAX_LINE - 1000] + " [...] " + text[-900:]
     return text

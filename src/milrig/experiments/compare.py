@@ -127,6 +127,10 @@ def parse_vary(text: str, cfg) -> list[Grid]:
         values = [float(v) for v in raw.split(",") if v.strip()]
     except ValueError:
         raise CompareError(f"--vary {key}: values must be numbers, got {raw!r}") from None
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise CompareError(f"--vary {key}: {', '.join(f'{v:g}' for v in twice)} given twice "
+                           "(each value is one rig)")
     if len(values) < 2:
         raise CompareError(f"--vary {key}: give at least two values")
     for v in values:  # validate every point now, naming the key

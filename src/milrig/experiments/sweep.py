@@ -590,12 +590,13 @@ class _DaskPool:
         try:
             self.client = Client(address, timeout=CONNECT_TIMEOUT)
         except Exception as exc:  # noqa: BLE001 - any failure to connect is the address's
-            raise SweepError(f"{address}: cannot use the Dask scheduler ({_one_line(exc)})") from None
+            raise SweepError(f"--scheduler {address!r}: cannot use the Dask scheduler "
+                             f"({_one_line(exc)})") from None
         try:
             self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
         except Exception:  # noqa: BLE001
             self.client.close()
-            raise SweepError(f"{address}: the Dask cluster has no worker") from None
+            raise SweepError(f"--scheduler {address!r}: the Dask cluster has no worker") from None
         self.slots = max(1, sum(self.client.nthreads().values()))
         self._executor = self.client.get_executor(pure=False)
         self.client.run(warm_up, base, wait=False, on_error="ignore")  # a head start only
