@@ -509,3 +509,36 @@ def test_a_truncated_or_damaged_file_is_a_log_error_or_read(run, tmp_path, fmt, 
             read(p, columns={"e2": "FE", "position": "Stroke"}, units={"position": "mm"})
         except logs.LogError as exc:
             assert "\n" not in str(exc) and str(exc).startswith(str(p))
+
+
+# --- a unit given for e2 where e2 is computed as z - x -------------------------------------------
+
+def _zx_csv(path, s, header=("t", "z", "x", "position")):
+    cols = {"t": s["t"], "z": s["z"] / 1e3, "x": s["x"] / 1e3, "position": s["position"]}
+    with path.open("w") as fh:
+        fh.write(",".join(header) + "\n")
+        for row in zip(*cols.values(), strict=True):
+            fh.write(",".join(repr(float(v)) for v in row) + "\n")
+
+
+def test_a_unit_for_a_computed_e2_is_that_of_z_and_x(tmp_path):
+    """--units e2=kN on a log of z and x (no e2 column, no units stated): e2 = z - x is in kN,
+    so z and x are; as if --units z=kN --units x=kN had been given."""
+    s = signals()
+    p = tmp_path / "zx_kN.csv"
+    _zx_csv(p, s)
+    log = read(p, units={"e2": "kN"})
+    both = read(p, units={"z": "kN", "x": "kN"})
+    for r in ("z", "x", "e2"):
+        np.testing.assert_array_equal(log[r], both[r], err_msg=r)
+    np.testing.assert_allclose(log["e2"], s["z"] - s["x"], rtol=1e-12)
+    assert log.units["e2"] == "kN"
+
+
+def test_a_unit_for_a_computed_e2_against_the_columns_own_is_refused(tmp_path):
+    s = signals()
+    p = tmp_path / "zx_N.csv"
+    _zx_csv(p, s, header=("t", "z [N]", "x [N]", "position"))
+    with pytest.raises(UserError, match=r"--units e2=kN: e2 is computed here as z - x.*'z \[N\]'"):
+        read(p, units={"e2": "kN"})
+    read(p, units={"e2": "N"})   # the same unit as the columns': taken

@@ -454,6 +454,19 @@ class _Reading:
                            f"unit ({units_mod.known(dim)}); pass --units {role}=UNIT")
         return f, stated
 
+    def _derived_unit(self, role: str, col: Column) -> tuple[float, str]:
+        """The unit of z or x when e2 is computed from them (z - x) and ``--units e2=UNIT`` is
+        given: e2's unit is theirs, unless a unit of their own (given or stated) says otherwise."""
+        f2, u2 = self.factors["e2"], self.units["e2"]
+        if role not in self.units and units_mod.clean(col.unit) is None \
+                and id(col) not in self.conflicts:
+            return f2, u2
+        f, u = self._unit(role, col)
+        if f != f2:
+            raise LogError(f"--units e2={u2}: e2 is computed here as z - x, and column "
+                           f"{col.name!r} ({role}) is in {u}; give the units of z and x instead")
+        return f, u
+
     def _numbers(self, col: Column, what: str, row) -> np.ndarray:
         """``col`` as float64; LogError for text cells or date-times."""
         v = col.values
@@ -510,9 +523,11 @@ class _Reading:
             raise LogError("has no data rows (zero samples)")
         values: dict[str, np.ndarray] = {}
         used_units: dict[str, str] = {}
+        derived = "e2" not in found and "z" in found and "x" in found   # e2 = z - x
         for r in roles:
             c = found[r]
-            f, u = self._unit(r, c)
+            f, u = (self._derived_unit(r, c) if derived and r in ("z", "x") and "e2" in self.units
+                    else self._unit(r, c))
             v = self._numbers(c, r, row)
             with np.errstate(over="ignore", invalid="ignore"):
                 v = v * f if f != 1.0 else v
@@ -547,7 +562,7 @@ class _Reading:
         if "e2" not in values and "z" in values and "x" in values:
             values["e2"] = values["z"] - values["x"]
             sources["e2"] = f"{found['z'].name} - {found['x'].name}"
-            used_units["e2"] = "N"
+            used_units["e2"] = self.units.get("e2", "N") if "e2" in self.units else "N"
         out = {r: values[r] for r in ROLES if r in values}
         for r, v in out.items():
             self._nan_warning(r, v, sources[r], t, None if resampled else row)
