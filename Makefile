@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint clean bench bench-startup compare-docs browser
+.PHONY: demo test test-fast lint clean bench bench-startup compare-docs browser
 
 # First use: create .venv and install milrig (editable, from this checkout) with its dependencies;
 # pip shows what it collects and downloads as it goes (no --quiet: ~45 s must not be silent).
@@ -18,9 +18,19 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/milrig reproduce all --out out/
 
+# The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
+# worker, long groups first (tests/conftest.py).
+PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
+
 test: $(STAMP) browser
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
+
+# The inner loop, about a minute on 2 cores: every test but those marked slow (the long
+# identification, reproduce and sweep modules; tests/conftest.py). make test runs them all.
+test-fast: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest $(PYTEST_PARALLEL) -m "not slow"
 
 # The HTML report's browser test (tests/test_browser.py) needs Debian's chromium and its driver:
 # installed here when missing (as root, with apt-get), else the test says how and is skipped.

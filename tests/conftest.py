@@ -35,3 +35,74 @@ def short_run(short_cfg):
     """The default road run (``short_cfg``), simulated once."""
     return simulate(short_cfg)
 
+
+
+# --- running in parallel (pytest-xdist; `make test` runs `pytest -n logical --dist loadgroup`) ---
+#
+# A module-scoped fixture is computed once per worker process that runs a test reading it. So
+# that the expensive ones (an identification, `reproduce all`, a cluster, ...) are computed once,
+# the tests of a module that read a fixture defined in that module with module scope form one
+# xdist group and run on one worker; every other test is scheduled on its own. Long modules are
+# split into groups that share nothing (SPLIT), modules whose shared fixtures are cheap are not
+# grouped (CHEAP), and the groups start first, longest first (LONGEST_FIRST), so that no long
+# group is left for the end.
+#
+# `make test-fast` leaves out the tests marked ``slow``: those of the modules and tests in SLOW.
+
+CHEAP = {"test_corpus.py", "test_config.py"}
+
+
+def _heldout_group(item) -> str:
+    # the two sets of held-out rigs share no computation: one group each
+    spec = getattr(item, "callspec", None)
+    return "default-plant" if spec is not None and spec.params.get("results") == "default-plant" \
+        else "no-ripple"
+
+
+def _identify_group(item) -> str:
+    # the command's runs on the paper rig's log, apart from the library's identification
+    return "cli" if "paper_csv" in item.fixturenames else "library"
+
+
+SPLIT = {"test_identify_heldout.py": _heldout_group, "test_identify.py": _identify_group}
+
+# modules, longest first by measured time of their groups
+LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_kinds.py",
+                 "test_reproduce.py", "test_validate.py", "test_sweep.py", "test_sweep_dask.py"]
+
+SLOW_MODULES = set(LONGEST_FIRST)
+SLOW_TESTS: set[str] = set()
+
+
+def _shared_group(item) -> str | None:
+    """The xdist group of a test that reads a module-scoped fixture of its module, else None."""
+    module = item.path.name
+    if module in CHEAP or not hasattr(item, "_fixtureinfo"):
+        return None
+    defs = item._fixtureinfo.name2fixturedefs
+    shared = [name for name in item.fixturenames if name in defs
+              and defs[name][-1].scope == "module" and defs[name][-1].baseid.endswith(module)]
+    if not shared:
+        return None
+    split = SPLIT.get(module)
+    return module.removesuffix(".py") + (f":{split(item)}" if split else "")  # no "]" (xdist)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_MODULES or item.nodeid.split("[")[0] in SLOW_TESTS:
+            item.add_marker(pytest.mark.slow)
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    groups = {}
+    for item in items:
+        group = _shared_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+            groups[item] = group
+    # grouped tests first (their module's rank in LONGEST_FIRST, then the rest), each group's
+    # tests in their order; then every other test in its order
+    rank = {m: i for i, m in enumerate(LONGEST_FIRST)}
+    order = {item: i for i, item in enumerate(items)}
+    items.sort(key=lambda it: (it not in groups, rank.get(it.path.name, len(rank)),
+                               groups.get(it, ""), order[it]))

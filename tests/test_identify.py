@@ -11,6 +11,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pcsv
 import pytest
+import typer
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
@@ -302,13 +303,21 @@ def test_cli_prints_a_compensator_that_run_and_replay_take(paper_csv, tmp_path):
     assert rep.exit_code == 0, rep.output
 
 
-def test_cli_writes_the_report_and_figures(paper_csv, tmp_path):
-    res = RUNNER.invoke(cli.app, ["identify", str(paper_csv), "--out", str(tmp_path)])
+@pytest.fixture(scope="module")
+def paper_out(paper_csv, tmp_path_factory):
+    """``milrig identify LOG --out DIR`` on the paper rig's log, run once for the tests that
+    read its outputs (the plant is fitted by default: the same run as with ``--plant``)."""
+    out = tmp_path_factory.mktemp("ident-out")
+    res = RUNNER.invoke(cli.app, ["identify", str(paper_csv), "--out", str(out)])
     assert res.exit_code == 0, res.output
+    return out
+
+
+def test_cli_writes_the_report_and_figures(paper_out):
     for name in ("compensator.toml", "identify.json", "report.md", "spikes.png",
                  "noise_at_rest.png", "force_velocity.png", "prediction.png", "manifest.json"):
-        assert (tmp_path / name).stat().st_size > 0, name
-    report = (tmp_path / "report.md").read_text()
+        assert (paper_out / name).stat().st_size > 0, name
+    report = (paper_out / "report.md").read_text()
     assert "spikes.png" in report and "noise_at_rest.png" in report
 
 
@@ -370,24 +379,31 @@ def test_cli_renamed_columns_and_units_give_the_same_compensator(paper_log, pape
         assert ca[table][key] == pytest.approx(cb[table][key], rel=1e-3), key
 
 
-def test_cli_plant_fits_the_simulated_plant_to_the_log(paper_csv, paper_log, tmp_path):
+def test_plant_is_the_default_of_identify(paper_csv):
+    """``--plant`` is the default: the shared run without it (``paper_out``) is the run with it."""
+    command = typer.main.get_command(cli.app).commands["identify"]
+    default = command.make_context("identify", [str(paper_csv)]).params
+    explicit = command.make_context("identify", [str(paper_csv), "--plant"]).params
+    assert default == explicit and explicit["plant"] is True
+    assert command.make_context("identify", [str(paper_csv), "--no-plant"]).params["plant"] is False
+
+
+def test_cli_plant_fits_the_simulated_plant_to_the_log(paper_out, paper_log):
     _, cfg = paper_log
-    res = RUNNER.invoke(cli.app, ["identify", str(paper_csv), "--plant", "--out", str(tmp_path)])
-    assert res.exit_code == 0, res.output
-    plant = config.load(tmp_path / "plant.toml")
+    plant = config.load(paper_out / "plant.toml")
     assert plant.friction.coulomb == pytest.approx(cfg.friction.coulomb, rel=0.15)
     assert plant.sensors.force_noise == pytest.approx(cfg.sensors.force_noise, rel=0.15)
     assert plant.motor.amplifier_gain * (1.0 + plant.motor.gain_error) == pytest.approx(
         cfg.motor.amplifier_gain * (1.0 + cfg.motor.gain_error), rel=0.15)
-    fit = json.loads((tmp_path / "identify.json").read_text())["plant"]
+    fit = json.loads((paper_out / "identify.json").read_text())["plant"]
     assert fit["rms_e2_fitted_n"] == pytest.approx(fit["rms_e2_log_n"], rel=0.15)
     assert fit["spike_peak_fitted_n"] == pytest.approx(fit["spike_peak_log_n"], rel=0.2)
     assert fit["suspension"]["stiffness"] == pytest.approx(cfg.model.stiffness, rel=0.05)
     # the fitted plant is a rig config: with the identified compensator it runs and helps
-    both = config.load([tmp_path / "plant.toml", tmp_path / "compensator.toml"])
+    both = config.load([paper_out / "plant.toml", paper_out / "compensator.toml"])
     from milrig.sim.run import simulate
 
     short = config.replace(both, sim__duration=12.0)
     assert simulate(short).metrics()["rms_total"] < simulate(
         config.replace(short, compensator__kind="none")).metrics()["rms_total"]
-    assert "plant_fit.png" in (tmp_path / "report.md").read_text()
+    assert "plant_fit.png" in (paper_out / "report.md").read_text()
