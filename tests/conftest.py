@@ -70,8 +70,30 @@ SPLIT = {"test_identify_heldout.py": _heldout_group, "test_identify.py": _identi
 LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_kinds.py",
                  "test_reproduce.py", "test_validate.py", "test_sweep.py", "test_sweep_dask.py"]
 
-SLOW_MODULES = set(LONGEST_FIRST)
-SLOW_TESTS: set[str] = set()
+# `make test-fast`: the tests marked slow are left out - whole modules (those above, and modules
+# whose shared fixture alone takes seconds) and single tests (every parameter of the function)
+# that take more than about 2 s of CPU each; what is left is ~3900 tests in about a minute
+SLOW_MODULES = {*LONGEST_FIRST, "test_improvements.py", "test_robustness.py", "test_jit.py",
+                "test_export.py", "test_startup.py", "test_browser.py", "test_convergence.py"}
+SLOW_TESTS = {
+    "test_readme.py::test_every_readme_command_works_as_written_from_another_folder",
+    "test_log_info.py::test_identify_refuses_a_stroke_in_mm_read_as_m_and_identifies_it_with_units",
+    "test_rest.py::test_identify_takes_a_milrig_run_log_with_rest",
+    "test_rest.py::test_a_replay_of_a_run_with_rest_reproduces_its_compensator_and_scoring",
+    "test_outputs.py::test_run_into_a_used_folder_removes_the_previous_runs_files",
+    "test_outputs.py::test_sigterm_during_a_run_leaves_the_previous_result",
+    "test_outputs.py::test_stdout_on_a_full_device_is_one_line",
+    "test_logs.py::test_replayed_export_gives_the_loops_u_comp",
+    "test_logs.py::test_replay_of_an_uncompensated_config_says_so",
+    "test_ctarget.py::test_c_replays_the_loops_own_trace_bit_for_bit",
+    "test_ctarget.py::test_simulated_sine_runs_bit_equal",
+    "test_io.py::test_figures_from_a_read_back_trace",
+    "test_io.py::test_run_figures_compensated",
+    "test_bad_options.py::test_a_name_too_long_is_one_line",
+    "test_log_info.py::test_forces_in_kn_read_as_n_are_warned_about",
+    "test_compare.py::test_rows_equal_single_runs",
+    "test_standard_compensators.py::test_output_always_finite_and_bounded",
+}
 
 
 def _shared_group(item) -> str | None:
@@ -90,7 +112,8 @@ def _shared_group(item) -> str | None:
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.path.name in SLOW_MODULES or item.nodeid.split("[")[0] in SLOW_TESTS:
+        if item.path.name in SLOW_MODULES or \
+                f"{item.path.name}::{item.originalname}" in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
     if not config.pluginmanager.hasplugin("xdist"):
         return

@@ -4,9 +4,9 @@ Every command line of the README's code blocks (indented blocks and fenced ones,
 example) runs in a fresh temporary folder, in the README's order, with the installed ``milrig``
 on the PATH, as a reader who followed the Quick start would run it, and must exit 0. A line
 ``$ COMMAND`` followed by a line of output is an example of a mistake: it must exit 2 and print
-that line. ``make demo`` and ``make test`` are what the suite itself runs, so they are not run
-here; the few commands that take minutes (:data:`LONG`) are parsed against the command line
-(every option and argument must exist), not run. ``rig_log.csv`` - the reader's own rig log in
+that line. ``make demo``, ``make test`` and ``make test-fast`` are what the suite itself runs, so
+they are not run here; the few commands that take minutes (:data:`LONG`) are parsed against the
+command line (every option and argument must exist), not run. ``rig_log.csv`` - the reader's own rig log in
 the README - is made here: a simulated rig at rest, then running, stroke logged in mm.
 """
 
@@ -32,7 +32,7 @@ BIN = Path(sys.executable).parent
 # commands that take minutes: parsed, not run (prefixes of the words after "milrig")
 LONG = ("reproduce all", "reproduce table1", "reproduce robustness", "reproduce convergence",
         "calibrate --sensitivity", "compare")
-SKIPPED_MAKE = ("make demo", "make test")
+SKIPPED_MAKE = ("make demo", "make test", "make test-fast")
 
 
 def code_lines(text: str) -> list[str]:
