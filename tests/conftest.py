@@ -35,3 +35,97 @@ def short_run(short_cfg):
     """The default road run (``short_cfg``), simulated once."""
     return simulate(short_cfg)
 
+
+
+# --- running in parallel (pytest-xdist; `make test` runs `pytest -n logical --dist loadgroup`) ---
+#
+# A module-scoped fixture is computed once per worker process that runs a test reading it. So
+# that the expensive ones (an identification, `reproduce all`, a cluster, ...) are computed once,
+# the tests of a module that read a fixture defined in that module with module scope form one
+# xdist group and run on one worker; every other test is scheduled on its own. Long modules are
+# split into groups that share nothing (SPLIT), modules whose shared fixtures are cheap are not
+# grouped (CHEAP), and the groups start first, longest first (LONGEST_FIRST), so that no long
+# group is left for the end.
+#
+# `make test-fast` leaves out the tests marked ``slow``: those of the modules and tests in SLOW.
+
+CHEAP = {"test_corpus.py", "test_config.py"}
+
+
+def _heldout_group(item) -> str:
+    # the two sets of held-out rigs share no computation: one group each
+    spec = getattr(item, "callspec", None)
+    return "default-plant" if spec is not None and spec.params.get("results") == "default-plant" \
+        else "no-ripple"
+
+
+def _identify_group(item) -> str:
+    # the command's runs on the paper rig's log, apart from the library's identification
+    return "cli" if "paper_csv" in item.fixturenames else "library"
+
+
+SPLIT = {"test_identify_heldout.py": _heldout_group, "test_identify.py": _identify_group}
+
+# modules, longest first by measured time of their groups
+LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_kinds.py",
+                 "test_reproduce.py", "test_validate.py", "test_sweep.py", "test_sweep_dask.py"]
+
+# `make test-fast`: the tests marked slow are left out - whole modules (those above, and modules
+# whose shared fixture alone takes seconds) and single tests (every parameter of the function)
+# that take more than about 2 s of CPU each; what is left is ~3900 tests in about a minute
+SLOW_MODULES = {*LONGEST_FIRST, "test_improvements.py", "test_robustness.py", "test_jit.py",
+                "test_export.py", "test_startup.py", "test_browser.py", "test_convergence.py"}
+SLOW_TESTS = {
+    "test_readme.py::test_every_readme_command_works_as_written_from_another_folder",
+    "test_log_info.py::test_identify_refuses_a_stroke_in_mm_read_as_m_and_identifies_it_with_units",
+    "test_rest.py::test_identify_takes_a_milrig_run_log_with_rest",
+    "test_rest.py::test_a_replay_of_a_run_with_rest_reproduces_its_compensator_and_scoring",
+    "test_outputs.py::test_run_into_a_used_folder_removes_the_previous_runs_files",
+    "test_outputs.py::test_sigterm_during_a_run_leaves_the_previous_result",
+    "test_outputs.py::test_stdout_on_a_full_device_is_one_line",
+    "test_logs.py::test_replayed_export_gives_the_loops_u_comp",
+    "test_logs.py::test_replay_of_an_uncompensated_config_says_so",
+    "test_ctarget.py::test_c_replays_the_loops_own_trace_bit_for_bit",
+    "test_ctarget.py::test_simulated_sine_runs_bit_equal",
+    "test_io.py::test_figures_from_a_read_back_trace",
+    "test_io.py::test_run_figures_compensated",
+    "test_bad_options.py::test_a_name_too_long_is_one_line",
+    "test_log_info.py::test_forces_in_kn_read_as_n_are_warned_about",
+    "test_compare.py::test_rows_equal_single_runs",
+    "test_standard_compensators.py::test_output_always_finite_and_bounded",
+}
+
+
+def _shared_group(item) -> str | None:
+    """The xdist group of a test that reads a module-scoped fixture of its module, else None."""
+    module = item.path.name
+    if module in CHEAP or not hasattr(item, "_fixtureinfo"):
+        return None
+    defs = item._fixtureinfo.name2fixturedefs
+    shared = [name for name in item.fixturenames if name in defs
+              and defs[name][-1].scope == "module" and defs[name][-1].baseid.endswith(module)]
+    if not shared:
+        return None
+    split = SPLIT.get(module)
+    return module.removesuffix(".py") + (f":{split(item)}" if split else "")  # no "]" (xdist)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_MODULES or \
+                f"{item.path.name}::{item.originalname}" in SLOW_TESTS:
+            item.add_marker(pytest.mark.slow)
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    groups = {}
+    for item in items:
+        group = _shared_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+            groups[item] = group
+    # grouped tests first (their module's rank in LONGEST_FIRST, then the rest), each group's
+    # tests in their order; then every other test in its order
+    rank = {m: i for i, m in enumerate(LONGEST_FIRST)}
+    order = {item: i for i, item in enumerate(items)}
+    items.sort(key=lambda it: (it not in groups, rank.get(it.path.name, len(rank)),
+                               groups.get(it, ""), order[it]))
