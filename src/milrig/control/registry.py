@@ -24,7 +24,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..schema import Key, SchemaError, table_class, validate_table
-from . import coulomb, dob, facts, interface, lugre, paper, predictive, shaped
+from . import coulomb, dither, dob, facts, interface, lugre, paper, predictive, shaped
 
 
 class Kind(NamedTuple):
@@ -42,6 +42,7 @@ KINDS: dict[str, Kind] = {
     "dob": Kind(dob, {}),
     "shaped": Kind(shaped, {}),
     "predictive": Kind(predictive, {}),
+    "dither": Kind(dither, {}),
 }
 
 MODULES: tuple[ModuleType, ...] = tuple(dict.fromkeys(k.module for k in KINDS.values()))
