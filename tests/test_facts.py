@@ -7,7 +7,7 @@ import pytest
 from milrig import config
 from milrig.control import facts, registry
 from milrig.control import paper as cpaper
-from milrig.schema import SchemaError
+from milrig.schema import Matrix, SchemaError
 
 KINDS = tuple(registry.KINDS)
 
@@ -37,8 +37,9 @@ def test_the_plant_truth_never_reaches_a_compensator():
     base = _params(config.load())
     tried = 0
     for key in config.SCHEMA:
-        if key.section.startswith("compensator") or key.path == "sim.rate" or key.type is list:
-            continue
+        if key.section.startswith("compensator") or key.path == "sim.rate" or \
+                key.type in (list, Matrix) or (key.type is str and not key.choices):
+            continue   # lists, matrices, file names: no one "other" valid value
         try:
             cfg = config.load(overrides=[f"{key.path}={config.format_value(_changed(key))}"])
         except SchemaError:  # a value the rest of the defaults do not admit
