@@ -150,8 +150,11 @@ def test_the_chosen_kind_is_the_best_predicted(rig):
     # the share is that of the predicted totals against none and the floor
     none, floor = s["kinds"]["none_total_n"], s["kinds"]["floor_total_n"]
     assert floor < none
+    # every suitable kind cuts the total by the safety margin on every seed, so on the mean too
+    margin = s["kinds"]["margin"]
+    assert identify_kinds.idf.MIN_SAVING <= margin < 1.0
     for r in suitable:
-        assert r["share"] > 0 and r["total_n"] < none
+        assert r["share"] > 0 and r["total_n"] <= (1.0 - margin) * none
     # dither's force lands in e2 (the stroke is imposed): predicted, and unsuitable
     dither = next(r for r in rows if r["kind"] == "dither")
     assert dither["total_n"] > none and not dither["suitable"]
@@ -206,6 +209,20 @@ def _pred(rows):
                                         reason="" if ok else "predicted worse than none")
           for k, t, sh, w, ok in rows]
     return identify_kinds.Prediction(kp, 5.0, 2.0, (0, 1, 2), 10)
+
+
+def test_the_safety_margin_is_the_least_saving_or_the_plants_misfit():
+    class Fit:   # the two numbers of a PlantFit that the margin reads
+        def __init__(self, log, sim):
+            self.rms_e2_log, self.rms_e2_sim = log, sim
+
+    least = identify_kinds.idf.MIN_SAVING
+    assert identify_kinds.safety_margin(Fit(4.0, 4.0)) == least
+    assert identify_kinds.safety_margin(Fit(4.0, 4.0 * (1 + least / 2))) == least
+    assert identify_kinds.safety_margin(Fit(4.0, 3.0)) == pytest.approx(0.25)
+    assert identify_kinds.safety_margin(Fit(4.0, 5.0)) == pytest.approx(0.25)
+    assert identify_kinds.safety_margin(Fit(0.0, 1.0)) == least          # nothing to misfit
+    assert identify_kinds.safety_margin(Fit(4.0, float("nan"))) == least
 
 
 def test_the_rule_takes_the_best_worst_case_among_the_suitable():

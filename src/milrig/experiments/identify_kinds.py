@@ -14,9 +14,10 @@ plant fitted to the log, and the choice of ``milrig identify``.
   error is (none - it) / (none - floor) of the total RMS(e1) + RMS(e2), seed by seed, averaged.
   Then again with the facts perturbed, one at a time, to the ends of their uncertainty
   (:func:`perturbations`): the predicted worst case is the smallest share over those runs.
-* :func:`choose`: a kind predicted worse than none on any seed of any of those runs is
-  unsuitable (the reason says where); of the others, the one with the best predicted worst-case
-  share is chosen (:data:`RULE`); none if every kind is unsuitable.
+* :func:`choose`: a kind not predicted to cut the total by at least the safety margin
+  (:func:`safety_margin`: 3 %, or the fitted plant's misfit when larger) on every seed of every
+  one of those runs is unsuitable (the reason says where); of the others, the one with the best
+  predicted worst-case share is chosen (:data:`RULE`); none if every kind is unsuitable.
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ SEEDS = (0, 1, 2)
 SIGMAS = 2.0           # the facts are perturbed to value +- SIGMAS sd
 UNKNOWN_FACTOR = 2.0   # a fact left at its default (not resolved by the log): x / this factor
 RULE = ("the kind with the best predicted worst-case share of the removable error, among the "
-        "kinds never predicted worse than none (on any seed, with the facts as identified or "
-        "perturbed to the ends of their uncertainty); none if there is no such kind")
+        "kinds predicted to cut the total by at least the safety margin (3 %, or the fitted "
+        "plant's misfit on RMS(e2) when larger) on every seed, with the facts as identified and "
+        "perturbed to the ends of their uncertainty; none if there is no such kind")
 # the paper's detection keys that shaped (the paper's trigger) takes from the paper's table
 SHAPED_DETECTION = ("force_threshold", "horizon", "buffer", "envelope", "envelope_duration",
                     "extension", "velocity_cutoff", "accel_cutoff")
@@ -193,6 +195,7 @@ class Prediction:
     seeds: tuple
     runs: int                          # runs made (identical configs once)
     perturbations: list = field(default_factory=list)   # their labels
+    margin: float = 0.0                # the safety margin (:func:`safety_margin`)
 
     def row(self, kind: str) -> KindPrediction | None:
         return next((r for r in self.rows if r.kind == kind), None)
@@ -203,6 +206,16 @@ def n_runs(facts: RigFacts, rate: float, seeds=SEEDS) -> int:
     return len(seeds) * (2 + len(KINDS) * (1 + len(perturbations(facts, rate))))
 
 
+def safety_margin(fitted) -> float:
+    """The smallest predicted cut of the total, on every seed, that counts as a cut: identify's
+    least saving worth compensating for (:data:`milrig.experiments.identify.MIN_SAVING`), or the
+    fitted plant's own error on the log's RMS(e2) without compensation, |sim / log - 1|, when
+    that is larger (a predicted cut smaller than the plant's misfit is not evidence)."""
+    misfit = abs(fitted.rms_e2_sim / fitted.rms_e2_log - 1.0) \
+        if fitted.rms_e2_log > 0.0 and math.isfinite(fitted.rms_e2_sim) else 0.0
+    return max(idf.MIN_SAVING, misfit)
+
+
 def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
             progress: Callable[[int, int], None] | None = None,
             workers: int | None = None) -> Prediction:
@@ -211,6 +224,7 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
     from . import plant_fit, sweep
 
     rate = ident.rate
+    margin = safety_margin(fitted)
     base = plant_fit.plant_config(ident, fitted.values)
     cases = [("as identified", facts), *perturbations(facts, rate)]
     cfgs, index = [], []
@@ -272,18 +286,22 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
         kp.worst_share = shares[kp.worst_case]
         kp.runs = len(per_case) * len(seeds)
         worse = [(label, s, t[i] / none[i] - 1.0) for label, t in per_case.items()
-                 for i, s in enumerate(seeds) if t[i] > none[i]]
+                 for i, s in enumerate(seeds) if t[i] > (1.0 - margin) * none[i]]
         if worse:
             label, s, by = max(worse, key=lambda w: w[2])
             kp.suitable = False
             n_all = len(per_case) * len(seeds)
             kp.reason = (f"predicted worse than none: {by * 100:+.1f} % total on seed {s} ({label}); "
-                         f"{len(worse)} of {n_all} runs worse")
+                         f"{len(worse)} of {n_all} runs worse" if by > 0.0 else
+                         f"predicted to cut the total by only {-by * 100:.1f} % on seed {s} "
+                         f"({label}), within the margin {margin * 100:.1f} % that the fitted "
+                         f"plant can tell from none; {len(worse)} of {n_all} runs within it")
         elif kind in bad:
             kp.suitable, kp.reason = False, bad[kind]
         out.append(kp)
     return Prediction(out, float(none.mean()), float(floor.mean()), tuple(seeds),
-                      len({sweep.run_id(c) for c in cfgs}), [label for label, _ in cases[1:]])
+                      len({sweep.run_id(c) for c in cfgs}), [label for label, _ in cases[1:]],
+                      margin)
 
 
 @dataclass

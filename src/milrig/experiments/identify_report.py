@@ -161,7 +161,7 @@ def summary(ident: Identification, tuned=None) -> dict:
         out["kinds"] = None if pred is None else {
             "rows": [r.summary() for r in pred.rows], "none_total_n": pred.none_total,
             "floor_total_n": pred.floor_total, "seeds": list(pred.seeds), "runs": pred.runs,
-            "perturbations": pred.perturbations}
+            "perturbations": pred.perturbations, "margin": pred.margin}
         out["chosen"] = {"kind": tuned.kind, "reason": tuned.choice.reason,
                          "forced": tuned.choice.forced, "rule": RULE}
     return out
