@@ -222,6 +222,7 @@ BAD_PARAMS = {
               ("threshold", math.nan), ("step", math.inf), ("fe_max", math.nan),
               ("pos_max", 0.0), ("apply", 2), ("weights_1", math.nan), ("envelope_1", math.nan)],
     "coulomb": [("n_weights", 0), ("period", -1.0), ("vel_b0", math.nan), ("level", math.inf),
+                ("level_neg", math.nan),
                 ("vdb", -1.0), ("vdb", math.nan), ("limit", 0.0), ("fe_max", 0.0)],
     "lugre": [("fc", -1.0), ("fs", math.nan), ("vs", 0.0), ("sigma0", 0.0),
               ("sigma1", math.inf), ("sigma2", math.nan), ("volts_per_newton", math.inf),
@@ -287,6 +288,7 @@ CONFIG_CASES = [
     ("compensator.kind=profile-only", "compensator.steps=2", "compensator.force_threshold=3.3",
      "compensator.paper.predict_ahead=0.0027"),
     ("compensator.kind=coulomb", "compensator.coulomb.deadband=2.5"),
+    ("compensator.kind=coulomb", "compensator.friction.asymmetry=1.4"),
     ("compensator.kind=lugre", "compensator.friction.static=19.125"),
     ("compensator.kind=dob", "compensator.drive.delay=3"),
     ("compensator.kind=shaped", "compensator.shaped.learn_gain=0.35"),
@@ -650,6 +652,7 @@ def coulomb_overrides(draw):
             f"{D}force_per_volt={_f(draw, 10.0, 1000.0)}",
             f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}",
             f"{N}position={_f(draw, 0.0, 1e-4)}", f"{C}deadband={_f(draw, 0.0, 10.0)}",
+            f"{F}asymmetry={draw(st.sampled_from([1.0, 0.6, 1.4, 2.5]))!r}",
             *_common(draw)]
 
 

@@ -67,6 +67,8 @@ DERIVED = [
     ("compensator.friction.spike_sign", 1, ("none", "complete", "profile-only", "threshold-only",
                                            "shaped")),
     ("compensator.noise.position", 1e-5, ("coulomb",)),
+    # the feed-forward's level per direction; the paper's step is the sum of the two either way
+    ("compensator.friction.asymmetry", 1.4, ("coulomb",)),
 ]
 
 
@@ -116,7 +118,7 @@ def test_a_static_level_below_the_coulomb_level_is_refused():
 def test_the_facts_tables_are_the_only_home_of_the_drive_and_friction_facts():
     """No kind's own table repeats a fact (the drive's gain, lag, delay, the Coulomb level)."""
     fact_names = {"force_per_volt", "bandwidth", "drive_bandwidth", "current_bandwidth",
-                  "delay", "coulomb", "coulomb_step", "static_ratio", "spike_sign",
+                  "delay", "coulomb", "coulomb_step", "static_ratio", "spike_sign", "asymmetry",
                   "transition", "position_noise"}
     for m in registry.MODULES:
         assert not fact_names & {k.name for k in m.KEYS}, m.TABLE

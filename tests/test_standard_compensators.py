@@ -70,6 +70,27 @@ def test_coulomb_feeds_the_coulomb_level_forward_with_the_sign_of_velocity():
     assert s.direction == -1
 
 
+@pytest.mark.parametrize("r", [1.4, 0.7])
+def test_coulomb_feeds_each_directions_level_forward_with_an_asymmetry(r):
+    # F_c is the mean of the two levels: F_+ = F_c 2 / (1 + r), F_- = F_c 2 r / (1 + r)
+    p = p_of("coulomb", friction={"coulomb": 12.0, "asymmetry": r},
+             drive={"force_per_volt": 100.0}, limit=1.0)
+    v = np.r_[np.full(300, 0.02), np.full(300, -0.02), np.full(300, 0.01)]
+    _, rt = run(p, ramp_position(v))
+    up, down = 0.12 * 2.0 / (1.0 + r), 0.12 * 2.0 * r / (1.0 + r)
+    assert rt.u_c[250] == pytest.approx(up) and rt.u_c[550] == pytest.approx(-down)
+    assert rt.u_c[-1] == pytest.approx(up)
+    assert rt.u_c[550] / rt.u_c[250] == pytest.approx(-r)       # the ratio is r
+    assert up + down == pytest.approx(2 * 0.12)                 # the reversal's step: 2 F_c
+
+
+def test_coulomb_with_no_asymmetry_is_the_symmetric_feed_forward_bit_for_bit():
+    base = p_of("coulomb", friction={"coulomb": 11.3}, drive={"force_per_volt": 137.0})
+    one = p_of("coulomb", friction={"coulomb": 11.3, "asymmetry": 1.0},
+               drive={"force_per_volt": 137.0})
+    assert base.level == base.level_neg == 11.3 / 137.0 and one == base
+
+
 def test_coulomb_deadband_holds_through_noise_inside_the_band():
     p = p_of("coulomb")
     rng = np.random.default_rng(1)

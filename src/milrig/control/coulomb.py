@@ -9,7 +9,10 @@ is a hysteresis (a relay): the estimated friction direction changes only when th
 estimate leaves the band on the other side, and is held inside it.
 
 Symbols -> names (the rig facts, :mod:`.facts`, and this kind's ``[compensator.coulomb]``)
-    F_c_hat  -> ``compensator.friction.coulomb``        Coulomb level fed forward (N)
+    F_c_hat  -> ``compensator.friction.coulomb``        Coulomb level fed forward (N): the mean
+                                                        of the two directions' levels
+    r        -> ``compensator.friction.asymmetry``      the level for v < 0 over that for v > 0
+    F_+, F_- = F_c_hat 2 / (1 + r), F_c_hat 2 r / (1 + r): the levels for s_hat = +1, -1
     K_f G_a  -> ``compensator.drive.force_per_volt``    the drive's force per command volt (N/V)
     v_hat    velocity estimate: the filtered derivative of the stroke position
              (:mod:`milrig.control.estimation`, cutoff ``velocity_cutoff``)
@@ -21,7 +24,13 @@ Difference equations, per control sample k:
 
     v_hat[k]  = H_v((p[k] - p[k-1]) / T)
     s_hat[k]  = +1 if v_hat[k] > v_db;  -1 if v_hat[k] < -v_db;  s_hat[k-1] otherwise
-    u_c[k]    = clamp(F_c_hat s_hat[k] / (K_f G_a))      (clamped to +-compensator.limit)
+    u_c[k]    = clamp(s_hat[k] L(s_hat[k])),  L(+1) = F_+ / (K_f G_a), L(-1) = L(0) = F_- / (K_f G_a)
+                                                       (clamped to +-compensator.limit)
+
+F_c_hat is the mean of the two levels, as ``milrig identify`` defines it (the drive fit's
+Coulomb level, the half-step of a reversal: a reversal changes the friction by F_+ + F_- =
+2 F_c_hat whatever r). With r = 1 (the default) F_+ = F_- = F_c_hat exactly and the output is
+bit for bit that of the symmetric feed-forward.
 
 A positive velocity makes friction resist with +F_c, which the load cell sees as a *loss*
 (x = F_m - F_f - m_rod a), so the feed-forward adds +F_c to the motor force. ``s_hat`` starts
@@ -62,7 +71,8 @@ KEYS: tuple[Key, ...] = (
 
 class Params(NamedTuple):
     est: estimation.EstimatorParams
-    level: float      # F_c_hat / (K_f G_a) (V)
+    level: float      # F_+ / (K_f G_a) (V): the level for s_hat = +1
+    level_neg: float  # F_- / (K_f G_a) (V): the level for s_hat = -1
     vdb: float        # dead-band half-width v_db (m/s)
     guard: Guard
 
@@ -82,7 +92,9 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
     check(t, f, rate)
     est = estimation.velocity_params(t.velocity_cutoff, rate)
     vdb = t.deadband * estimation.velocity_noise(est, f.noise.position)
-    return Params(est, f.friction.coulomb / f.drive.force_per_volt, vdb, g)
+    pos, neg = f.coulomb_levels
+    k = f.drive.force_per_volt
+    return Params(est, pos / k, neg / k, vdb, g)
 
 
 def initial_state(p: Params) -> State:
@@ -113,5 +125,5 @@ def step(p, s, obs):
         if d != s.direction:
             trig = d
         if p.guard.apply != 0:
-            u = clamp(p.guard, d * p.level)
+            u = clamp(p.guard, d * (p.level if d > 0 else p.level_neg))
     return State(est, d, u, v), Output(u, trig, 0, 0, 0, v, 0.0, 0.0)

@@ -21,6 +21,9 @@ them by a rule stated in its module, and its own table keeps only its design kno
                                    stiffness sigma_0 = F_c / lam; the Dahl transition length)
     s    -> ``spike_sign``         the sign of e2 = z - x that a positive-to-negative reversal
                                    produces (the rig's sign conventions)
+    r    -> ``asymmetry``          the Coulomb level for v < 0 over that for v > 0 (1:
+                                   symmetric); F_c is the mean of the two levels, so they are
+                                   F_c 2 / (1 + r) for v > 0 and F_c 2 r / (1 + r) for v < 0
 
 ``[compensator.noise]`` - the sensors at rest
     B        -> ``force_band``  the no-motion band of e2 (N): |e2| stays inside it at rest
@@ -67,6 +70,11 @@ KEYS: tuple[Key, ...] = (
     Key(_F, "spike_sign", int, -1, "-",
         "sign of e2 produced by a positive-to-negative reversal (docs/compensator.md)",
         choices=(-1, 1), source="derived from the sign conventions"),
+    Key(_F, "asymmetry", float, 1.0, "-",
+        "direction asymmetry r: the Coulomb level for v < 0 over that for v > 0 (coulomb is "
+        "their mean)", 0.0, 1e3, lo_open=True,
+        source="rule: symmetric unless measured (milrig identify writes it when the log "
+               "supports it)"),
     Key(_N, "force_band", float, 6.0, "N", "no-motion band of the force error e2 (|e2| at rest)",
         0.0, 1e5, lo_open=True, source="paper (section 5.2, Fig. 8: within +-6 N)"),
     Key(_N, "position", float, 2e-6, "m", "rms noise of the stroke position sensor", 0.0, 1.0,
@@ -86,6 +94,7 @@ class Friction(NamedTuple):
     stribeck_velocity: float
     presliding: float
     spike_sign: int
+    asymmetry: float
 
 
 class Noise(NamedTuple):
@@ -110,6 +119,14 @@ class Facts(NamedTuple):
         """dU = 2 F_c / K (V): the command step that moves the force by the Coulomb change
         of a reversal (the paper's 0.15 V, section 4)."""
         return 2.0 * self.friction.coulomb / self.drive.force_per_volt
+
+    @property
+    def coulomb_levels(self) -> tuple[float, float]:
+        """(F_+, F_-) (N): the Coulomb levels for v > 0 and v < 0, F_c 2 / (1 + r) and
+        F_c 2 r / (1 + r) (their mean is F_c, their ratio r); with r = 1 both are F_c exactly."""
+        f = self.friction
+        r = f.asymmetry
+        return f.coulomb * (2.0 / (1.0 + r)), f.coulomb * (2.0 * r / (1.0 + r))
 
 
 def _values(table, cls):

@@ -9,7 +9,9 @@
  *
  *   v_hat[k] = H_v((p[k] - p[k-1]) / T)                 (milrig_parts.h: milrig__estimate)
  *   s_hat[k] = +1 if v_hat > v_db; -1 if v_hat < -v_db; s_hat[k-1] otherwise
- *   u_c[k]   = clamp(s_hat[k] level),  level = F_c_hat / (K_f G_a)
+ *   u_c[k]   = clamp(s_hat[k] L),  L = level = F_+ / (K_f G_a) if s_hat[k] > 0, else
+ *              level_neg = F_- / (K_f G_a)  (F_+, F_- the levels of each direction: F_c_hat
+ *              2 / (1 + r) and F_c_hat 2 r / (1 + r), r = compensator.friction.asymmetry)
  *
  * Faults: the output is held, the state does not advance, the velocity estimator is re-primed.
  */
@@ -20,7 +22,8 @@ int milrig_coulomb_init(const milrig_coulomb_params *p, milrig_coulomb_state *s)
     if (p == 0 || s == 0) {
         return MILRIG_EPARAMS;
     }
-    if (!milrig__estimator_ok(&p->est) || !isfinite(p->level) || !(p->vdb >= 0.0) ||
+    if (!milrig__estimator_ok(&p->est) || !isfinite(p->level) ||
+        !isfinite(p->level_neg) || !(p->vdb >= 0.0) ||
         !isfinite(p->vdb) || !milrig__guard_ok(&p->guard)) {
         return MILRIG_EPARAMS;
     }
@@ -55,7 +58,7 @@ void milrig_coulomb_step(const milrig_coulomb_params *p, milrig_coulomb_state *s
             trig = d;
         }
         if (p->guard.apply != 0) {
-            u = milrig__clamp(&p->guard, (double)d * p->level);
+            u = milrig__clamp(&p->guard, (double)d * (d > 0 ? p->level : p->level_neg));
         }
     }
     s->direction = d;

@@ -237,7 +237,8 @@ void milrig_paper_run(const milrig_paper_params *p, milrig_paper_state *s, long 
 
 typedef struct {
     milrig_estimator_params est; /* the velocity estimate (2 weights; accelerations unused) */
-    double level;              /* F_c_hat / (K_f G_a) (V) */
+    double level;              /* F_+ / (K_f G_a) (V): the level for v > 0 */
+    double level_neg;          /* F_- / (K_f G_a) (V): the level for v < 0 */
     double vdb;                /* dead-band half-width v_db (m/s) */
     milrig_guard guard;
 } milrig_coulomb_params;

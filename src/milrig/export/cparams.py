@@ -279,8 +279,12 @@ PAPER_STATE = _state(
 
 COULOMB = Spec("milrig_coulomb_params", (
     _inline("est", ESTIMATOR),
-    M("level", f64, "F_c_hat / (K_f G_a)", "V",
-      "compensator.friction.coulomb / compensator.drive.force_per_volt"),
+    M("level", f64, "F_+ / (K_f G_a), the level for v > 0", "V",
+      "compensator.friction.coulomb 2 / (1 + compensator.friction.asymmetry) / "
+      "compensator.drive.force_per_volt"),
+    M("level_neg", f64, "F_- / (K_f G_a), the level for v < 0", "V",
+      "compensator.friction.coulomb 2 r / (1 + r) / compensator.drive.force_per_volt, "
+      "r = compensator.friction.asymmetry"),
     M("vdb", f64, "dead-band half-width v_db", "m/s",
       "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate"),
     _inline("guard", GUARD),
@@ -457,7 +461,8 @@ def paper_values(p: paper.Params) -> dict:
 
 
 def coulomb_values(p: coulomb.Params) -> dict:
-    return {**_estimator(p.est, coulomb), "level": float(p.level), "vdb": float(p.vdb),
+    return {**_estimator(p.est, coulomb), "level": float(p.level),
+            "level_neg": float(p.level_neg), "vdb": float(p.vdb),
             **_guard(p.guard)}
 
 
