@@ -33,6 +33,28 @@ the stroke sensor's noise. :func:`estimate` takes them from an
   lambda is that bound / ln 2 (a controller at this rate cannot tell a shorter transition
   from it).
 
+* **The direction asymmetry r and the level along the stroke** (:func:`levels`): the drive
+  fit's regression has, on the samples of steady motion, the columns -sgn v (coefficient F_c)
+  and 1 (the offset c); a friction level F_+ for v > 0 and F_- for v < 0 is
+  -sgn v (F_+ + F_-) / 2 + (F_- - F_+) / 2, so F_c = (F_+ + F_-) / 2 is the mean of the two
+  levels and c their half-difference: r = F_- / F_+ = (F_c + c) / (F_c - c), from the same
+  block bootstrap as F_c. This takes the whole offset in motion for friction: a force offset
+  of the log's own (an untared load cell, a drive offset, a weight on the rod) reads as an
+  asymmetry (docs/identify.md). The level along the stroke: the same regression with the
+  columns -sgn v b_j(s) added, s = (p - p_1) / (p_99 - p_1) the position over the stroke's
+  1-99 % span in steady motion and b = (2 s - 1, sin 2 pi s, cos 2 pi s) (a linear trend and
+  the first harmonic over the span), at the fit's lag, noise model and ripple model, block
+  bootstrap as above. The level's relative variation is the rms about its mean over the
+  steady samples of sum_j beta_j b_j, over F_c. Supported by the log: the position terms
+  when the Wald statistic beta' Cov^-1 beta (bootstrap covariance) exceeds the
+  chi-square(3) quantile of 2 sd (p = 0.0455) and the relative variation exceeds
+  ``POSITION_MIN``; the asymmetry when
+  |r - 1| exceeds 2 bootstrap sd and ``ASYMMETRY_MIN`` (both floors are the size of the fit's
+  model error on symmetric, position-independent simulated rigs, which the bootstrap does not
+  see). Where the position terms are supported, r is taken from the fit with them (a level
+  that varies along the stroke, over a stroke not travelled alike both ways, leaks into the
+  offset). Where r is not supported, 1 is written.
+
 Each fact is a :class:`Fact`: the value (the identification's own estimate), the bootstrap's
 standard deviation and its 90 % interval.
 """
@@ -61,6 +83,10 @@ PRESLIDING_GRID = 200    # points of the displacement grid (log-spaced, and 0)
 PRESLIDING_FINE = 1e-4   # its finest displacement, a share of its span
 PRESLIDING_MAX_REL_SD = 0.5   # the log resolves lambda if its bootstrap sd is below this share
 PRESLIDING_MIN_NOISE = 3.0    # ... and x_1/2 is above this many position-noise rms
+SUPPORT_SD = 2.0         # a dependence is supported by the log beyond this many sd ...
+ASYMMETRY_MIN = 0.05     # ... and r beyond 1 +- this (the fit's model error on symmetric rigs)
+POSITION_MIN = 0.02      # ... and the level's rms variation along the stroke beyond this share
+POSITION_SPAN = (1.0, 99.0)   # percentiles of the stroke in steady motion: s = 0 and 1
 
 
 @dataclass(frozen=True)
@@ -112,6 +138,8 @@ class RigFacts:
     force_band: Fact            # B, N
     position_noise: Fact        # m rms
     delays: tuple = ()          # the delays D the drive-fit bootstrap chose, each with its share
+    asymmetry: Fact = Fact(1.0)  # r as written: the estimate if supported, else 1
+    levels: Levels | None = None  # the asymmetry and the level along the stroke, in full
 
     def replace(self, **values: float) -> RigFacts:
         """These facts with some values changed (a perturbation for the worst case)."""
@@ -123,6 +151,9 @@ class RigFacts:
                if isinstance(getattr(self, f.name), Fact)}
         out["presliding"]["estimated"] = self.presliding_estimated
         out["delay"]["chosen_by_bootstrap"] = [list(x) for x in self.delays]
+        if self.levels is not None:
+            out["asymmetry"].update(self.levels.asymmetry_summary())
+            out["position_dependence"] = self.levels.position_summary()
         return out
 
     @property
@@ -200,6 +231,7 @@ def drive_bootstrap(ident: idf.Identification, replicates: int = REPLICATES,
     taus = np.array([_parabolic_tau(grid, sse[:, j], best[j]) for j in r])
     out = {"gain": theta[:, 0], "coulomb": theta[:, 1],
            "static": theta[:, 1] + (theta[:, 2] if vs else 0.0),
+           "offset": theta[:, 5 if vs else 4],
            "delay": delays, "tau": taus}
     # the Stribeck velocity on the fit's grid, at the fitted lag
     if vs:
@@ -399,6 +431,128 @@ def presliding(ident: idf.Identification, noise: float) -> Presliding:
     return Presliding(value, samples, True, "", grid, curve)
 
 
+# --- the asymmetry and the level along the stroke ------------------------------------------------
+
+@dataclass(frozen=True)
+class Levels:
+    """The friction level's direction asymmetry and its variation along the stroke (module
+    docstring): estimates, bootstrap sd and whether the log supports them."""
+    r: float                      # the asymmetry estimate F_- / F_+ (-)
+    r_samples: np.ndarray         # its bootstrap resamples
+    r_sd: float
+    r_supported: bool
+    r_from: str                   # "drive fit" or "drive fit with the position terms"
+    span: tuple                   # (p_1, p_99) m: s = 0 and 1
+    names: tuple                  # the position terms b_j
+    beta: np.ndarray              # N, their coefficients
+    beta_sd: np.ndarray           # N
+    variation: float              # rms of sum beta_j b_j about its mean (steady samples) / F_c
+    variation_sd: float
+    wald: float                   # beta' Cov^-1 beta
+    wald_limit: float             # the chi-square(3) quantile of SUPPORT_SD sd
+    position_supported: bool
+    coulomb: float                # N: F_c of the fit with the position terms
+
+    def asymmetry_summary(self) -> dict:
+        return {"estimate": _num(self.r), "estimate_sd": _num(self.r_sd),
+                "supported": self.r_supported, "from": self.r_from,
+                "rule": f"supported if abs(r - 1) > {SUPPORT_SD:g} sd and > {ASYMMETRY_MIN:g}; "
+                        "else 1 is written"}
+
+    def position_summary(self) -> dict:
+        return {"terms": list(self.names), "span_m": [float(x) for x in self.span],
+                "coefficients_n": [float(x) for x in self.beta],
+                "coefficients_sd_n": [float(x) for x in self.beta_sd],
+                "relative_variation": _num(self.variation),
+                "relative_variation_sd": _num(self.variation_sd),
+                "wald": _num(self.wald), "wald_limit": _num(self.wald_limit),
+                "supported": self.position_supported, "coulomb_n": _num(self.coulomb),
+                "rule": f"supported if the Wald statistic > the chi-square(3) quantile of "
+                        f"{SUPPORT_SD:g} sd and the relative variation > {POSITION_MIN:g}"}
+
+
+POSITION_TERMS = ("2 s - 1", "sin 2 pi s", "cos 2 pi s")
+
+
+def _position_basis(p: np.ndarray, span: tuple) -> np.ndarray:
+    """b_j(s), s = (p - p_1) / (p_99 - p_1): the columns of :data:`POSITION_TERMS`."""
+    s = (p - span[0]) / (span[1] - span[0])
+    return np.column_stack((2.0 * s - 1.0, np.sin(2.0 * np.pi * s), np.cos(2.0 * np.pi * s)))
+
+
+def _ratio(fc, c):
+    """r = (F_c + c) / (F_c - c) (NaN unless both levels are positive)."""
+    fc, c = np.asarray(fc, float), np.asarray(c, float)
+    ok = (fc - c > 0) & (fc + c > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ok, (fc + c) / np.where(ok, fc - c, 1.0), np.nan)
+
+
+def _sd(samples) -> float:
+    s = np.asarray(samples, float)
+    s = s[np.isfinite(s)]
+    return float(np.std(s, ddof=1)) if s.size > 1 else float("nan")
+
+
+def levels(ident: idf.Identification, boot: dict, replicates: int = REPLICATES,
+           seed: int = SEED) -> Levels:
+    """The asymmetry and the level along the stroke (module docstring); ``boot`` the drive
+    bootstrap (:func:`drive_bootstrap`, its ``coulomb`` and ``offset``)."""
+    from scipy import stats
+
+    d, m, rate = ident.drive, ident.motion, ident.rate
+    keep = idf.steady_mask(m)
+    keep_w = ndimage.binary_erosion(keep, structure=np.ones(2 * idf.AR_ORDER + 1), border_value=0)
+    w = idf._Whitened(ident.signals["x"], ident.signals["u"], m, np.asarray(d.noise_ar), keep_w)
+    vs = d.stribeck_velocity or None
+    a, x = w.design(d.delay, d.tau, vs, _model(d))
+    span = tuple(float(q) for q in np.percentile(m.p[keep], POSITION_SPAN))
+    basis = _position_basis(m.p, span)
+    a = np.hstack((a, w._w(-np.sign(m.v)[:, None] * basis)))
+    labels = _blocks(np.flatnonzero(keep_w), rate, BLOCK)
+    nb = int(labels.max()) + 1
+    rng = np.random.default_rng(seed)   # the drive bootstrap's resamples of the same blocks
+    counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=replicates).astype(float)
+    counts = np.vstack((np.ones(nb), counts))   # row 0: the whole log
+    theta = _solve(counts, *_block_sums(a, x, labels, nb))[0]
+    io = 5 if vs else 4                          # the offset's column (_design)
+    k = basis.shape[1]
+    beta, fc_pos, c_pos = theta[:, -k:], theta[:, 1], theta[:, io]
+    g = basis[keep] @ beta.T                     # the level's position part, per resample
+    var = np.sqrt(np.mean((g - g.mean(axis=0)) ** 2, axis=0)) / np.abs(fc_pos)
+    cov = np.cov(beta[1:].T)
+    try:
+        wald = float(beta[0] @ np.linalg.solve(cov, beta[0]))
+    except np.linalg.LinAlgError:
+        wald = float("nan")
+    limit = float(stats.chi2.ppf(stats.chi2.cdf(SUPPORT_SD ** 2, 1), k))
+    pos_ok = bool(math.isfinite(wald) and wald > limit and var[0] > POSITION_MIN)
+    if pos_ok:
+        r, r_samples, r_from = (float(_ratio(fc_pos[0], c_pos[0])), _ratio(fc_pos[1:], c_pos[1:]),
+                                "the drive fit with the position terms")
+    else:
+        r, r_samples, r_from = (float(_ratio(d.coulomb, d.offset)),
+                                _ratio(boot["coulomb"], boot["offset"]), "the drive fit")
+    r_sd = _sd(r_samples)
+    good = np.isfinite(r_samples)
+    r_ok = bool(math.isfinite(r) and math.isfinite(r_sd) and good.mean() >= 0.9
+                and abs(r - 1.0) > max(SUPPORT_SD * r_sd, ASYMMETRY_MIN))
+    return Levels(r, r_samples, r_sd, r_ok, r_from, span, POSITION_TERMS, beta[0],
+                  np.std(beta[1:], axis=0, ddof=1), float(var[0]), _sd(var[1:]), wald, limit,
+                  pos_ok, float(fc_pos[0]))
+
+
+def asymmetry_fact(lv: Levels) -> Fact:
+    """r as written: the estimate if the log supports it, else 1 (with the estimate's sd)."""
+    f = _fact(lv.r, lv.r_samples, "-", "")
+    if lv.r_supported:
+        return dataclasses.replace(f, source=f"F_- / F_+ from {lv.r_from}; block bootstrap "
+                                             f"({REPLICATES} x {BLOCK:g} s blocks)")
+    return Fact(1.0, f.sd, f.interval, "-",
+                f"not supported by the log (estimate {lv.r:.4g} from {lv.r_from}: abs(r - 1) "
+                f"within {SUPPORT_SD:g} sd or {ASYMMETRY_MIN:g}): 1, symmetric")
+
+
 # --- all the facts -------------------------------------------------------------------------------
 
 def _widened(f: Fact, other: float, what: str) -> Fact:
@@ -431,6 +585,7 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
     delay_vals, delay_counts = np.unique(boot["delay"] - 1, return_counts=True)
     pos_value, pos_samples = position_noise(ident)
     pre = presliding(ident, pos_value)
+    lv = levels(ident, boot)
     agree = spike_sign_agreement(ident)
     lam_fact = (_fact(pre.value, pre.samples, "m", "the friction transition against the "
                       "displacement after the turning point" + (
@@ -480,5 +635,6 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
                              "rms of the stroke less its low-pass at rest; block bootstrap"),
         delays=tuple((int(v), float(c) / boot["delay"].size)
                      for v, c in zip(delay_vals, delay_counts, strict=True)),
+        asymmetry=asymmetry_fact(lv), levels=lv,
     )
     return facts, pre

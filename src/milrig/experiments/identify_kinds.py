@@ -69,7 +69,8 @@ def facts_table(facts: RigFacts) -> dict:
     if facts.stribeck_velocity.value > 0:
         friction["stribeck_velocity"] = _r(facts.stribeck_velocity.value)
     friction.update(presliding=_r(facts.presliding.value),
-                    spike_sign=int(facts.spike_sign.value))
+                    spike_sign=int(facts.spike_sign.value),
+                    asymmetry=_r(facts.asymmetry.value))   # 1 unless the log supports it
     return {"drive": {"force_per_volt": _r(facts.force_per_volt.value),
                       "bandwidth": _r(facts.bandwidth.value),
                       "delay": int(round(facts.delay.value))},
@@ -119,7 +120,8 @@ def perturbations(facts: RigFacts, rate: float) -> list[tuple[str, RigFacts]]:
     """The facts perturbed one at a time to the ends of their uncertainty: K, f_c, F_c (F_s
     with it) at +- SIGMAS sd, the delay +- 1 sample (the total lag D / rate + 1 / (2 pi f_c)
     kept: the split is what is uncertain) if the identification was not sure of it, the
-    pre-sliding length +- SIGMAS sd, or x / UNKNOWN_FACTOR if the log did not resolve it."""
+    pre-sliding length +- SIGMAS sd, or x / UNKNOWN_FACTOR if the log did not resolve it, and
+    the direction asymmetry r +- SIGMAS sd where the log supports it (else it is 1, unperturbed)."""
     f = facts
     res = []
     for name, key, bound in (("K", "force_per_volt", 0.0),
@@ -160,6 +162,12 @@ def perturbations(facts: RigFacts, rate: float) -> list[tuple[str, RigFacts]]:
         for q in (1.0 / UNKNOWN_FACTOR, UNKNOWN_FACTOR):
             res.append((f"pre-sliding {lam.value * q * 1e6:.3g} um (default x {q:g}, unknown)",
                         f.replace(presliding=lam.value * q)))
+    r = f.asymmetry
+    if f.levels is not None and f.levels.r_supported and math.isfinite(r.sd) and r.sd > 0:
+        for s in (-1, 1):
+            v = r.value + s * SIGMAS * r.sd
+            if v > 0:
+                res.append((f"asymmetry {v:.4g} ({s * SIGMAS:+g} sd)", f.replace(asymmetry=v)))
     return res
 
 

@@ -88,6 +88,7 @@ FACT_FIELDS = {("drive", "force_per_volt"): "force_per_volt", ("drive", "bandwid
                ("friction", "static"): "static",
                ("friction", "stribeck_velocity"): "stribeck_velocity",
                ("friction", "presliding"): "presliding", ("friction", "spike_sign"): "spike_sign",
+               ("friction", "asymmetry"): "asymmetry",
                ("noise", "force_band"): "force_band", ("noise", "position"): "position_noise"}
 
 
@@ -231,6 +232,7 @@ FACT_ROWS = (("drive gain K", "force_per_volt", 1.0, "N/V", "{:.4g}"),
              ("Stribeck velocity v_s", "stribeck_velocity", 1e3, "mm/s", "{:.3g}"),
              ("pre-sliding length", "presliding", 1e6, "um", "{:.3g}"),
              ("spike sign", "spike_sign", 1.0, "", "{:+.0f}"),
+             ("friction asymmetry r (as written)", "asymmetry", 1.0, "", "{:.4g}"),
              ("no-motion band B", "force_band", 1.0, "N", "{:.3g}"),
              ("position noise", "position_noise", 1e6, "um rms", "{:.3g}"))
 
@@ -252,7 +254,33 @@ def facts_markdown(tuned) -> list[str]:
     if not tuned.facts.presliding_estimated:
         out += ["", f"**The pre-sliding length is milrig's default**: the log does not resolve "
                     f"it ({tuned.presliding.reason})."]
+    if tuned.facts.levels is not None:
+        out += [""] + levels_markdown(tuned.facts.levels)
     return out + [""]
+
+
+def levels_markdown(lv) -> list[str]:
+    """The direction asymmetry and the level along the stroke, each with its bootstrap sd and
+    whether the log supports it (:func:`~milrig.experiments.identify_facts.levels`)."""
+    from .identify_facts import ASYMMETRY_MIN, POSITION_MIN, SUPPORT_SD
+
+    yes = {True: "**supported by the log**", False: "not supported by the log"}
+    r_line = (f"- **Direction asymmetry** r = F_- / F_+ (the Coulomb level for v < 0 over that for "
+              f"v > 0; F_c is their mean): {lv.r:.4g} ± {lv.r_sd:.2g} (bootstrap sd, from "
+              f"{lv.r_from}), {yes[lv.r_supported]} (abs(r - 1) beyond {SUPPORT_SD:g} sd and "
+              f"{ASYMMETRY_MIN:g}); written: "
+              + (f"{lv.r:.4g}." if lv.r_supported else "1 (symmetric).")
+              + " The whole force offset in motion is taken for friction: a force offset of the "
+                "log's own reads as an asymmetry.")
+    terms = ", ".join(f"{n}: {b:+.3g} ± {sd:.2g} N" for n, b, sd in
+                      zip(lv.names, lv.beta, lv.beta_sd, strict=True))
+    p_line = (f"- **Level along the stroke** (s = 0 at {lv.span[0] * 1e3:.3g} mm, 1 at "
+              f"{lv.span[1] * 1e3:.3g} mm): {terms}; the level's rms variation "
+              f"{lv.variation:.2%} ± {lv.variation_sd:.2%} of F_c, Wald statistic "
+              f"{lv.wald:.3g} against {lv.wald_limit:.3g} ({SUPPORT_SD:g} sd), "
+              f"{yes[lv.position_supported]} (beyond {SUPPORT_SD:g} sd and {POSITION_MIN:.0%}). "
+              "No kind uses it: reported only.")
+    return ["### Asymmetry and position dependence", "", r_line, p_line]
 
 
 def kinds_rows(tuned) -> list[tuple[str, str, str, str, str]]:
