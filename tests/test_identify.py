@@ -392,6 +392,7 @@ def test_cli_plant_fits_the_simulated_plant_to_the_log(paper_out, paper_log):
     _, cfg = paper_log
     plant = config.load(paper_out / "plant.toml")
     assert plant.friction.coulomb == pytest.approx(cfg.friction.coulomb, rel=0.15)
+    assert plant.friction.asymmetry == 1.0   # a symmetric rig: none supported, none written
     assert plant.sensors.force_noise == pytest.approx(cfg.sensors.force_noise, rel=0.15)
     assert plant.motor.amplifier_gain * (1.0 + plant.motor.gain_error) == pytest.approx(
         cfg.motor.amplifier_gain * (1.0 + cfg.motor.gain_error), rel=0.15)

@@ -14,7 +14,7 @@ import pytest
 from milrig import config
 from milrig.control import registry
 from milrig.experiments import identify as idf
-from milrig.experiments import identify_facts, identify_kinds, identify_report
+from milrig.experiments import identify_facts, identify_kinds, identify_report, plant_fit
 
 SEED = 7
 HARMONIC = ["friction.harmonic_amplitude=[0.1]", "friction.harmonic_wavelength=[0.05]",
@@ -100,3 +100,16 @@ def test_the_report_the_json_and_the_toml_carry_both(tuned, tmp_path):
     path.write_text(identify_report.compensator_toml(sym[1], "symmetric.csv", sym[2]))
     assert config.load(path).compensator.friction.asymmetry == 1.0
     assert "not supported by the log" in path.read_text()
+
+
+def test_the_fitted_plant_takes_a_supported_asymmetry(tuned):
+    """The plant's levels are those for v > 0 (r times them for v < 0); the drive fit's F_c is
+    the mean of the two: the fitted plant's F_c is 2 / (1 + r) of it (before the spike fit's
+    scale), and near the rig's."""
+    cfg, ident, t = tuned["asymmetric"]
+    fitted = plant_fit.fit(ident)
+    values = fitted.values
+    assert values["friction.asymmetry"] == t.facts.levels.r
+    assert values["friction.coulomb"] == pytest.approx(cfg.friction.coulomb, rel=0.1)
+    assert plant_fit.plant_config(ident, values).friction.asymmetry == pytest.approx(1.4, abs=0.03)
+    assert fitted.rms_e2_sim == pytest.approx(fitted.rms_e2_log, rel=0.15)

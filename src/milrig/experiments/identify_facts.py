@@ -543,6 +543,24 @@ def levels(ident: idf.Identification, boot: dict, replicates: int = REPLICATES,
                   pos_ok, float(fc_pos[0]))
 
 
+def _cached(ident: idf.Identification, name: str, make):
+    """``make()`` once per identification (the plant fit and the facts both read these)."""
+    cache = ident.__dict__.setdefault("_facts_cache", {})
+    if name not in cache:
+        cache[name] = make()
+    return cache[name]
+
+
+def drive_bootstrap_of(ident: idf.Identification) -> dict:
+    """:func:`drive_bootstrap` of ``ident`` at its defaults, computed once."""
+    return _cached(ident, "drive_bootstrap", lambda: drive_bootstrap(ident))
+
+
+def levels_of(ident: idf.Identification) -> Levels:
+    """:func:`levels` of ``ident`` at its defaults, computed once."""
+    return _cached(ident, "levels", lambda: levels(ident, drive_bootstrap_of(ident)))
+
+
 def asymmetry_fact(lv: Levels) -> Fact:
     """r as written: the estimate if the log supports it, else 1 (with the estimate's sd)."""
     f = _fact(lv.r, lv.r_samples, "-", "")
@@ -574,7 +592,7 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
     sd, and its split of the drive's lag into delay and time constant (the steady motion tells
     the total lag well, its split weakly) widens the delay's and the bandwidth's intervals."""
     d, rate = ident.drive, ident.rate
-    boot = drive_bootstrap(ident)
+    boot = drive_bootstrap_of(ident)
     src = f"drive fit; block bootstrap ({REPLICATES} x {BLOCK:g} s blocks)"
     lag = d.delay / rate + d.tau
     # the time constant at each resample's own total lag, at the fit's delay
@@ -586,7 +604,7 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
     delay_vals, delay_counts = np.unique(boot["delay"] - 1, return_counts=True)
     pos_value, pos_samples = position_noise(ident)
     pre = presliding(ident, pos_value)
-    lv = levels(ident, boot)
+    lv = levels_of(ident)
     agree = spike_sign_agreement(ident)
     lam_fact = (_fact(pre.value, pre.samples, "m", "the friction transition against the "
                       "displacement after the turning point" + (

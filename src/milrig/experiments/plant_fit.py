@@ -10,7 +10,10 @@ closed loop, what compensation will do on their rig before running it there:
   current_ki = R 2 pi f_c), controller.delay = d - 1 (the drive's whole-sample delay d counts
   the computation delay and the zero-order hold), the PI gains and the feedforward
   K_ff K_f G_a as fitted;
-* **friction** (``[friction]``, LuGre): F_c, F_s, v_s and the viscous term from the drive fit;
+* **friction** (``[friction]``, LuGre): F_c, F_s, v_s and the viscous term from the drive fit
+  (where the log supports a direction asymmetry r, :func:`.identify_facts.levels`,
+  ``friction.asymmetry`` = r and the levels those for v > 0, 2 / (1 + r) x the drive fit's,
+  which are the mean of the two directions');
   the bristle stiffness sigma_0 by matching the median friction spike of the fitted plant,
   run over the log's own motion and demand, to the log's (scipy.optimize, on log sigma_0);
 * **noise** (``[sensors]``): the load-cell noise at rest, x - K G(u) less its mean, fitted as
@@ -320,6 +323,18 @@ def _first_guess(ident: idf.Identification, base) -> tuple[dict, dict]:
         "friction.viscous": max(0.0, d.viscous),
         "sensors.force_noise": rms, "sensors.force_noise_bandwidth": corner,
     })
+    from .identify_facts import levels_of
+
+    lv = levels_of(ident)
+    if lv.r_supported:
+        # the plant's levels are those for v > 0 and r times them for v < 0; the drive fit's
+        # are the mean of the two
+        up = 2.0 / (1.0 + lv.r)
+        values["friction.asymmetry"] = lv.r
+        values["friction.coulomb"] *= up
+        values["friction.static"] *= up
+        why["friction.asymmetry"] = (f"F_- / F_+ from the drive fit's offset in motion "
+                                     f"(sd {lv.r_sd:.2g}; identify_facts.levels)")
     rip, rip_why, rip_note = _ripple_values(d.ripple)
     values.update(rip)
     why.update(rip_why)
@@ -338,8 +353,10 @@ def _first_guess(ident: idf.Identification, base) -> tuple[dict, dict]:
         "controller.feedforward": ("1: the feedforward is the inverse of the nominal gain"
                                    if ctl.kff > 0 else "none in the log"),
         "friction.model": "LuGre (milrig's default model)",
-        "friction.coulomb": "drive fit, steady motion",
-        "friction.static": "drive fit (Stribeck curve)",
+        "friction.coulomb": "drive fit, steady motion" + (
+            ", the level for v > 0" if lv.r_supported else ""),
+        "friction.static": "drive fit (Stribeck curve)" + (
+            ", the level for v > 0" if lv.r_supported else ""),
         "friction.stribeck_velocity": ("drive fit (grid)" if d.stribeck_velocity else
                                        "no Stribeck term fitted: F_s = F_c, v_s kept"),
         "friction.viscous": "drive fit",
