@@ -226,7 +226,7 @@ BAD_PARAMS = {
                 ("vdb", -1.0), ("vdb", math.nan), ("limit", 0.0), ("fe_max", 0.0)],
     "lugre": [("fc", -1.0), ("fs", math.nan), ("vs", 0.0), ("sigma0", 0.0),
               ("sigma1", math.inf), ("sigma2", math.nan), ("volts_per_newton", math.inf),
-              ("period", 0.0), ("limit", -1.0)],
+              ("period", 0.0), ("limit", -1.0), ("up", 0.0), ("down", math.nan)],
     "dob": [("gain", 0.0), ("gain", math.inf), ("a", 1.0), ("a", -0.1), ("b", 1.0),
             ("b", math.nan), ("delay", -1), ("delay", cparams.MAX_DELAY + 1), ("apply", -1)],
     "shaped": [("detect_mode", paper.MODES["profile-only"]), ("buffer", -1), ("n_profile", 0),
@@ -290,6 +290,7 @@ CONFIG_CASES = [
     ("compensator.kind=coulomb", "compensator.coulomb.deadband=2.5"),
     ("compensator.kind=coulomb", "compensator.friction.asymmetry=1.4"),
     ("compensator.kind=lugre", "compensator.friction.static=19.125"),
+    ("compensator.kind=lugre", "compensator.friction.asymmetry=0.7"),
     ("compensator.kind=dob", "compensator.drive.delay=3"),
     ("compensator.kind=shaped", "compensator.shaped.learn_gain=0.35"),
     ("compensator.kind=predictive", "compensator.predictive.models=3"),
@@ -664,7 +665,8 @@ def lugre_overrides(draw):
             f"{F}stribeck_velocity={_f(draw, 1e-4, 0.1)}",
             f"{F}presliding={_f(draw, 1e-6, 1e-2)}", f"{C}damping={_f(draw, 0.0, 3000.0)}",
             f"{C}viscous={_f(draw, 0.0, 100.0)}", f"{D}force_per_volt={_f(draw, 10.0, 1000.0)}",
-            f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}", *_common(draw)]
+            f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}",
+            f"{F}asymmetry={draw(st.sampled_from([1.0, 0.6, 1.4, 2.5]))!r}", *_common(draw)]
 
 
 def dob_overrides(draw):

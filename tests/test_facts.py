@@ -68,7 +68,7 @@ DERIVED = [
                                            "shaped")),
     ("compensator.noise.position", 1e-5, ("coulomb",)),
     # the feed-forward's level per direction; the paper's step is the sum of the two either way
-    ("compensator.friction.asymmetry", 1.4, ("coulomb",)),
+    ("compensator.friction.asymmetry", 1.4, ("coulomb", "lugre")),
 ]
 
 

@@ -137,6 +137,24 @@ def test_lugre_observer_settles_to_the_steady_state_friction(v):
     assert rt.u_c[-1] == pytest.approx(steady / 100.0, rel=1e-4)
 
 
+@pytest.mark.parametrize("v", [-0.05, -0.002, 0.002, 0.05])
+def test_lugre_observer_settles_to_each_directions_level_with_an_asymmetry(v):
+    r = 1.4   # the levels are m_+ = 2 / (1 + r) (v > 0) and m_- = 2 r / (1 + r) (v < 0) times
+    p = p_of("lugre", friction={"coulomb": 10.0, "static": 15.0, "stribeck_velocity": 0.002,
+                                "asymmetry": r}, viscous=4.0)
+    z = 0.0
+    for _ in range(20_000):
+        z, f = lugre.observe(p, z, v)
+    g = (10.0 + 5.0 * math.exp(-(v / 0.002) ** 2)) * (2.0 / (1 + r) if v > 0 else 2.0 * r / (1 + r))
+    assert f == pytest.approx(g * math.copysign(1.0, v) + 4.0 * v, rel=1e-9)
+
+
+def test_lugre_with_no_asymmetry_is_the_symmetric_observer_bit_for_bit():
+    base = p_of("lugre", friction={"coulomb": 10.0, "static": 15.0})
+    assert (base.up, base.down) == (1.0, 1.0)
+    assert p_of("lugre", friction={"coulomb": 10.0, "static": 15.0, "asymmetry": 1.0}) == base
+
+
 @settings(max_examples=200, deadline=None)
 @given(z0=st.floats(-2e-3, 2e-3), v=st.floats(-1.0, 1.0), sigma0=st.sampled_from([1e3, 1e5, 1e7]))
 def test_lugre_observer_equals_the_plant_model_and_never_overshoots(z0, v, sigma0):

@@ -7,6 +7,12 @@ force of elastic bristles of mean deflection z,
     dz/dt = v - sigma_0 |v| z / g(v),      g(v) = F_c + (F_s - F_c) exp(-(v / v_s)^2)
     F     = sigma_0 z + sigma_1 dz/dt + sigma_2 v,
 
+(here with the levels of each direction: g(v) times m_+ = 2 / (1 + r) for v >= 0 and
+m_- = 2 r / (1 + r) for v < 0, r = ``compensator.friction.asymmetry``, so that F_c and F_s
+are the means of the two directions' levels, as ``milrig identify`` defines F_c; the plant's
+direction factor, :mod:`milrig.plant.friction_levels`, acts alike. With r = 1 both factors
+are 1 exactly and the observer is the symmetric one bit for bit),
+
 and the compensator runs a copy of the model as an observer of the unmeasurable z, driven by
 the measured velocity, and feeds the estimated friction forward. The paper's observer adds a
 correction -k e of the *position* tracking error; a force-controlled rig has none, so k = 0:
@@ -82,6 +88,8 @@ class Params(NamedTuple):
     sigma2: float
     period: float
     volts_per_newton: float   # 1 / (K_f G_a)
+    up: float                 # m_+ = 2 / (1 + r): the levels' factor for v >= 0
+    down: float               # m_- = 2 r / (1 + r): for v < 0
     guard: Guard
 
 
@@ -104,7 +112,13 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
     sigma0 = (fc if fc > 0.0 else 1.0) / f.friction.presliding
     return Params(estimation.velocity_params(t.velocity_cutoff, rate), fc, f.static,
                   f.friction.stribeck_velocity, sigma0, t.damping,
-                  t.viscous, 1.0 / rate, 1.0 / f.drive.force_per_volt, g)
+                  t.viscous, 1.0 / rate, 1.0 / f.drive.force_per_volt, *_factors(f), g)
+
+
+def _factors(f: Facts) -> tuple[float, float]:
+    """(m_+, m_-) = (2 / (1 + r), 2 r / (1 + r)); (1.0, 1.0) exactly for r = 1."""
+    r = f.friction.asymmetry
+    return 2.0 / (1.0 + r), 2.0 * r / (1.0 + r)
 
 
 def initial_state(p: Params) -> State:
@@ -113,9 +127,10 @@ def initial_state(p: Params) -> State:
 
 @kernel
 def level(p, v):
-    """g(v): the Stribeck curve, F_c at speed rising to F_s at rest."""
+    """g(v): the Stribeck curve, F_c at speed rising to F_s at rest, times the direction's
+    factor (m_+ for v >= 0, m_- for v < 0)."""
     r = v / p.vs
-    return p.fc + (p.fs - p.fc) * math.exp(-r * r)
+    return (p.fc + (p.fs - p.fc) * math.exp(-r * r)) * (p.up if v >= 0.0 else p.down)
 
 
 @kernel

@@ -26,7 +26,9 @@ int milrig_lugre_init(const milrig_lugre_params *p, milrig_lugre_state *s)
     if (!milrig__estimator_ok(&p->est) || !(p->fc >= 0.0) || !isfinite(p->fc) ||
         !(p->fs >= 0.0) || !isfinite(p->fs) || !(p->vs > 0.0) || !isfinite(p->vs) ||
         !(p->sigma0 > 0.0) || !isfinite(p->sigma0) || !isfinite(p->sigma1) ||
-        !isfinite(p->sigma2) || !isfinite(p->volts_per_newton) || !milrig__guard_ok(&p->guard)) {
+        !isfinite(p->sigma2) || !isfinite(p->volts_per_newton) || !(p->up > 0.0) ||
+        !isfinite(p->up) || !(p->down > 0.0) || !isfinite(p->down) ||
+        !milrig__guard_ok(&p->guard)) {
         return MILRIG_EPARAMS;
     }
     milrig__estimator_init(&s->est);
@@ -45,7 +47,8 @@ static int32_t sgn(double x)
 static double observe(const milrig_lugre_params *p, double z, double v, double *f)
 {
     const double r = v / p->vs;
-    const double g = p->fc + (p->fs - p->fc) * exp(-r * r); /* lugre.level */
+    const double g = (p->fc + (p->fs - p->fc) * exp(-r * r)) *
+                     (v >= 0.0 ? p->up : p->down); /* lugre.level */
     double alpha, z_new, zdot;
     if (g <= 0.0) { /* no Coulomb or static level: no bristle force */
         *f = p->sigma2 * v;

@@ -267,6 +267,8 @@ typedef struct {
     double sigma1;             /* bristle damping (N s/m) */
     double sigma2;             /* viscous coefficient (N s/m) */
     double volts_per_newton;   /* 1 / (K_f G_a) (V/N) */
+    double up;                 /* the levels' factor for v >= 0, 2 / (1 + r) */
+    double down;               /* the levels' factor for v < 0, 2 r / (1 + r) */
     milrig_guard guard;
 } milrig_lugre_params;
 

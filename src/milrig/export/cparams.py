@@ -302,6 +302,10 @@ LUGRE = Spec("milrig_lugre_params", (
     M("sigma1", f64, "bristle damping sigma_1 (N s/m)", None, "{t}.damping"),
     M("sigma2", f64, "viscous coefficient sigma_2 (N s/m)", None, "{t}.viscous"),
     M("volts_per_newton", f64, "1 / (K_f G_a) (V/N)", None, "1 / compensator.drive.force_per_volt"),
+    M("up", f64, "the levels' factor for v >= 0, 2 / (1 + r)", "-",
+      "r = compensator.friction.asymmetry"),
+    M("down", f64, "the levels' factor for v < 0, 2 r / (1 + r)", "-",
+      "r = compensator.friction.asymmetry"),
     _inline("guard", GUARD),
 ))
 LUGRE_STATE = _state("milrig_lugre_state", ("est", EST_STATE), ("z", f64), ("u", f64),
@@ -471,7 +475,8 @@ def lugre_values(p: lugre.Params) -> dict:
         raise ExportError("sim.rate: the LuGre observer's period differs from its estimator's")
     return {**_estimator(p.est, lugre), "fc": float(p.fc), "fs": float(p.fs), "vs": float(p.vs),
             "sigma0": float(p.sigma0), "sigma1": float(p.sigma1), "sigma2": float(p.sigma2),
-            "volts_per_newton": float(p.volts_per_newton), **_guard(p.guard)}
+            "volts_per_newton": float(p.volts_per_newton), "up": float(p.up),
+            "down": float(p.down), **_guard(p.guard)}
 
 
 def dob_values(p: dob.Params) -> dict:
