@@ -140,7 +140,8 @@ class RigFacts:
     position_noise: Fact        # m rms
     delays: tuple = ()          # the delays D the drive-fit bootstrap chose, each with its share
     asymmetry: Fact = Fact(1.0)  # r as written: the estimate if supported, else 1
-    levels: Levels | None = None  # the asymmetry and the level along the stroke, in full
+    # the asymmetry and the level along the stroke, in full (identify_facts.levels)
+    levels: Levels | None = dataclasses.field(default=None, compare=False)
 
     def replace(self, **values: float) -> RigFacts:
         """These facts with some values changed (a perturbation for the worst case)."""
@@ -434,7 +435,7 @@ def presliding(ident: idf.Identification, noise: float) -> Presliding:
 
 # --- the asymmetry and the level along the stroke ------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)   # (holds arrays: compared by identity)
 class Levels:
     """The friction level's direction asymmetry and its variation along the stroke (module
     docstring): estimates, bootstrap sd and whether the log supports them."""
