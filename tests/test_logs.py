@@ -542,3 +542,15 @@ def test_a_unit_for_a_computed_e2_against_the_columns_own_is_refused(tmp_path):
     with pytest.raises(UserError, match=r"--units e2=kN: e2 is computed here as z - x.*'z \[N\]'"):
         read(p, units={"e2": "kN"})
     read(p, units={"e2": "N"})   # the same unit as the columns': taken
+
+
+@pytest.mark.parametrize("t0", [1.7e9, 1.7e9 + 0.123456, 86400.0 * 365 * 30])
+def test_epoch_timestamps_give_the_exact_rate_and_no_resampling(tmp_path, t0):
+    """A 1 kHz log on an epoch clock (float64 steps of ~2.4e-7 s at 1.7e9 s): the rate is
+    1000 Hz exactly, found from the log alone, and the samples are kept, not resampled."""
+    s = signals(5000)
+    p = tmp_path / "epoch.csv"
+    pcsv.write_csv(pa.table({"t": t0 + s["t"], "e2": s["e2"], "position": s["position"]}), p)
+    log = read(p, rate=None)
+    assert log.rate == 1000.0 and not log.resampled and not log.warnings
+    np.testing.assert_array_equal(log["e2"], s["e2"])

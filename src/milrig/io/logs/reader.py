@@ -880,8 +880,19 @@ def _unit_ns(dtype) -> int:
 
 
 def _period(s: np.ndarray) -> float:
-    """The typical sampling period of increasing times ``s`` (median step)."""
-    return float(np.median(np.diff(s)))
+    """The sampling period of increasing times ``s``: the median step, then refined over the
+    whole log as the span over the number of periods it holds (each step counted as the whole
+    number of median steps nearest to it, so dropped samples count).
+
+    The median step alone is only as exact as one timestamp: epoch times (1.7e9 s, float64 steps
+    of 2.4e-7 s) made a 1 kHz log 1000.07 Hz. Over the span, a timestamp's rounding counts once
+    in tens of thousands of periods; jitter averages out the same way."""
+    dt = np.diff(s)
+    p = float(np.median(dt))
+    if not p > 0.0:
+        return p
+    periods = float(np.sum(np.maximum(np.rint(dt / p), 1.0)))
+    return float(s[-1] - s[0]) / periods
 
 
 def _resample(ta: np.ndarray, v: np.ndarray, grid: np.ndarray) -> np.ndarray:
