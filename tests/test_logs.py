@@ -554,3 +554,29 @@ def test_epoch_timestamps_give_the_exact_rate_and_no_resampling(tmp_path, t0):
     log = read(p, rate=None)
     assert log.rate == 1000.0 and not log.resampled and not log.warnings
     np.testing.assert_array_equal(log["e2"], s["e2"])
+
+
+def test_a_multi_rate_log_reads_the_same_whatever_the_hash_order(tmp_path):
+    """e2 at 1 kHz and the stroke at 2 kHz, in two MDF4 groups: the log's rate is e2's, the
+    stroke is resampled onto it, under every PYTHONHASHSEED (the bases were once a set)."""
+    import subprocess
+    import sys
+
+    from asammdf import MDF, Signal
+
+    s, fast = signals(2000), signals(4000)
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(s["e2"], s["t"], name="FE", unit="N")])
+    mdf.append([Signal(fast["position"], fast["t"] / 2.0, name="stroke", unit="m")])
+    p = tmp_path / "multi.mf4"
+    mdf.save(p, overwrite=True)
+    code = ("import sys; from milrig.io import logs; "
+            "log = logs.read_log(sys.argv[1], rate=None, need=('e2', 'position'), "
+            "columns={'e2': 'FE', 'position': 'stroke'}); "
+            "print(log.rate, log.resampled, log.t.size, repr(float(log['position'][-1])))")
+    out = {subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
+                          env={**__import__("os").environ, "PYTHONHASHSEED": str(h)},
+                          check=True).stdout for h in range(6)}
+    assert len(out) == 1, out
+    rate, resampled, n, _ = out.pop().split()
+    assert float(rate) == 1000.0 and resampled == "True" and int(n) >= 1999

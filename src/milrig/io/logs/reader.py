@@ -497,11 +497,13 @@ class _Reading:
             raise LogError(f"no column for any role ({', '.join(ROLES[1:])}); pass --column "
                            f"ROLE=NAME; columns: {self._names()}")
         time_col = found.get("time")
-        keys = {found[r].time for r in roles}
-        if "time" in self.columns or (keys == {None} and time_col is not None):
+        # the time bases in the order of the roles (ROLES): the first is the one whose rate is
+        # the log's (e2's, or z's when e2 is computed), whatever the hash order of their names
+        keys = list(dict.fromkeys(found[r].time for r in roles))
+        if "time" in self.columns or (keys == [None] and time_col is not None):
             bases: dict = {None: time_col}
             on = {r: None for r in roles}
-        elif keys == {None}:
+        elif keys == [None]:
             bases, on = {}, {r: None for r in roles}
         elif None not in keys:
             bases, on = {k: src.times[k] for k in keys}, {r: found[r].time for r in roles}
