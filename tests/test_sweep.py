@@ -502,3 +502,22 @@ def test_a_run_too_big_for_the_machine_is_refused_before_any_run(tmp_path):
     with pytest.raises(sw.SweepError, match=r"run 2 of 2: sim.duration = 7200 s at sim.rate"):
         sw.sweep(doc, tmp_path / "o", workers=1, figures=False)
     assert not (tmp_path / "o" / "results.parquet").exists()
+
+
+def test_a_base_missing_beside_the_spec_is_not_taken_from_the_current_folder(tmp_path,
+                                                                            monkeypatch):
+    """base = "rig.toml" is the file beside the spec: one of that name in the current folder
+    is never read in its place (it once was, silently); a preset's bare name still works."""
+    spec_dir, cwd = tmp_path / "specs", tmp_path / "here"
+    spec_dir.mkdir()
+    cwd.mkdir()
+    (cwd / "rig.toml").write_text("[friction]\ncoulomb = 3.0\n")
+    spec = spec_dir / "s.toml"
+    spec.write_text('base = "rig.toml"\n[grid]\n"friction.coulomb" = [5.0, 6.0]\n')
+    monkeypatch.chdir(cwd)
+    with pytest.raises(sw.SweepError, match=r"base: .*specs/rig.toml"):
+        sw.load(spec)
+    (spec_dir / "rig.toml").write_text("[friction]\ncoulomb = 4.0\n")
+    assert sw.load(spec).base.friction.coulomb == 4.0
+    spec.write_text('base = "paper"\n[grid]\n"friction.coulomb" = [5.0, 6.0]\n')
+    assert sw.load(spec).base == config.load("paper")

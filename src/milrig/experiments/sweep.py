@@ -321,8 +321,12 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
         base = config_mod.load()
     elif isinstance(base, str | Path):
         p = Path(base)
-        if not p.is_absolute() and root is not None and os.path.exists(Path(root) / p):
-            p = Path(root) / p
+        if not p.is_absolute() and root is not None:
+            # beside the spec, else a config preset by name (paper); never the current folder
+            beside = Path(root) / p
+            p = beside if os.path.exists(beside) else config_mod.presets().get(
+                p.stem if p.suffix == ".toml" else p.name, beside) \
+                if p.parent == Path(".") else beside
         else:
             p = config_mod.resolve(p)   # a config preset by name (paper)
         try:
