@@ -94,3 +94,22 @@ def test_simulation_only_references_are_not_replayed(kind):
     cfg = config.load(overrides=[f"compensator.kind={kind}"])
     with pytest.raises(ReplayError, match="simulation-only"):
         replay_log({"e2": np.zeros(10), "position": np.zeros(10)}, cfg)
+
+
+def test_a_log_the_guard_mostly_rejects_is_warned_about_with_the_fix(tmp_path):
+    """A stroke in mm on an offset (10 +- 0.3 mm) read as m passes the plausibility bounds but
+    lies beyond compensator.fault_position for about half the samples: replay still runs
+    (exit 0) and names the column, the key and --units position=mm; in m it is silent."""
+    t = np.arange(4000) / 1000.0
+    mm = 10.0 + 0.3 * np.sin(2 * np.pi * 1.5 * t)
+    e2 = 0.5 * np.sin(2 * np.pi * 3.0 * t)
+    for values, warned in ((mm, True), (mm / 1e3, False)):
+        p = tmp_path / f"offset{int(warned)}.csv"
+        pcsv.write_csv(pa.table({"t": t, "e2": e2, "Stroke": values}), p)
+        res = RUNNER.invoke(cli.app, ["replay", str(p), "--column", "position=Stroke",
+                                      "--set", "compensator.kind=complete", "--json"])
+        assert res.exit_code == 0, res.output
+        hit = [line for line in res.stderr.splitlines() if "compensator.fault_position" in line]
+        assert bool(hit) == warned, res.stderr
+        if warned:
+            assert "'Stroke' (position)" in hit[0] and "--units position=mm" in hit[0]

@@ -67,7 +67,7 @@ def replay(log: Annotated[Path, typer.Argument(
       milrig replay log.csv --units position=mm --set compensator.kind=complete
       milrig replay out/run/trace.parquet --set compensator.force_threshold=2
     """
-    from ..experiments.replay import replay_log
+    from ..experiments.replay import fault_warnings, replay_log
     from ..io import figures, logs, outputs, trace
 
     mapping = logs.parse_pairs(column, "--column")
@@ -91,7 +91,8 @@ def replay(log: Annotated[Path, typer.Argument(
                                f"{keys} = {start_time(cfg):g} s, before which the compensator "
                                "is off: nothing to replay (pass --set sim.warmup=0)")
     result = replay_log(data.columns(), cfg, source=str(log))
-    warnings = list(data.warnings)
+    warnings = list(data.warnings) + fault_warnings(data.columns(), cfg, data.sources,
+                                                    data.units)
     if cfg.compensator.kind == "none":
         warnings.append(NONE_WARNING)
     if out is not None:

@@ -32,6 +32,39 @@ class Replay(NamedTuple):
     summary: dict
 
 
+# a guard that rejects more than this share of a log's samples says so: so many faults are a
+# unit or an offset the log was read with, not the rig's own sensor faults (which are rare)
+FAULT_SHARE = 0.01
+
+
+def fault_warnings(cols: dict, cfg, sources: dict | None = None, units: dict | None = None
+                   ) -> list[str]:
+    """Why the compensator's guard would reject more than :data:`FAULT_SHARE` of the log's
+    samples, bound by bound, naming the column, the key and the likely fix; [] if it would not.
+    ``sources`` / ``units``: the log's column and unit per role (for the message)."""
+    sources, units = sources or {}, units or {}
+    c, out = cfg.compensator, []
+    for role, key, bound, unit in (("position", "compensator.fault_position", c.fault_position,
+                                    "m"),
+                                   ("e2", "compensator.fault_force", c.fault_force, "N")):
+        v = np.asarray(cols.get(role, ()), float)
+        if v.size == 0:
+            continue
+        beyond = int(np.sum(np.abs(v[np.isfinite(v)]) > bound))
+        if beyond <= FAULT_SHARE * v.size:
+            continue
+        name = sources.get(role, role)
+        stated = units.get(role)
+        hint = (f"is it in mm? pass --units {role}=mm" if role == "position" and stated in
+                (None, "m") else f"is it in {unit}? check --units {role}" if role == "e2"
+                else "check its unit")
+        out.append(f"{name!r} ({role}): {beyond} of {v.size} samples "
+                   f"({100.0 * beyond / v.size:.0f} %) are beyond {key} = {bound:g} {unit}, so "
+                   f"the compensator holds its output there (faults); {hint}, or raise {key} "
+                   "if the rig's readings are that large")
+    return out
+
+
 def replay_log(cols: dict, cfg, e2: str = "e2", position: str = "position",
                source: str = "log") -> Replay:
     """Replay ``cols`` through the compensator of ``cfg``; errors name ``source`` (the file)."""
