@@ -113,3 +113,22 @@ def test_a_log_the_guard_mostly_rejects_is_warned_about_with_the_fix(tmp_path):
         assert bool(hit) == warned, res.stderr
         if warned:
             assert "'Stroke' (position)" in hit[0] and "--units position=mm" in hit[0]
+
+
+@pytest.mark.parametrize("header, scale", [("velocity_true [mm/s]", 1e3),
+                                           ("velocity_true (m/s)", 1.0)])
+def test_a_true_velocity_with_its_unit_in_the_name_is_scored(log, tmp_path, header, scale):
+    """velocity_true named with its unit is the true velocity, in SI: the detection is scored as
+    for the loop's own trace (the column was once kept under its full name and not scored)."""
+    from milrig.io import logs
+
+    _, r = log
+    tr = r.trace
+    p = tmp_path / "v.csv"
+    pcsv.write_csv(pa.table({"t": np.arange(tr.e2.size) / r.cfg.sim.rate, "e2": tr.e2,
+                             "position": tr.position, header: tr.velocity_true * scale}), p)
+    data = logs.read_log(p, rate=r.cfg.sim.rate, need=logs.NEEDS["replay"])
+    rep = replay_log(data.columns(), r.cfg)
+    m = r.metrics()
+    for key in ("reversals", "true_triggers", "false_triggers", "missed"):
+        assert rep.summary[key] == m[key], key

@@ -767,7 +767,10 @@ class _Reading:
         for c in src.columns:
             if id(c) in used or c.time != primary.time or c.values.size != primary.values.size:
                 continue
-            if c.name in out or c.name in ROLES:
+            # "velocity_true [mm/s]": the column velocity_true, in mm/s (as the roles are found)
+            m = _UNIT_IN_NAME.match(c.name)
+            name = m.group(1) if m and m.group(1) in c.aliases else c.name
+            if name in out or name in ROLES:
                 continue
             v = c.values
             if v.dtype.kind in "OUS":
@@ -786,7 +789,7 @@ class _Reading:
                 f = units_mod.factor(unit, dim)
                 if f != 1.0:
                     v = v * f
-            out[c.name] = v
+            out[name] = v
         return out
 
 
