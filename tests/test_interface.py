@@ -179,3 +179,22 @@ def test_a_state_of_other_sizes_is_refused():
         streaming.replay(small, np.zeros(5), np.zeros(5), state=other)
     own, _ = streaming.replay(small, np.zeros(5), np.zeros(5))
     streaming.replay(small, np.zeros(5), np.zeros(5), state=own)   # its own continues
+
+
+def test_masked_samples_of_a_masked_array_are_missing_not_data():
+    """The values under a numpy mask are never used: a masked sample is a missing one (NaN, a
+    fault: the output held), exactly as NaN in a plain array."""
+    cfg = config.load(overrides=["compensator.kind=complete"])
+    p = registry.build(cfg.compensator, cfg.sim.rate)
+    t = np.arange(3000) / cfg.sim.rate
+    e2 = 4.0 * np.sin(2 * np.pi * 3 * t)
+    pos = 0.01 * np.sin(2 * np.pi * 1.5 * t)
+    mask = (t > 1.0) & (t < 1.2)
+    hidden = np.where(mask, 1e4, e2)     # what lies under the mask: absurd values
+    _, masked = streaming.replay(p, np.ma.array(hidden, mask=mask), np.ma.array(pos, mask=mask))
+    _, nan = streaming.replay(p, np.where(mask, np.nan, e2), np.where(mask, np.nan, pos))
+    for name in ("u_c", "window", "trigger", "fault"):
+        np.testing.assert_array_equal(getattr(masked, name), getattr(nan, name), err_msg=name)
+    assert masked.fault[mask].all() and not masked.fault[~mask].any()
+    with pytest.raises(ValueError, match="e2 must be real numbers"):
+        streaming.replay(p, np.ma.array(["a"] * 10), pos[:10])

@@ -95,7 +95,13 @@ def _real(value, name: str) -> float:
 
 def _samples(values, name: str) -> np.ndarray:
     """``values`` as a contiguous float64 vector; ValueError naming ``name`` if it is not a
-    vector of real numbers (a matrix, text, dates, complex or true/false)."""
+    vector of real numbers (a matrix, text, dates, complex or true/false). The masked samples
+    of a numpy masked array are missing samples (NaN: the compensator holds its output there),
+    never the values hidden under the mask."""
+    if isinstance(values, np.ma.MaskedArray):
+        if values.dtype.kind not in "fiu":
+            raise ValueError(f"replay: {name} must be real numbers, got dtype {values.dtype}")
+        values = values.astype(np.float64).filled(np.nan)
     a = np.asarray(values)
     if a.dtype.kind == "O":   # e.g. a list with None (a missing sample: NaN)
         try:
