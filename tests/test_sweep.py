@@ -521,3 +521,13 @@ def test_a_base_missing_beside_the_spec_is_not_taken_from_the_current_folder(tmp
     assert sw.load(spec).base.friction.coulomb == 4.0
     spec.write_text('base = "paper"\n[grid]\n"friction.coulomb" = [5.0, 6.0]\n')
     assert sw.load(spec).base == config.load("paper")
+
+
+def test_true_among_numbers_is_a_wrong_type_not_a_repeated_value():
+    """[1, true]: true is not the number 1 given twice (Python's True == 1) but a true/false
+    where an integer goes, named as such when the run is built; 1 and 1.0 are one value."""
+    spec = sw.parse({"grid": {"sim.substeps": [1, True]}})
+    with pytest.raises(config.ConfigError, match="sim.substeps: expected an integer, got True"):
+        sw.build(config.to_flat(spec.base), {"sim.substeps": True})
+    with pytest.raises(sw.SweepError, match=r"friction.coulomb: value 1.0 repeated"):
+        sw.parse({"grid": {"friction.coulomb": [1, 1.0]}})

@@ -305,6 +305,12 @@ def build(base_flat: dict[str, Any], values: Mapping[str, Any]):
     return config_mod.build({**base_flat, **values})   # short names win over the base's full ones
 
 
+def _same_value(a, b) -> bool:
+    """One grid value given twice: equal and both true/false or both not (Python's True == 1
+    made [1, true] a repeated value instead of a true/false where a number goes)."""
+    return isinstance(a, bool) == isinstance(b, bool) and a == b
+
+
 def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) -> Spec:
     """A :class:`Spec` from a parsed TOML document or dict; ``root``: folder of a relative base.
 
@@ -349,7 +355,7 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
             raise SweepError(f"{origin}: [grid] {key}: expected a non-empty list of values, "
                              f"got {values!r}")
         for i, v in enumerate(values):
-            if v in values[:i]:
+            if any(_same_value(v, w) for w in values[:i]):
                 raise SweepError(f"{origin}: [grid] {key}: value {literal(v)} repeated")
     for key, d in rnd.items():
         if not isinstance(d, Mapping):
