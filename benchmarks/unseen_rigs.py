@@ -28,7 +28,7 @@ seed by seed, averaged; worst seed = max over seeds of (it - none) / none.
     python benchmarks/unseen_rigs.py [RIG ...] [--seeds N] [--json FILE] [--out DIR]
 
 prints the facts (true / identified), the chosen kind and every kind's share (and writes
-``DIR/unseen.md`` and ``DIR/unseen.json``; docs/unseen holds the last run). About ten minutes
+``DIR/unseen.md`` and ``DIR/unseen.json``; docs/unseen holds the last run). About 25 minutes
 on two cores.
 """
 
