@@ -217,3 +217,20 @@ def test_a_file_written_atomically_honours_the_umask(tmp_path, mask):
         os.umask(old)
     assert stat.S_IMODE(p.stat().st_mode) == stat.S_IMODE((tmp_path / "b.bin").stat().st_mode) \
         == 0o666 & ~mask
+
+
+def test_an_unwritable_home_adds_no_line_of_matplotlib(tmp_path):
+    """With HOME where nothing can be made (and no MPLCONFIGDIR), a run that draws figures
+    prints its one 'wrote' line and nothing of matplotlib's; a bad value its one error line."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MPLCONFIGDIR", "XDG_CONFIG_HOME", "XDG_CACHE_HOME")}
+    env.update(HOME="/proc/self/no-home", TMPDIR=str(tmp_path))
+    cmd = [sys.executable, "-m", "milrig", "run", "--set", "sim.duration=2"]
+    ok = subprocess.run([*cmd, "--out", str(tmp_path / "out")], env=env, capture_output=True,
+                        text=True, timeout=600)
+    assert ok.returncode == 0, ok.stderr
+    assert ok.stderr.splitlines() == [line for line in ok.stderr.splitlines()
+                                      if line.startswith("wrote ")], ok.stderr
+    bad = subprocess.run([*cmd, "--set", "sim.rate=-1"], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert bad.returncode == 2 and len(bad.stderr.splitlines()) == 1, bad.stderr

@@ -36,8 +36,37 @@ def set_up() -> None:
     from . import _jit
 
     limit_blas_threads()
+    matplotlib_config_dir()
     tune_gc()
     _jit.when_numba_loads(light_blas_probe)
+
+
+def matplotlib_config_dir() -> None:
+    """A writable MPLCONFIGDIR when matplotlib's own (``$XDG_CONFIG_HOME`` or ``~/.config``)
+    cannot be made: one folder of this user's under the temporary folder, kept from run to run
+    (its font cache), so that matplotlib does not print two lines of its own before a command's
+    one-line result or error. Nothing is changed when MPLCONFIGDIR is set or the default works
+    (inherited by the processes started from here)."""
+    import tempfile
+
+    if os.environ.get("MPLCONFIGDIR"):
+        return
+    base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
+    default = os.path.join(base, "matplotlib")
+    try:
+        os.makedirs(default, exist_ok=True)
+        if os.access(default, os.W_OK | os.X_OK):
+            return
+    except OSError:
+        pass
+    own = os.path.join(tempfile.gettempdir(), f"milrig-matplotlib-{os.getuid()}")
+    try:
+        os.makedirs(own, mode=0o700, exist_ok=True)
+        if os.lstat(own).st_uid != os.getuid() or not os.access(own, os.W_OK | os.X_OK):
+            return   # another user's (or not a folder of ours): matplotlib's own fallback
+    except OSError:
+        return       # matplotlib makes its own temporary folder, and says so
+    os.environ["MPLCONFIGDIR"] = own
 
 
 def limit_blas_threads() -> None:
