@@ -244,6 +244,18 @@ def test_a_command_or_current_in_milli_units_read_as_si_is_warned_about(tmp_path
     assert not logs.read_log(p, units={role: unit}).warnings
 
 
+def test_a_command_in_mv_is_refused_where_it_is_computed_with(tmp_path):
+    """identify fits the drive's gain on u: a u in mV read as V is refused there, in one line
+    naming the column and --units u=mV (it once failed later, naming compensator.paper.step);
+    a log whose u is only carried along (replay's needs) is warned about."""
+    p = write(tmp_path / "m.csv", scaled(rig(), u=1e3))
+    with pytest.raises(logs.LogError, match=r"'u' \(u\): values up to .*--units u=mV"):
+        logs.read_log(p, need=logs.NEEDS["identify"])
+    assert logs.read_log(p, need=logs.NEEDS["replay"]).warnings
+    line = one_line_error(["identify", p, "--out", tmp_path / "ident"])
+    assert "(u)" in line and "--units u=mV" in line and "compensator." not in line
+
+
 def test_a_time_in_ms_read_as_s_is_refused_when_the_rate_is_the_logs_own(tmp_path):
     p = write(tmp_path / "ms.csv", scaled(rig(), t=1e3))
     line = one_line_error(["log", "info", p])

@@ -23,7 +23,7 @@ Warned about (the log is used as read):
   in a log without x, less than :data:`MIN_ERROR_SPAN`) while the stroke moves both ways:
   forces in kN read as N;
 - **command, current** - beyond :data:`MAX_COMMAND` / :data:`MAX_CURRENT` (mV or mA read as V
-  or A).
+  or A); refused instead where the command computes with that role (``need``: identify's u).
 
 The checks are edge validation: no kernel repeats them.
 """
@@ -72,10 +72,12 @@ FORCES = ("z", "x", "e2")
 
 
 def check(signals: dict[str, np.ndarray], sources: dict[str, str], units: dict[str, str],
-          rate: float, path: str) -> list[str]:
+          rate: float, path: str, need: tuple[str, ...] = ()) -> list[str]:
     """Refuse (LogError) or warn about implausible signals; returns the warnings (one line
     each, starting with ``path``). ``signals`` in SI on the grid of ``rate`` Hz, ``sources``
-    and ``units`` the column and the unit each role was read from."""
+    and ``units`` the column and the unit each role was read from; ``need``: the roles the
+    command computes with - a command or current beyond its bound is refused there (identify
+    fits the drive's gain on u: in mV it would be 1000 times off), warned about elsewhere."""
     warnings: list[str] = []
     stroke = _half_range(signals["position"]) if "position" in signals else None
     if stroke is not None:
@@ -122,9 +124,12 @@ def check(signals: dict[str, np.ndarray], sources: dict[str, str], units: dict[s
                 smaller = units_mod.scaled(units.get(role, unit), dim, 1e-3)
                 fix = f"did you mean --units {role}={smaller}?" if smaller else \
                     f"check its unit (--units {role}=UNIT)"
-                warnings.append(f"{path}: column {sources[role]!r} ({role}): values up to "
-                                f"{peak:.3g} {unit}, more than the {bound:g} {unit} of any rig's "
-                                f"{'drive command' if role == 'u' else 'motor'}; {fix}")
+                text = (f"column {sources[role]!r} ({role}): values up to {peak:.3g} {unit}, "
+                        f"more than the {bound:g} {unit} of any rig's "
+                        f"{'drive command' if role == 'u' else 'motor'}; {fix}")
+                if role in need:
+                    raise LogError(text)
+                warnings.append(f"{path}: {text}")
     return warnings
 
 

@@ -568,7 +568,8 @@ class _Reading:
         out = {r: values[r] for r in ROLES if r in values}
         for r, v in out.items():
             self._nan_warning(r, v, sources[r], t, None if resampled else row)
-        self.warnings += plausible.check(out, sources, used_units, float(rate), str(self.path))
+        self.warnings += plausible.check(out, sources, used_units, float(rate), str(self.path),
+                                         tuple(self.need))
         if bases:
             base = next(iter(bases.values()))
             time_source = base.name if base is not None else None
