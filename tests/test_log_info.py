@@ -441,3 +441,18 @@ def test_identify_refuses_a_stroke_in_mm_read_as_m_and_identifies_it_with_units(
     res = ok(["identify", p, "--column", "position=stroke", "--units", "position=mm", "--json"])
     gain = json.loads(res.stdout)["drive"]["gain_n_per_v"]
     assert gain == pytest.approx(build.true_force_per_volt(cfg), rel=0.15)
+
+
+def test_identify_and_the_reader_name_a_sample_by_the_same_file_line(tmp_path):
+    """A load-cell sample missing: the reader's warning and identify's refusal name the same
+    line of the file (identify once counted rows from 0, "row 5999" for the reader's line)."""
+    cols = rig()
+    cols["x"] = cols["x"].copy()
+    cols["x"][5999] = np.nan
+    p = write(tmp_path / "gap.csv", cols)
+    data = logs.read_log(p, need=logs.NEEDS["identify"])
+    where = data.where(5999)
+    assert where == "line 6001" and f"'x' (x): 1 of 8000 samples are NaN or infinite (the " \
+        f"first at {where})" in data.warnings[0]
+    line = one_line_error(["identify", p, "--out", tmp_path / "ident"])
+    assert f"x is not finite at {where} " in line, line

@@ -89,7 +89,7 @@ def identify(log: Annotated[Path, typer.Argument(
         checked = validate_mod.check_log(validate_mod.log_signals(data2), data2.rate,
                                          str(validate), data.rate)
     with busy("identifying the compensator (predicting each candidate in closed loop)"):
-        ident = ident_mod.identify(signals, data.rate, source=str(log))
+        ident = ident_mod.identify(signals, data.rate, source=str(log), where=data.where)
     fitted = None
     if plant:
         from ..experiments import plant_fit

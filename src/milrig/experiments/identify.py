@@ -62,7 +62,7 @@ Steps (symbols -> names):
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -977,12 +977,14 @@ def _limit_default() -> float:
 REQUIRED = ("x", "position", "u")
 
 
-def _signals(signals: Mapping[str, np.ndarray], source: str) -> dict[str, np.ndarray]:
+def _signals(signals: Mapping[str, np.ndarray], source: str,
+             where: Callable[[int], str] | None = None) -> dict[str, np.ndarray]:
+    where = where or (lambda i: f"sample {i + 1}")
     have = {k: np.asarray(v, float) for k, v in signals.items() if v is not None}
     uc = have.pop("u_comp", None)
     if uc is not None and np.any(uc != 0):
         k = int(np.argmax(uc != 0))
-        raise IdentifyError(f"{source}: u_comp is not zero (from row {k}): the log was recorded "
+        raise IdentifyError(f"{source}: u_comp is not zero (from {where(k)}): the log was recorded "
                             "with compensation on; identify needs a log without compensation")
     missing = [r for r in REQUIRED if r not in have]
     if "z" not in have and "e2" not in have:
@@ -1000,18 +1002,19 @@ def _signals(signals: Mapping[str, np.ndarray], source: str) -> dict[str, np.nda
             raise IdentifyError(f"{source}: {role} has {v.size} samples, x has {n}")
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
-            raise IdentifyError(f"{source}: {role} is not finite at row {bad[0]} "
-                                f"({bad.size} rows); identify needs a gap-free log")
+            raise IdentifyError(f"{source}: {role} is not finite at {where(int(bad[0]))} "
+                                f"({bad.size} samples); identify needs a gap-free log")
     return have
 
 
 def identify(signals: Mapping[str, np.ndarray], rate: float, source: str = "log",
-             warmup: float = 1.0) -> Identification:
-    """Identify the compensator for the rig of a no-compensation log (module docstring)."""
+             warmup: float = 1.0, where: Callable[[int], str] | None = None) -> Identification:
+    """Identify the compensator for the rig of a no-compensation log (module docstring);
+    ``where(i)`` names sample i in messages (the log reader's ``Log.where``: its file line)."""
     from ..control import registry
     from . import prediction
 
-    sig = _signals(signals, source)
+    sig = _signals(signals, source, where)
     n = sig["x"].size
     if n < 10 * rate:
         raise IdentifyError(f"{source}: the log lasts {n / rate:.3g} s; identify needs at least "

@@ -43,6 +43,7 @@ import math
 import os
 import re
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,6 +87,10 @@ EXTENSIONS = {".csv": "text", ".tsv": "text", ".txt": "text", ".parquet": "Parqu
               ".hdf": "HDF5", ".mat": "MAT v5", ".mf4": "MDF", ".mdf": "MDF", ".tdms": "TDMS"}
 
 
+def _sample_label(i: int) -> str:
+    return f"sample {i + 1}"
+
+
 @dataclass(frozen=True)
 class Log:
     """A log's signals by role in SI units on the grid ``t`` = k / ``rate`` (s from its start)."""
@@ -105,6 +110,9 @@ class Log:
     time_source: str | None = None          # the time column or time base, None: the rate's
     file_columns: tuple[tuple[str, str | None, int], ...] = ()   # every signal: name, unit, samples
     missing: dict[str, str] = field(default_factory=dict)   # role not found -> why
+    # where sample i of the signals is in the file ("line 6002" of a CSV, "row 6001" of a
+    # table; "sample i + 1" once resampled): every command names a sample the same way
+    where: Callable[[int], str] = field(default=_sample_label, compare=False)
 
     def __getitem__(self, role: str) -> np.ndarray:
         return self.signals[role]
@@ -578,7 +586,8 @@ class _Reading:
         listing = tuple((c.name, units_mod.clean(c.unit), int(c.values.size)) for c in src.columns)
         return Log(str(self.path), src.format, float(rate), t, out, extras, sources, used_units,
                    tuple(self.warnings), resampled, src.config_text, tuple(self.notes),
-                   time_source, listing, dict(self.why_missing))
+                   time_source, listing, dict(self.why_missing),
+                   _sample_label if resampled or row is None else row)
 
     def _require_rate(self) -> float:
         if self.rate is None:
