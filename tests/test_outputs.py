@@ -234,3 +234,30 @@ def test_an_unwritable_home_adds_no_line_of_matplotlib(tmp_path):
     bad = subprocess.run([*cmd, "--set", "sim.rate=-1"], env=env, capture_output=True,
                          text=True, timeout=600)
     assert bad.returncode == 2 and len(bad.stderr.splitlines()) == 1, bad.stderr
+
+
+def test_a_folder_where_a_result_file_goes_leaves_the_previous_result_and_names_the_file(tmp_path):
+    """A folder named like one of the result's files (timeline.png of run --out), or a file
+    named like one of its folders: refused in one line naming it, before anything is moved -
+    the previous complete result stays as it was (files and manifest), no part of the new."""
+    out = tmp_path / "r"
+    res = RUNNER.invoke(app, ["run", "--out", str(out), "--set", "sim.duration=2"])
+    assert res.exit_code == 0, res.output
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    (out / "timeline.png").unlink()
+    (out / "timeline.png").mkdir()
+    res = RUNNER.invoke(app, ["run", "--out", str(out), "--set", "sim.duration=3"])
+    assert res.exit_code == 2
+    (line,) = res.stderr.splitlines()
+    assert line.endswith("r/timeline.png: is a folder, cannot write a file there"), line
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == {k: v for k, v in before.items() if k != "timeline.png"}
+    # a file where a folder of the result goes
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "figs").write_text("not a folder")
+    with pytest.raises(outputs.OutputError, match=r"s/figs: is a file, cannot write the folder "
+                                                  r"figs there"):
+        with outputs.staged(tmp_path / "s", "test") as stage:
+            stage.write("a.txt", "a")
+            stage.write("figs/b.txt", "b")
+    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == ["figs"]

@@ -203,11 +203,26 @@ def _check_inputs(stage: Stage, new: list[str], old: dict | None) -> None:
                               "replace; write to another folder")
 
 
+def _check_targets(out: Path, names: list[str]) -> None:
+    """OutputError naming the first file of the result that cannot take its place in ``out``
+    (a folder where the file goes, a file where its folder goes), before anything is moved:
+    the previous complete result stays, or nothing."""
+    for name in names:
+        target = out / name
+        if target.is_dir() and not target.is_symlink():
+            raise OutputError(f"{target}: is a folder, cannot write a file there")
+        for parent in Path(name).parents:
+            p = out / parent
+            if parent != Path(".") and p.exists() and not p.is_dir():
+                raise OutputError(f"{p}: is a file, cannot write the folder {parent} there")
+
+
 def _commit(stage: Stage, command: str, extra: dict) -> dict:
     out = stage.out_dir
     new = stage.files()
     old = read_manifest(out)
     _check_inputs(stage, new, old)
+    _check_targets(out, [*new, MANIFEST])
     manifest = {"command": command, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                 "files": new, **extra}
     (stage.root / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
