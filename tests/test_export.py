@@ -384,3 +384,50 @@ def test_fmu_of_another_kind_validates_and_equals_replay(kind_fmu):
     for name in ("trigger", "fault", "window"):
         np.testing.assert_array_equal(got[name], want[name])
     assert np.count_nonzero(got["fault"]) >= 100 and np.count_nonzero(got["u_c"]) > 1000
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder(tmp_path, sig):
+    """SIGTERM or Ctrl-C while cmake, make and the compiler build the FMU: milrig ends their
+    whole process group before it exits, the temporary folder goes with them, and no .fmu is
+    written (they once kept running into the removed folder, which was sometimes left)."""
+    import os
+    import signal
+    import sys
+    import time
+
+    import psutil
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    out = tmp_path / "o.fmu"
+    proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--out", str(out)],
+                            env={**os.environ, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    me = psutil.Process(proc.pid)
+    tree: dict[int, psutil.Process] = {}
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            kids = me.children(recursive=True)
+        except psutil.NoSuchProcess:
+            break
+        tree.update({k.pid: k for k in kids})
+        if len(kids) >= 2:        # the build's Python and cmake (or make, cc) under it
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None and len(tree) >= 2, "the build was not caught running"
+    proc.send_signal(getattr(signal, sig))
+    proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    _, alive = psutil.wait_procs(list(tree.values()), timeout=1.0)   # ended with milrig
+
+    def running(p):   # a zombie has ended (only its parent, or init, has not reaped it yet)
+        try:
+            return p.status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    alive = [p for p in alive if running(p)]
+    assert not alive, [p.name() for p in alive]
+    assert list(tmp.iterdir()) == [] and not out.exists()

@@ -12,7 +12,6 @@ from __future__ import annotations
 import ctypes
 import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -39,8 +38,10 @@ def compiler() -> str:
 
 
 def run_compiler(args: list[str], cwd: Path | None = None) -> None:
+    from .. import _children
+
     cmd = [compiler(), *args]
-    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    proc = _children.run(cmd, cwd=cwd)
     if proc.returncode != 0:
         first = (proc.stderr.strip().splitlines() or ["(no message)"])[0]
         raise CompilerError(f"{' '.join(cmd)}: failed: {first}")

@@ -31,9 +31,8 @@ computed from the inputs set at t_k; no output depends directly on an input (no 
 
 from __future__ import annotations
 
-import contextlib
-import os
 import shutil
+import sys
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
@@ -41,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _children
 from ..errors import UserError
 from . import c as c_export
 from . import clib, cparams
@@ -302,24 +302,13 @@ def source_tree(cfg, root: Path, version: str = "3.0") -> tuple[cparams.CKind, d
     return k, values
 
 
-@contextlib.contextmanager
-def _quiet(log_path: Path):
-    """Send this process's stdout/stderr (and its children's) to ``log_path`` for the block."""
-    import sys
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = os.dup(1), os.dup(2)
-    with open(log_path, "wb") as log:
-        os.dup2(log.fileno(), 1)
-        os.dup2(log.fileno(), 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            os.close(saved[0])
-            os.close(saved[1])
+# the FMU's binary, built by FMPy (cmake) in a child process: argv = (sources, build folder)
+BUILD = """import sys
+from fmpy.build import build_platform_binary
+build_platform_binary(sys.argv[1], sys.argv[2], cmake_options={
+    "CMAKE_C_FLAGS:STRING": "-ffp-contract=off", "CMAKE_C_STANDARD:STRING": "99",
+    "CMAKE_C_EXTENSIONS:BOOL": "OFF"})
+"""
 
 
 def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
@@ -334,7 +323,6 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
 
     try:
         import fmpy
-        from fmpy.build import build_platform_binary
         from fmpy.util import create_zip_archive
         from fmpy.validation import validate_fmu
     except ImportError:
@@ -353,15 +341,13 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
         build_dir = Path(tmp) / "build"
         build_dir.mkdir()
         log = Path(tmp) / "build.log"
-        try:
-            with _quiet(log):
-                build_platform_binary(root, build_dir, cmake_options={
-                    "CMAKE_C_FLAGS:STRING": "-ffp-contract=off", "CMAKE_C_STANDARD:STRING": "99",
-                    "CMAKE_C_EXTENSIONS:BOOL": "OFF"})
-        except Exception as exc:  # CalledProcessError from cmake, or its setup
+        # in a child of its own process group (with cmake, make and the compiler under it),
+        # ended with milrig when the export is interrupted (milrig._children)
+        done = _children.run([sys.executable, "-c", BUILD, str(root), str(build_dir)], log=log)
+        if done.returncode != 0:   # CalledProcessError from cmake, or its setup
             tail = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()][-3:]
-            raise FmuError(f"building the FMU binary failed ({type(exc).__name__}): "
-                           + " | ".join(tail)) from None
+            raise FmuError(f"building the FMU binary failed (exit {done.returncode}): "
+                           + " | ".join(tail))
         shutil.rmtree(build_dir, ignore_errors=True)
         archive = Path(tmp) / "comp.fmu"
         create_zip_archive(archive, root)
