@@ -531,3 +531,40 @@ def test_true_among_numbers_is_a_wrong_type_not_a_repeated_value():
         sw.build(config.to_flat(spec.base), {"sim.substeps": True})
     with pytest.raises(sw.SweepError, match=r"friction.coulomb: value 1.0 repeated"):
         sw.parse({"grid": {"friction.coulomb": [1, 1.0]}})
+
+
+def test_parts_of_another_version_a_clashing_type_or_a_fifo_are_not_used(tmp_path):
+    """A rerun beside parts it cannot trust - written by another milrig version (a stale value
+    in them), of a column type that clashes with the others', or a FIFO named like a part -
+    leaves them out: the table equals a fresh sweep's, no type error, no hang, the count is
+    reported; with only the other version's parts left, the runs are made again."""
+    import pyarrow as pa
+
+    from milrig.io import results as res_mod
+
+    spec = {"set": dict(SHORT), "grid": {"friction.coulomb": [5.0, 8.0]}}
+    fresh = without_wall(sw.sweep(spec, workers=1, figures=False).table)
+    out = tmp_path / "s"
+    sw.sweep(spec, out, workers=1, figures=False)
+    parts = out / res_mod.PARTS_DIR
+    written = sorted(p for p in parts.iterdir() if p.suffix == ".arrow")
+    for i, part in enumerate(written):   # names sort: the good parts first, as a rerun finds them
+        with pa.ipc.open_file(part) as r:
+            t = r.read_all()
+        part.rename(parts / f"0-good{i}.arrow")
+        k = t.column_names.index("rms_total")
+        stale = t.set_column(k, "rms_total", pa.array([99.0] * t.num_rows))
+        old = stale.replace_schema_metadata({res_mod.VERSION_KEY: b"0.0.0"})
+        typed = stale.set_column(k, "rms_total", pa.array(["x"] * t.num_rows))
+        for name, table in ((f"1-old{i}.arrow", old), (f"2-typed{i}.arrow", typed)):
+            with pa.ipc.new_file(parts / name, table.schema) as w:
+                w.write_table(table)
+    os.mkfifo(parts / "fifo.arrow")
+    again = sw.sweep(spec, out, workers=1, figures=False)
+    assert again.resumed == 2 and again.stale == 2 * len(written)
+    assert without_wall(again.table) == fresh
+    for p in parts.glob("[02]-*.arrow"):
+        p.unlink()
+    redone = sw.sweep(spec, out, workers=1, figures=False)
+    assert redone.resumed == 0 and redone.stale == len(written)
+    assert without_wall(redone.table) == fresh

@@ -56,6 +56,11 @@ def sweep(spec: Annotated[Path, typer.Argument(metavar="FILE", help="Sweep spec 
     finally:
         bar.stop()
     made = res.runs - res.resumed
+    if res.stale:
+        err.print(f"milrig sweep: {res.stale} part file{'s' if res.stale != 1 else ''} in "
+                  f"{out / 'parts'} not used (another milrig version's, unreadable or of other "
+                  "column types): their runs were made again", highlight=False, markup=False,
+                  soft_wrap=True)
     print(f"milrig sweep: {res.runs} runs ({made} run now, {res.resumed} resumed), "
           f"{res.failed} failed, {res.wall_s:.1f} s; results in {out / 'results.parquet'}, "
           f"summary in {out / 'summary.md'}")

@@ -634,6 +634,7 @@ class Sweep(NamedTuple):
     resumed: int       # runs found finished in the output folder and not run again
     wall_s: float
     out: Path | None
+    stale: int = 0     # part files in the output folder not used (another milrig version, ...)
 
 
 def _batch_size(remaining: int, slots: int) -> int:
@@ -772,6 +773,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     spec.config(0)                      # a typo stops here, before any process starts
     parts = None if out is None else Path(out) / results.PARTS_DIR
     finished = results.finished_ids(parts) if parts is not None and os.path.isdir(parts) else set()
+    stale = results.stale_parts(parts) if parts is not None and os.path.isdir(parts) else 0
     with contextlib.ExitStack() as stack:
         pools = []
 
@@ -804,7 +806,8 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     wall = time.perf_counter() - t0
     if out is not None:
         _write_outputs(spec, table, Path(out), wall, figures)
-    return Sweep(table, spec.n_runs, failed, resumed, wall, None if out is None else Path(out))
+    return Sweep(table, spec.n_runs, failed, resumed, wall, None if out is None else Path(out),
+                 stale)
 
 
 def _write_outputs(spec: Spec, table, out: Path, wall: float, figures: bool) -> None:

@@ -5,7 +5,10 @@
   so a sweep killed at any moment leaves only complete parts; files whose name starts with a dot
   (temporaries) or that cannot be read are never taken as results. A row is ``run_id``, the
   run's metrics (whatever the job returned, nulls allowed) and ``error`` (null for a run that
-  succeeded). Parts of any spec may share the folder: rows are found by run id.
+  succeeded). Parts of any spec may share the folder: rows are found by run id. Each part
+  carries the milrig version that wrote it; a part of another version, one that cannot be
+  read, one that is not a regular file and one whose column types clash with the others' are
+  not used (:func:`stale_parts` counts them) and their runs are made again.
 * ``results.parquet``: :func:`assemble` takes, for every run of the plan (in run order), its
   row from the parts - a success over a failure, the later of two alike - and puts the plan's
   columns (``run_id``, ``seed``, the swept keys) first, ``wall_s`` and ``error`` last.
@@ -36,7 +39,7 @@ def write_part(parts_dir: str | Path, rows: list[dict]) -> Path:
     for k in keys:
         values = [row.get(k) for row in rows]
         cols[k] = pa.array(values, pa.string()) if k in ("run_id", "error") else pa.array(values)
-    table = pa.table(cols)
+    table = pa.table(cols).replace_schema_metadata({VERSION_KEY: _version().encode()})
     sink = pa.BufferOutputStream()
     with pa.ipc.new_file(sink, table.schema) as writer:
         writer.write_table(table)
@@ -44,8 +47,17 @@ def write_part(parts_dir: str | Path, rows: list[dict]) -> Path:
     return write_atomic(Path(parts_dir) / f"{name}.arrow", sink.getvalue().to_pybytes())
 
 
+def _version() -> str:
+    try:  # as milrig.io.trace.version, without importing the simulation
+        return metadata.version("milrig")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def _part_files(parts_dir: Path) -> list[Path]:
-    return sorted(p for p in parts_dir.glob("*.arrow") if not p.name.startswith("."))
+    # regular files only: a FIFO or device named *.arrow would block the reader for ever
+    return sorted(p for p in parts_dir.glob("*.arrow") if not p.name.startswith(".")
+                  and p.is_file())
 
 
 def _read(path: Path, columns: list[str] | None = None) -> pa.Table | None:
@@ -56,15 +68,43 @@ def _read(path: Path, columns: list[str] | None = None) -> pa.Table | None:
         return None  # not a complete part: its runs are simply made again
     if "run_id" not in t.column_names or "error" not in t.column_names:
         return None
+    if (t.schema.metadata or {}).get(VERSION_KEY, b"").decode(errors="replace") != _version():
+        return None  # another milrig's (or an unversioned) part: its values may be stale
     return t.select(columns) if columns else t
 
 
+def stale_parts(parts_dir: str | Path) -> int:
+    """How many part files in ``parts_dir`` are not used: unreadable, of another milrig
+    version, or of column types that do not fit the others (their runs are made again)."""
+    files = _part_files(Path(parts_dir)) if Path(parts_dir).is_dir() else []
+    return len(files) - len(_usable(files, None))
+
+
+def _usable(files: list[Path], columns: list[str] | None) -> list[pa.Table]:
+    """The parts that can be read and joined: a part whose columns' types clash with those
+    read before it is left out (its runs are made again), never a type error."""
+    tables: list[pa.Table] = []
+    for p in files:
+        t = _read(p, columns)
+        if t is None:
+            continue
+        try:
+            pa.concat_tables([*tables[:1], t], promote_options="permissive")
+        except (pa.ArrowTypeError, pa.ArrowInvalid):
+            continue
+        tables.append(t)
+    return tables
+
+
 def read_parts(parts_dir: str | Path, columns: list[str] | None = None) -> pa.Table | None:
-    """All readable part files as one table (columns unified, missing ones null), or None."""
-    tables = [t for p in _part_files(Path(parts_dir)) if (t := _read(p, columns)) is not None]
+    """All usable part files as one table (columns unified, missing ones null), or None."""
+    tables = _usable(_part_files(Path(parts_dir)), columns)
     if not tables:
         return None
-    return pa.concat_tables(tables, promote_options="permissive")
+    try:
+        return pa.concat_tables(tables, promote_options="permissive")
+    except (pa.ArrowTypeError, pa.ArrowInvalid):   # clashes only taken together: the first alone
+        return tables[0]
 
 
 def finished_ids(parts_dir: str | Path) -> set[str]:
@@ -99,12 +139,8 @@ def assemble(plan: pa.Table, parts_dir: str | Path) -> pa.Table:
 
 def write_table(path: str | Path, table: pa.Table, spec_toml: str) -> Path:
     """Write the results table as Parquet, with the spec as run and the milrig version."""
-    try:  # as milrig.io.trace.version, without importing the simulation
-        version = metadata.version("milrig")
-    except metadata.PackageNotFoundError:
-        version = "unknown"
     meta = dict(table.schema.metadata or {})
-    meta.update({SPEC_KEY: spec_toml.encode(), VERSION_KEY: version.encode()})
+    meta.update({SPEC_KEY: spec_toml.encode(), VERSION_KEY: _version().encode()})
     pq.write_table(table.replace_schema_metadata(meta), path)
     return Path(path)
 
