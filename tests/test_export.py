@@ -386,11 +386,13 @@ def test_fmu_of_another_kind_validates_and_equals_replay(kind_fmu):
     assert np.count_nonzero(got["fault"]) >= 100 and np.count_nonzero(got["u_c"]) > 1000
 
 
-@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT", "SIGKILL"])
 def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder(tmp_path, sig):
     """SIGTERM or Ctrl-C while cmake, make and the compiler build the FMU: milrig ends their
     whole process group before it exits, the temporary folder goes with them, and no .fmu is
-    written (they once kept running into the removed folder, which was sometimes left)."""
+    written (they once kept running into the removed folder, which was sometimes left). After
+    SIGKILL, which milrig cannot see, the build ends with it (Linux) and the next export removes
+    the folder it left."""
     import os
     import signal
     import sys
@@ -430,4 +432,11 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
 
     alive = [p for p in alive if running(p)]
     assert not alive, [p.name() for p in alive]
-    assert list(tmp.iterdir()) == [] and not out.exists()
+    assert not out.exists()
+    if sig == "SIGKILL":
+        assert [p.name.startswith("milrig-fmu-") for p in tmp.iterdir()] == [True]
+        again = subprocess.run([sys.executable, "-m", "milrig", "export", "fmu", "--out",
+                                str(out)], env={**os.environ, "TMPDIR": str(tmp)},
+                               capture_output=True, timeout=300)
+        assert again.returncode == 0 and out.exists()
+    assert list(tmp.iterdir()) == []

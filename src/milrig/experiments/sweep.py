@@ -760,8 +760,6 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     default: the metrics of ``milrig run --json``). ``progress(done, total)`` counts the runs
     made now; ``on_plan(runs, resumed)`` is called once, after validation.
     """
-    import tempfile
-
     from ..io import outputs, results
 
     t0 = time.perf_counter()
@@ -788,7 +786,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
             from ..io import sweep_figures  # noqa: F401  (matplotlib: loaded now, not at the end)
         pl = plan(spec)                 # every run valid before any runs
         if parts is None:
-            parts = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="milrig-sweep-")))
+            parts = stack.enter_context(outputs.temporary_folder("milrig-sweep-"))
         else:
             outputs.ensure_dir(parts)
         pending = [i for i in pl.unique if pl.ids[i] not in finished]

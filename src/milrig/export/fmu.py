@@ -31,9 +31,9 @@ computed from the inputs set at t_k; no output depends directly on an input (no 
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
-import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -302,8 +302,19 @@ def source_tree(cfg, root: Path, version: str = "3.0") -> tuple[cparams.CKind, d
     return k, values
 
 
-# the FMU's binary, built by FMPy (cmake) in a child process: argv = (sources, build folder)
-BUILD = """import sys
+# the FMU's binary, built by FMPy (cmake) in a child process that leads its process group:
+# argv = (sources, build folder, milrig's pid). On SIGTERM it ends its whole group (cmake, make,
+# cc); on Linux it gets SIGTERM when milrig dies, even by SIGKILL (PR_SET_PDEATHSIG).
+BUILD = """import ctypes, os, signal, sys
+def end(*_):
+    os.killpg(0, signal.SIGKILL)
+signal.signal(signal.SIGTERM, end)
+try:
+    ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))   # PR_SET_PDEATHSIG
+except (OSError, AttributeError):
+    pass
+if os.getppid() != int(sys.argv[3]):
+    end()
 from fmpy.build import build_platform_binary
 build_platform_binary(sys.argv[1], sys.argv[2], cmake_options={
     "CMAKE_C_FLAGS:STRING": "-ffp-contract=off", "CMAKE_C_STANDARD:STRING": "99",
@@ -335,7 +346,7 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
     out = Path(out_path)
     if out.suffix.lower() != ".fmu":
         raise FmuError(f"{out}: the FMU file name must end in .fmu")
-    with tempfile.TemporaryDirectory(prefix="milrig-fmu-") as tmp:
+    with outputs.temporary_folder("milrig-fmu-") as tmp:
         root = Path(tmp) / "unzipped"
         k, values = source_tree(cfg, root, fmi_version)
         build_dir = Path(tmp) / "build"
@@ -343,7 +354,8 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
         log = Path(tmp) / "build.log"
         # in a child of its own process group (with cmake, make and the compiler under it),
         # ended with milrig when the export is interrupted (milrig._children)
-        done = _children.run([sys.executable, "-c", BUILD, str(root), str(build_dir)], log=log)
+        done = _children.run([sys.executable, "-c", BUILD, str(root), str(build_dir),
+                              str(os.getpid())], log=log)
         if done.returncode != 0:   # CalledProcessError from cmake, or its setup
             tail = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()][-3:]
             raise FmuError(f"building the FMU binary failed (exit {done.returncode}): "

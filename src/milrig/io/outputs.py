@@ -166,6 +166,26 @@ def _alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
+def temporary_folder(prefix: str) -> Iterator[Path]:
+    """A temporary folder ``<TMPDIR>/<prefix><pid>-XXXX`` for the block, removed after it; the
+    folders of that prefix left by milrig processes that no longer run (killed with SIGKILL,
+    which no program can clean up after) are removed first."""
+    base = Path(tempfile.gettempdir())
+    for old in base.glob(f"{prefix}*"):
+        try:
+            pid = int(old.name[len(prefix):].split("-")[0])
+        except ValueError:
+            continue
+        if pid != os.getpid() and not _alive(pid) and old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+    root = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=base))
+    try:
+        yield root
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+@contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
     sigs = {signal.SIGINT, signal.SIGTERM}
     try:
