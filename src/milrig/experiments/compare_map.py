@@ -439,12 +439,16 @@ def summarise(payload: dict) -> dict:
         out["by_axis"][axis] = {
             labels[v]: {k: _cell([r for r in true if r["point"][a_i] == v], k) for k in kinds}
             for v in range(len(labels)) if any(r["point"][a_i] == v for r in true)}
-    out["by_class_axis"] = {
-        c: {labels[v]: {k: _cell(sel, k)["share"] for k in kinds}
-            for a_i, (axis, labels) in enumerate(axis_labels().items())
-            for v in range(len(labels))
-            if (sel := [r for r in true if r["friction"] == c and r["point"][a_i] == v])}
-        for c in payload["meta"]["classes"]}
+    cells = {c: {labels[v]: {k: _cell(sel, k) for k in kinds}
+                 for a_i, (axis, labels) in enumerate(axis_labels().items())
+                 for v in range(len(labels))
+                 if (sel := [r for r in true if r["friction"] == c and r["point"][a_i] == v])}
+             for c in payload["meta"]["classes"]}
+    out["by_class_axis"] = {c: {lab: {k: cell["share"] for k, cell in row.items()}
+                                for lab, row in by.items()} for c, by in cells.items()}
+    out["by_class_axis_worst"] = {c: {lab: {k: cell["worst"]["vs_none"]
+                                            for k, cell in row.items()}
+                                      for lab, row in by.items()} for c, by in cells.items()}
     best = max(kinds, key=lambda k: out["overall"][k]["share"])
     out["best"] = best
     out["goal"] = {

@@ -79,8 +79,6 @@ def share_map(payload: dict, kind: str, path: str | Path) -> Path:
     the class's rigs at that level and the seeds), and a last column for the class's nominal
     rig tuned by identification. A cell where the kind is worse than none on some rig and seed
     is marked with a red frame."""
-    from ..experiments import compare_map as cm
-
     s = payload["summary"]
     classes = list(s["by_class"])
     cols = [lab for levels in payload["meta"]["axes"].values() for lab in levels]
@@ -88,16 +86,12 @@ def share_map(payload: dict, kind: str, path: str | Path) -> Path:
     has_id = bool(s["identified"])
     grid = np.full((len(classes), len(cols) + 1 + has_id), np.nan)
     worse = np.zeros(grid.shape, bool)
-    true_rigs = [r for r in payload["rigs"] if r["tuning"] == cm.TRUE]
     for i, c in enumerate(classes):
         grid[i, 0] = s["by_class"][c][kind]["share"]
         worse[i, 0] = s["by_class"][c][kind]["worst"]["vs_none"] > 0
         for j, lab in enumerate(cols):
             grid[i, j + 1] = s["by_class_axis"][c][lab][kind]
-            a_i, v = next((a_i, labels.index(lab)) for a_i, labels in
-                          enumerate(payload["meta"]["axes"].values()) if lab in labels)
-            sel = [r for r in true_rigs if r["friction"] == c and r["point"][a_i] == v]
-            worse[i, j + 1] = cm._cell(sel, kind)["worst"]["vs_none"] > 0
+            worse[i, j + 1] = s["by_class_axis_worst"][c][lab][kind] > 0
         if has_id and c in s["identified"]:
             grid[i, -1] = s["identified"][c][kind]["share"]
             worse[i, -1] = s["identified"][c][kind]["worst"]["vs_none"] > 0
