@@ -190,17 +190,21 @@ def main() -> None:
             c["temporary"] += 1
         shutil.rmtree(out, ignore_errors=True)
         shutil.rmtree(tmp, ignore_errors=True)
-        if (trial + 1) % 25 == 0:
+        if (trial + 1) % 25 == 0 or trial + 1 == args.trials:
             print(f"{trial + 1}/{args.trials} trials, {time.monotonic() - t_start:.0f} s",
                   file=sys.stderr, flush=True)
-    total = {k: sum(c[k] for c in counts.values()) for k in next(iter(counts.values()))}
-    report = {"machine": os.uname().machine, "cores": os.cpu_count(), "trials": args.trials,
-              "seed": args.seed, "wall_s": time.monotonic() - t_start,
-              "uninterrupted_s": wall, "by_case": counts, "total": total}
+            report = _report(args, trial + 1, counts, wall, time.monotonic() - t_start)
+            if args.json:   # after every 25 trials: an interrupted soak keeps its counts
+                args.json.write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report, indent=1))
-    if args.json:
-        args.json.write_text(json.dumps(report, indent=1) + "\n")
     shutil.rmtree(work, ignore_errors=True)
+
+
+def _report(args, done: int, counts: dict, wall: dict, seconds: float) -> dict:
+    total = {k: sum(c[k] for c in counts.values()) for k in next(iter(counts.values()))}
+    return {"machine": os.uname().machine, "cores": os.cpu_count(), "trials": done,
+            "of": args.trials, "seed": args.seed, "wall_s": seconds,
+            "uninterrupted_s": wall, "by_case": counts, "total": total}
 
 
 if __name__ == "__main__":
