@@ -542,3 +542,41 @@ def test_a_unit_for_a_computed_e2_against_the_columns_own_is_refused(tmp_path):
     with pytest.raises(UserError, match=r"--units e2=kN: e2 is computed here as z - x.*'z \[N\]'"):
         read(p, units={"e2": "kN"})
     read(p, units={"e2": "N"})   # the same unit as the columns': taken
+
+
+@pytest.mark.parametrize("t0", [1.7e9, 1.7e9 + 0.123456, 86400.0 * 365 * 30])
+def test_epoch_timestamps_give_the_exact_rate_and_no_resampling(tmp_path, t0):
+    """A 1 kHz log on an epoch clock (float64 steps of ~2.4e-7 s at 1.7e9 s): the rate is
+    1000 Hz exactly, found from the log alone, and the samples are kept, not resampled."""
+    s = signals(5000)
+    p = tmp_path / "epoch.csv"
+    pcsv.write_csv(pa.table({"t": t0 + s["t"], "e2": s["e2"], "position": s["position"]}), p)
+    log = read(p, rate=None)
+    assert log.rate == 1000.0 and not log.resampled and not log.warnings
+    np.testing.assert_array_equal(log["e2"], s["e2"])
+
+
+def test_a_multi_rate_log_reads_the_same_whatever_the_hash_order(tmp_path):
+    """e2 at 1 kHz and the stroke at 2 kHz, in two MDF4 groups: the log's rate is e2's, the
+    stroke is resampled onto it, under every PYTHONHASHSEED (the bases were once a set)."""
+    import subprocess
+    import sys
+
+    from asammdf import MDF, Signal
+
+    s, fast = signals(2000), signals(4000)
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(s["e2"], s["t"], name="FE", unit="N")])
+    mdf.append([Signal(fast["position"], fast["t"] / 2.0, name="stroke", unit="m")])
+    p = tmp_path / "multi.mf4"
+    mdf.save(p, overwrite=True)
+    code = ("import sys; from milrig.io import logs; "
+            "log = logs.read_log(sys.argv[1], rate=None, need=('e2', 'position'), "
+            "columns={'e2': 'FE', 'position': 'stroke'}); "
+            "print(log.rate, log.resampled, log.t.size, repr(float(log['position'][-1])))")
+    out = {subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
+                          env={**__import__("os").environ, "PYTHONHASHSEED": str(h)},
+                          check=True).stdout for h in range(6)}
+    assert len(out) == 1, out
+    rate, resampled, n, _ = out.pop().split()
+    assert float(rate) == 1000.0 and resampled == "True" and int(n) >= 1999

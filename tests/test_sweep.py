@@ -502,3 +502,69 @@ def test_a_run_too_big_for_the_machine_is_refused_before_any_run(tmp_path):
     with pytest.raises(sw.SweepError, match=r"run 2 of 2: sim.duration = 7200 s at sim.rate"):
         sw.sweep(doc, tmp_path / "o", workers=1, figures=False)
     assert not (tmp_path / "o" / "results.parquet").exists()
+
+
+def test_a_base_missing_beside_the_spec_is_not_taken_from_the_current_folder(tmp_path,
+                                                                            monkeypatch):
+    """base = "rig.toml" is the file beside the spec: one of that name in the current folder
+    is never read in its place (it once was, silently); a preset's bare name still works."""
+    spec_dir, cwd = tmp_path / "specs", tmp_path / "here"
+    spec_dir.mkdir()
+    cwd.mkdir()
+    (cwd / "rig.toml").write_text("[friction]\ncoulomb = 3.0\n")
+    spec = spec_dir / "s.toml"
+    spec.write_text('base = "rig.toml"\n[grid]\n"friction.coulomb" = [5.0, 6.0]\n')
+    monkeypatch.chdir(cwd)
+    with pytest.raises(sw.SweepError, match=r"base: .*specs/rig.toml"):
+        sw.load(spec)
+    (spec_dir / "rig.toml").write_text("[friction]\ncoulomb = 4.0\n")
+    assert sw.load(spec).base.friction.coulomb == 4.0
+    spec.write_text('base = "paper"\n[grid]\n"friction.coulomb" = [5.0, 6.0]\n')
+    assert sw.load(spec).base == config.load("paper")
+
+
+def test_true_among_numbers_is_a_wrong_type_not_a_repeated_value():
+    """[1, true]: true is not the number 1 given twice (Python's True == 1) but a true/false
+    where an integer goes, named as such when the run is built; 1 and 1.0 are one value."""
+    spec = sw.parse({"grid": {"sim.substeps": [1, True]}})
+    with pytest.raises(config.ConfigError, match="sim.substeps: expected an integer, got True"):
+        sw.build(config.to_flat(spec.base), {"sim.substeps": True})
+    with pytest.raises(sw.SweepError, match=r"friction.coulomb: value 1.0 repeated"):
+        sw.parse({"grid": {"friction.coulomb": [1, 1.0]}})
+
+
+def test_parts_of_another_version_a_clashing_type_or_a_fifo_are_not_used(tmp_path):
+    """A rerun beside parts it cannot trust - written by another milrig version (a stale value
+    in them), of a column type that clashes with the others', or a FIFO named like a part -
+    leaves them out: the table equals a fresh sweep's, no type error, no hang, the count is
+    reported; with only the other version's parts left, the runs are made again."""
+    import pyarrow as pa
+
+    from milrig.io import results as res_mod
+
+    spec = {"set": dict(SHORT), "grid": {"friction.coulomb": [5.0, 8.0]}}
+    fresh = without_wall(sw.sweep(spec, workers=1, figures=False).table)
+    out = tmp_path / "s"
+    sw.sweep(spec, out, workers=1, figures=False)
+    parts = out / res_mod.PARTS_DIR
+    written = sorted(p for p in parts.iterdir() if p.suffix == ".arrow")
+    for i, part in enumerate(written):   # names sort: the good parts first, as a rerun finds them
+        with pa.ipc.open_file(part) as r:
+            t = r.read_all()
+        part.rename(parts / f"0-good{i}.arrow")
+        k = t.column_names.index("rms_total")
+        stale = t.set_column(k, "rms_total", pa.array([99.0] * t.num_rows))
+        old = stale.replace_schema_metadata({res_mod.VERSION_KEY: b"0.0.0"})
+        typed = stale.set_column(k, "rms_total", pa.array(["x"] * t.num_rows))
+        for name, table in ((f"1-old{i}.arrow", old), (f"2-typed{i}.arrow", typed)):
+            with pa.ipc.new_file(parts / name, table.schema) as w:
+                w.write_table(table)
+    os.mkfifo(parts / "fifo.arrow")
+    again = sw.sweep(spec, out, workers=1, figures=False)
+    assert again.resumed == 2 and again.stale == 2 * len(written)
+    assert without_wall(again.table) == fresh
+    for p in parts.glob("[02]-*.arrow"):
+        p.unlink()
+    redone = sw.sweep(spec, out, workers=1, figures=False)
+    assert redone.resumed == 0 and redone.stale == len(written)
+    assert without_wall(redone.table) == fresh

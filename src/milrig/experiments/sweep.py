@@ -305,6 +305,12 @@ def build(base_flat: dict[str, Any], values: Mapping[str, Any]):
     return config_mod.build({**base_flat, **values})   # short names win over the base's full ones
 
 
+def _same_value(a, b) -> bool:
+    """One grid value given twice: equal and both true/false or both not (Python's True == 1
+    made [1, true] a repeated value instead of a true/false where a number goes)."""
+    return isinstance(a, bool) == isinstance(b, bool) and a == b
+
+
 def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) -> Spec:
     """A :class:`Spec` from a parsed TOML document or dict; ``root``: folder of a relative base.
 
@@ -321,8 +327,12 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
         base = config_mod.load()
     elif isinstance(base, str | Path):
         p = Path(base)
-        if not p.is_absolute() and root is not None and os.path.exists(Path(root) / p):
-            p = Path(root) / p
+        if not p.is_absolute() and root is not None:
+            # beside the spec, else a config preset by name (paper); never the current folder
+            beside = Path(root) / p
+            p = beside if os.path.exists(beside) else config_mod.presets().get(
+                p.stem if p.suffix == ".toml" else p.name, beside) \
+                if p.parent == Path(".") else beside
         else:
             p = config_mod.resolve(p)   # a config preset by name (paper)
         try:
@@ -345,7 +355,7 @@ def parse(doc: Mapping, origin: str = "spec", root: str | Path | None = None) ->
             raise SweepError(f"{origin}: [grid] {key}: expected a non-empty list of values, "
                              f"got {values!r}")
         for i, v in enumerate(values):
-            if v in values[:i]:
+            if any(_same_value(v, w) for w in values[:i]):
                 raise SweepError(f"{origin}: [grid] {key}: value {literal(v)} repeated")
     for key, d in rnd.items():
         if not isinstance(d, Mapping):
@@ -624,6 +634,7 @@ class Sweep(NamedTuple):
     resumed: int       # runs found finished in the output folder and not run again
     wall_s: float
     out: Path | None
+    stale: int = 0     # part files in the output folder not used (another milrig version, ...)
 
 
 def _batch_size(remaining: int, slots: int) -> int:
@@ -749,8 +760,6 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     default: the metrics of ``milrig run --json``). ``progress(done, total)`` counts the runs
     made now; ``on_plan(runs, resumed)`` is called once, after validation.
     """
-    import tempfile
-
     from ..io import outputs, results
 
     t0 = time.perf_counter()
@@ -762,6 +771,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     spec.config(0)                      # a typo stops here, before any process starts
     parts = None if out is None else Path(out) / results.PARTS_DIR
     finished = results.finished_ids(parts) if parts is not None and os.path.isdir(parts) else set()
+    stale = results.stale_parts(parts) if parts is not None and os.path.isdir(parts) else 0
     with contextlib.ExitStack() as stack:
         pools = []
 
@@ -776,7 +786,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
             from ..io import sweep_figures  # noqa: F401  (matplotlib: loaded now, not at the end)
         pl = plan(spec)                 # every run valid before any runs
         if parts is None:
-            parts = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="milrig-sweep-")))
+            parts = stack.enter_context(outputs.temporary_folder("milrig-sweep-"))
         else:
             outputs.ensure_dir(parts)
         pending = [i for i in pl.unique if pl.ids[i] not in finished]
@@ -794,7 +804,8 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     wall = time.perf_counter() - t0
     if out is not None:
         _write_outputs(spec, table, Path(out), wall, figures)
-    return Sweep(table, spec.n_runs, failed, resumed, wall, None if out is None else Path(out))
+    return Sweep(table, spec.n_runs, failed, resumed, wall, None if out is None else Path(out),
+                 stale)
 
 
 def _write_outputs(spec: Spec, table, out: Path, wall: float, figures: bool) -> None:

@@ -43,6 +43,7 @@ import math
 import os
 import re
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,6 +87,10 @@ EXTENSIONS = {".csv": "text", ".tsv": "text", ".txt": "text", ".parquet": "Parqu
               ".hdf": "HDF5", ".mat": "MAT v5", ".mf4": "MDF", ".mdf": "MDF", ".tdms": "TDMS"}
 
 
+def _sample_label(i: int) -> str:
+    return f"sample {i + 1}"
+
+
 @dataclass(frozen=True)
 class Log:
     """A log's signals by role in SI units on the grid ``t`` = k / ``rate`` (s from its start)."""
@@ -105,6 +110,9 @@ class Log:
     time_source: str | None = None          # the time column or time base, None: the rate's
     file_columns: tuple[tuple[str, str | None, int], ...] = ()   # every signal: name, unit, samples
     missing: dict[str, str] = field(default_factory=dict)   # role not found -> why
+    # where sample i of the signals is in the file ("line 6002" of a CSV, "row 6001" of a
+    # table; "sample i + 1" once resampled): every command names a sample the same way
+    where: Callable[[int], str] = field(default=_sample_label, compare=False)
 
     def __getitem__(self, role: str) -> np.ndarray:
         return self.signals[role]
@@ -497,11 +505,13 @@ class _Reading:
             raise LogError(f"no column for any role ({', '.join(ROLES[1:])}); pass --column "
                            f"ROLE=NAME; columns: {self._names()}")
         time_col = found.get("time")
-        keys = {found[r].time for r in roles}
-        if "time" in self.columns or (keys == {None} and time_col is not None):
+        # the time bases in the order of the roles (ROLES): the first is the one whose rate is
+        # the log's (e2's, or z's when e2 is computed), whatever the hash order of their names
+        keys = list(dict.fromkeys(found[r].time for r in roles))
+        if "time" in self.columns or (keys == [None] and time_col is not None):
             bases: dict = {None: time_col}
             on = {r: None for r in roles}
-        elif keys == {None}:
+        elif keys == [None]:
             bases, on = {}, {r: None for r in roles}
         elif None not in keys:
             bases, on = {k: src.times[k] for k in keys}, {r: found[r].time for r in roles}
@@ -566,7 +576,8 @@ class _Reading:
         out = {r: values[r] for r in ROLES if r in values}
         for r, v in out.items():
             self._nan_warning(r, v, sources[r], t, None if resampled else row)
-        self.warnings += plausible.check(out, sources, used_units, float(rate), str(self.path))
+        self.warnings += plausible.check(out, sources, used_units, float(rate), str(self.path),
+                                         tuple(self.need))
         if bases:
             base = next(iter(bases.values()))
             time_source = base.name if base is not None else None
@@ -575,7 +586,8 @@ class _Reading:
         listing = tuple((c.name, units_mod.clean(c.unit), int(c.values.size)) for c in src.columns)
         return Log(str(self.path), src.format, float(rate), t, out, extras, sources, used_units,
                    tuple(self.warnings), resampled, src.config_text, tuple(self.notes),
-                   time_source, listing, dict(self.why_missing))
+                   time_source, listing, dict(self.why_missing),
+                   _sample_label if resampled or row is None else row)
 
     def _require_rate(self) -> float:
         if self.rate is None:
@@ -765,7 +777,10 @@ class _Reading:
         for c in src.columns:
             if id(c) in used or c.time != primary.time or c.values.size != primary.values.size:
                 continue
-            if c.name in out or c.name in ROLES:
+            # "velocity_true [mm/s]": the column velocity_true, in mm/s (as the roles are found)
+            m = _UNIT_IN_NAME.match(c.name)
+            name = m.group(1) if m and m.group(1) in c.aliases else c.name
+            if name in out or name in ROLES:
                 continue
             v = c.values
             if v.dtype.kind in "OUS":
@@ -784,7 +799,7 @@ class _Reading:
                 f = units_mod.factor(unit, dim)
                 if f != 1.0:
                     v = v * f
-            out[c.name] = v
+            out[name] = v
         return out
 
 
@@ -880,8 +895,19 @@ def _unit_ns(dtype) -> int:
 
 
 def _period(s: np.ndarray) -> float:
-    """The typical sampling period of increasing times ``s`` (median step)."""
-    return float(np.median(np.diff(s)))
+    """The sampling period of increasing times ``s``: the median step, then refined over the
+    whole log as the span over the number of periods it holds (each step counted as the whole
+    number of median steps nearest to it, so dropped samples count).
+
+    The median step alone is only as exact as one timestamp: epoch times (1.7e9 s, float64 steps
+    of 2.4e-7 s) made a 1 kHz log 1000.07 Hz. Over the span, a timestamp's rounding counts once
+    in tens of thousands of periods; jitter averages out the same way."""
+    dt = np.diff(s)
+    p = float(np.median(dt))
+    if not p > 0.0:
+        return p
+    periods = float(np.sum(np.maximum(np.rint(dt / p), 1.0)))
+    return float(s[-1] - s[0]) / periods
 
 
 def _resample(ta: np.ndarray, v: np.ndarray, grid: np.ndarray) -> np.ndarray:
