@@ -171,7 +171,8 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
                       "MILRIG_SWITCH_MARGIN": predictive.SWITCH_MARGIN,
                       "MILRIG_HARM_R_MIN": harm.R_MIN,
                       "MILRIG_HARM_BETA_MAX": harm.BETA_MAX,
-                      "MILRIG_TWO_PI": dither.TWO_PI}
+                      "MILRIG_TWO_PI": dither.TWO_PI,
+                      "MILRIG_LEVEL_FLOOR": facts.LEVEL_FLOOR}
     lo = consts["MILRIG_LEVEL_MIN"]
     assert not shaped.th_ok(lo) and shaped.th_ok(math.nextafter(lo, 1.0))
     # every config of the paper's compensator milrig accepts fits the C library's buffers, and
@@ -222,11 +223,13 @@ BAD_PARAMS = {
               ("threshold", math.nan), ("step", math.inf), ("fe_max", math.nan),
               ("pos_max", 0.0), ("apply", 2), ("weights_1", math.nan), ("envelope_1", math.nan)],
     "coulomb": [("n_weights", 0), ("period", -1.0), ("vel_b0", math.nan), ("level", math.inf),
-                ("level_neg", math.nan),
+                ("level_neg", math.nan), ("pos_on", 2), ("pos_inv_span", math.inf),
+                ("pos_sin", math.nan),
                 ("vdb", -1.0), ("vdb", math.nan), ("limit", 0.0), ("fe_max", 0.0)],
     "lugre": [("fc", -1.0), ("fs", math.nan), ("vs", 0.0), ("sigma0", 0.0),
               ("sigma1", math.inf), ("sigma2", math.nan), ("volts_per_newton", math.inf),
-              ("period", 0.0), ("limit", -1.0), ("up", 0.0), ("down", math.nan)],
+              ("period", 0.0), ("limit", -1.0), ("up", 0.0), ("down", math.nan),
+              ("pos_on", -1), ("pos_cos", math.inf)],
     "dob": [("gain", 0.0), ("gain", math.inf), ("a", 1.0), ("a", -0.1), ("b", 1.0),
             ("b", math.nan), ("delay", -1), ("delay", cparams.MAX_DELAY + 1), ("apply", -1)],
     "shaped": [("detect_mode", paper.MODES["profile-only"]), ("buffer", -1), ("n_profile", 0),
@@ -289,6 +292,11 @@ CONFIG_CASES = [
      "compensator.paper.predict_ahead=0.0027"),
     ("compensator.kind=coulomb", "compensator.coulomb.deadband=2.5"),
     ("compensator.kind=coulomb", "compensator.friction.asymmetry=1.4"),
+    ("compensator.kind=coulomb", "compensator.friction.level_sin=0.2",
+     "compensator.friction.level_trend=-0.1", "compensator.friction.level_span=0.02",
+     "compensator.friction.level_start=-0.01"),
+    ("compensator.kind=lugre", "compensator.friction.level_cos=0.25",
+     "compensator.friction.level_span=0.03", "compensator.friction.level_start=-0.015"),
     ("compensator.kind=lugre", "compensator.friction.static=19.125"),
     ("compensator.kind=lugre", "compensator.friction.asymmetry=0.7"),
     ("compensator.kind=dob", "compensator.drive.delay=3"),
@@ -647,6 +655,16 @@ def paper_overrides(draw):
     return ov
 
 
+def _position_level(draw):
+    """The level's multiplier along the stroke: none (the defaults) or coefficients with
+    abs(a_1) + hypot(a_2, a_3) < 1 over a span around the drawn strokes (and beyond)."""
+    if not draw(st.booleans()):
+        return []
+    a = [draw(st.floats(-0.3, 0.3)) for _ in range(3)]
+    return [f"{F}level_trend={a[0]!r}", f"{F}level_sin={a[1]!r}", f"{F}level_cos={a[2]!r}",
+            f"{F}level_start={_f(draw, -0.05, 0.0)}", f"{F}level_span={_f(draw, 0.001, 0.1)}"]
+
+
 def coulomb_overrides(draw):
     C = "compensator.coulomb."
     return ["compensator.kind=coulomb", f"{F}coulomb={_f(draw, 0.0, 60.0)}",
@@ -654,7 +672,7 @@ def coulomb_overrides(draw):
             f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}",
             f"{N}position={_f(draw, 0.0, 1e-4)}", f"{C}deadband={_f(draw, 0.0, 10.0)}",
             f"{F}asymmetry={draw(st.sampled_from([1.0, 0.6, 1.4, 2.5]))!r}",
-            *_common(draw)]
+            *_position_level(draw), *_common(draw)]
 
 
 def lugre_overrides(draw):
@@ -666,7 +684,8 @@ def lugre_overrides(draw):
             f"{F}presliding={_f(draw, 1e-6, 1e-2)}", f"{C}damping={_f(draw, 0.0, 3000.0)}",
             f"{C}viscous={_f(draw, 0.0, 100.0)}", f"{D}force_per_volt={_f(draw, 10.0, 1000.0)}",
             f"{C}velocity_cutoff={_f(draw, 1.0, 200.0)}",
-            f"{F}asymmetry={draw(st.sampled_from([1.0, 0.6, 1.4, 2.5]))!r}", *_common(draw)]
+            f"{F}asymmetry={draw(st.sampled_from([1.0, 0.6, 1.4, 2.5]))!r}",
+            *_position_level(draw), *_common(draw)]
 
 
 def dob_overrides(draw):

@@ -69,6 +69,10 @@ DERIVED = [
     ("compensator.noise.position", 1e-5, ("coulomb",)),
     # the feed-forward's level per direction; the paper's step is the sum of the two either way
     ("compensator.friction.asymmetry", 1.4, ("coulomb", "lugre")),
+    # the level's multiplier along the stroke
+    ("compensator.friction.level_trend", 0.1, ("coulomb", "lugre")),
+    ("compensator.friction.level_sin", -0.1, ("coulomb", "lugre")),
+    ("compensator.friction.level_cos", 0.1, ("coulomb", "lugre")),
 ]
 
 
@@ -119,6 +123,7 @@ def test_the_facts_tables_are_the_only_home_of_the_drive_and_friction_facts():
     """No kind's own table repeats a fact (the drive's gain, lag, delay, the Coulomb level)."""
     fact_names = {"force_per_volt", "bandwidth", "drive_bandwidth", "current_bandwidth",
                   "delay", "coulomb", "coulomb_step", "static_ratio", "spike_sign", "asymmetry",
+                  "level_trend", "level_sin", "level_cos", "level_start", "level_span",
                   "transition", "position_noise"}
     for m in registry.MODULES:
         assert not fact_names & {k.name for k in m.KEYS}, m.TABLE

@@ -11,9 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from milrig.control import coulomb, dither, lugre, registry, streaming
+from milrig.control import coulomb, dither, facts, lugre, registry, streaming
 from milrig.control.interface import Observation
 from milrig.plant import friction
+from milrig.schema import SchemaError
 
 RATE = 1000.0
 T = 1.0 / RATE
@@ -91,6 +92,77 @@ def test_coulomb_with_no_asymmetry_is_the_symmetric_feed_forward_bit_for_bit():
     assert base.level == base.level_neg == 11.3 / 137.0 and one == base
 
 
+POS = {"level_trend": 0.1, "level_sin": -0.2, "level_cos": 0.15, "level_start": -0.02,
+       "level_span": 0.04}
+
+
+def _m_closed(p):
+    """m(p) written out: 1 + a_1 (2 s - 1) + a_2 sin 2 pi s + a_3 cos 2 pi s, s = (p + 0.02) / 0.04."""
+    s = (np.asarray(p, float) + 0.02) / 0.04
+    return (1.0 + 0.1 * (2.0 * s - 1.0) - 0.2 * np.sin(2.0 * np.pi * s)
+            + 0.15 * np.cos(2.0 * np.pi * s))
+
+
+def test_the_level_multiplier_is_the_closed_form_on_hand_built_positions():
+    f = facts.of(registry.section_from_mapping({"friction": POS}))
+    shape = f.level_shape
+    assert shape[0] == 1
+    # s = 0, 1/4, 1/2, 3/4, 1 and beyond the span: the trend goes on, the harmonic repeats
+    for pos, want in ((-0.02, 1 - 0.1 + 0.15), (-0.01, 1 - 0.05 - 0.2), (0.0, 1 - 0.15),
+                      (0.01, 1 + 0.05 + 0.2), (0.02, 1 + 0.1 + 0.15), (0.06, 1 + 0.3 + 0.15)):
+        assert facts.level_multiplier(*shape, pos) == pytest.approx(want, abs=1e-12), pos
+    grid = np.linspace(-0.05, 0.05, 101)
+    got = np.array([facts.level_multiplier(*shape, x) for x in grid])
+    assert got == pytest.approx(np.maximum(_m_closed(grid), facts.LEVEL_FLOOR), abs=1e-12)
+    # far beyond the span the trend would make it negative: floored, never <= 0
+    assert facts.level_multiplier(*shape, -1.0) == facts.LEVEL_FLOOR
+    # the defaults: m = 1 exactly, not computed
+    d = facts.of(registry.section_from_mapping({})).level_shape
+    assert d[0] == 0 and facts.level_multiplier(*d, 0.0123) == 1.0
+
+
+def test_a_level_multiplier_that_could_reach_zero_on_the_stroke_is_refused():
+    with pytest.raises(SchemaError, match=r"compensator\.friction\.level_trend"):
+        registry.from_table({"kind": "coulomb", "friction": {"level_trend": 0.6,
+                                                             "level_sin": 0.5}}, RATE)
+    registry.from_table({"kind": "coulomb", "friction": {"level_trend": 0.5,
+                                                         "level_sin": 0.4}}, RATE)
+
+
+def test_coulomb_feeds_the_level_forward_times_its_multiplier_along_the_stroke():
+    p = p_of("coulomb", friction={"coulomb": 12.0, **POS}, drive={"force_per_volt": 100.0},
+             limit=1.0)
+    # a stroke from -0.02 m up at 0.02 m/s (2 s) and back down (2 s)
+    v = np.r_[np.full(2000, 0.02), np.full(2000, -0.02)]
+    pos = ramp_position(v, -0.02)
+    _, rt = run(p, pos)
+    up, down = slice(100, 1990), slice(2100, 3990)
+    assert rt.u_c[up] == pytest.approx(0.12 * _m_closed(pos[up]), rel=1e-12)
+    assert rt.u_c[down] == pytest.approx(-0.12 * _m_closed(pos[down]), rel=1e-12)
+    assert np.ptp(rt.u_c[up]) > 0.05      # it does move along the stroke (m from 0.6 to 1.3)
+    # with an asymmetry as well: each direction's level times m(p)
+    q = p_of("coulomb", friction={"coulomb": 12.0, "asymmetry": 1.4, **POS},
+             drive={"force_per_volt": 100.0}, limit=1.0)
+    _, rq = run(q, pos)
+    assert rq.u_c[up] == pytest.approx(0.12 * 2 / 2.4 * _m_closed(pos[up]), rel=1e-12)
+    assert rq.u_c[down] == pytest.approx(-0.12 * 2.8 / 2.4 * _m_closed(pos[down]), rel=1e-12)
+
+
+def test_coulomb_and_lugre_with_no_position_dependence_are_as_before_bit_for_bit():
+    for kind in ("coulomb", "lugre"):
+        base = p_of(kind, friction={"coulomb": 11.3})
+        zero = p_of(kind, friction={"coulomb": 11.3, "level_trend": 0.0, "level_sin": 0.0,
+                                    "level_cos": 0.0})
+        assert zero == base and base.pos_on == 0
+        v = np.r_[np.full(300, 0.02), np.full(300, -0.02)]
+        pos = ramp_position(v, 0.3)
+        _, a = run(base, pos)
+        # coefficients of 0 with another span: m is not computed, the same output bit for bit
+        other = p_of(kind, friction={"coulomb": 11.3, "level_start": 0.1, "level_span": 0.01})
+        _, b = run(other, pos)
+        assert np.array_equal(a.u_c, b.u_c)
+
+
 def test_coulomb_deadband_holds_through_noise_inside_the_band():
     p = p_of("coulomb")
     rng = np.random.default_rng(1)
@@ -127,7 +199,7 @@ def test_lugre_observer_settles_to_the_steady_state_friction(v):
              viscous=4.0, drive={"force_per_volt": 100.0})
     z = 0.0
     for _ in range(20_000):
-        z, f = lugre.observe(p, z, v)
+        z, f = lugre.observe(p, z, v, 1.0)
     g = 10.0 + 5.0 * math.exp(-(v / 0.002) ** 2)
     steady = g * math.copysign(1.0, v) + 4.0 * v
     assert f == pytest.approx(steady, rel=1e-9)
@@ -144,7 +216,7 @@ def test_lugre_observer_settles_to_each_directions_level_with_an_asymmetry(v):
                                 "asymmetry": r}, viscous=4.0)
     z = 0.0
     for _ in range(20_000):
-        z, f = lugre.observe(p, z, v)
+        z, f = lugre.observe(p, z, v, 1.0)
     g = (10.0 + 5.0 * math.exp(-(v / 0.002) ** 2)) * (2.0 / (1 + r) if v > 0 else 2.0 * r / (1 + r))
     assert f == pytest.approx(g * math.copysign(1.0, v) + 4.0 * v, rel=1e-9)
 
@@ -155,12 +227,31 @@ def test_lugre_with_no_asymmetry_is_the_symmetric_observer_bit_for_bit():
     assert p_of("lugre", friction={"coulomb": 10.0, "static": 15.0, "asymmetry": 1.0}) == base
 
 
+@pytest.mark.parametrize("v", [-0.05, 0.002, 0.05])
+def test_lugre_observer_settles_to_the_level_times_its_multiplier(v):
+    p = p_of("lugre", friction={"coulomb": 10.0, "static": 15.0, "stribeck_velocity": 0.002,
+                                **POS}, viscous=4.0)
+    for pos in (-0.02, -0.005, 0.013):
+        m = facts.level_multiplier(*facts.of(registry.section_from_mapping(
+            {"friction": POS})).level_shape, pos)
+        z = 0.0
+        for _ in range(20_000):
+            z, f = lugre.observe(p, z, v, m)
+        g = (10.0 + 5.0 * math.exp(-(v / 0.002) ** 2)) * float(_m_closed(pos))
+        assert f == pytest.approx(g * math.copysign(1.0, v) + 4.0 * v, rel=1e-9)
+    # through the kernel, at the stroke's measured position
+    pos = ramp_position(np.full(3000, 0.01), -0.02)
+    _, rt = run(p, pos)
+    want = (10.0 + 5.0 * math.exp(-(0.01 / 0.002) ** 2)) * _m_closed(pos[2000:]) + 0.04
+    assert rt.u_c[2000:] == pytest.approx(want / 150.0, rel=2e-3)
+
+
 @settings(max_examples=200, deadline=None)
 @given(z0=st.floats(-2e-3, 2e-3), v=st.floats(-1.0, 1.0), sigma0=st.sampled_from([1e3, 1e5, 1e7]))
 def test_lugre_observer_equals_the_plant_model_and_never_overshoots(z0, v, sigma0):
     p = p_of("lugre", friction={"presliding": 11.25 / sigma0, "static": 14.0,
                                 "stribeck_velocity": 0.01}, damping=50.0, viscous=3.0)
-    z1, f = lugre.observe(p, z0, v)
+    z1, f = lugre.observe(p, z0, v, 1.0)
     fp = friction.FrictionParams(friction.LUGRE, p.fc, p.fs, p.vs, p.sigma2, p.sigma0, p.sigma1)
     zs, fs = friction.step(fp, friction.FrictionState(z0), v, T)
     assert z1 == pytest.approx(zs.z, rel=1e-12, abs=1e-18)

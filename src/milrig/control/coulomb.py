@@ -13,6 +13,9 @@ Symbols -> names (the rig facts, :mod:`.facts`, and this kind's ``[compensator.c
                                                         of the two directions' levels
     r        -> ``compensator.friction.asymmetry``      the level for v < 0 over that for v > 0
     F_+, F_- = F_c_hat 2 / (1 + r), F_c_hat 2 r / (1 + r): the levels for s_hat = +1, -1
+    m(p)     -> ``compensator.friction.level_trend``, ``level_sin``, ``level_cos``,
+                ``level_start``, ``level_span``: the level's multiplier along the stroke
+                (:func:`.facts.level_multiplier`; 1 with the defaults)
     K_f G_a  -> ``compensator.drive.force_per_volt``    the drive's force per command volt (N/V)
     v_hat    velocity estimate: the filtered derivative of the stroke position
              (:mod:`milrig.control.estimation`, cutoff ``velocity_cutoff``)
@@ -24,8 +27,13 @@ Difference equations, per control sample k:
 
     v_hat[k]  = H_v((p[k] - p[k-1]) / T)
     s_hat[k]  = +1 if v_hat[k] > v_db;  -1 if v_hat[k] < -v_db;  s_hat[k-1] otherwise
-    u_c[k]    = clamp(s_hat[k] L(s_hat[k])),  L(+1) = F_+ / (K_f G_a), L(-1) = L(0) = F_- / (K_f G_a)
-                                                       (clamped to +-compensator.limit)
+    u_c[k]    = clamp(s_hat[k] (L(s_hat[k]) m(p[k]))),  L(+1) = F_+ / (K_f G_a),
+                L(-1) = L(0) = F_- / (K_f G_a)         (clamped to +-compensator.limit)
+
+m(p[k]) is the multiplier of the level at the measured stroke position, m = 1 + a_1 (2 s - 1) +
+a_2 sin 2 pi s + a_3 cos 2 pi s, s = (p - p_0) / L, floored at ``facts.LEVEL_FLOOR``; with
+a_1 = a_2 = a_3 = 0 (the defaults) it is not computed and the output is bit for bit that of
+the feed-forward without it.
 
 F_c_hat is the mean of the two levels, as ``milrig identify`` defines it (the drive fit's
 Coulomb level, the half-step of a reversal: a reversal changes the friction by F_+ + F_- =
@@ -53,7 +61,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import estimation
-from .facts import Facts
+from .facts import Facts, level_multiplier
 from .interface import Guard, Output, clamp, sane
 
 TABLE = "coulomb"
@@ -74,6 +82,12 @@ class Params(NamedTuple):
     level: float      # F_+ / (K_f G_a) (V): the level for s_hat = +1
     level_neg: float  # F_- / (K_f G_a) (V): the level for s_hat = -1
     vdb: float        # dead-band half-width v_db (m/s)
+    pos_on: int       # 1: the level varies along the stroke (a_j not all 0)
+    pos_start: float  # p_0 (m): s = 0
+    pos_inv_span: float   # 1 / L (1/m)
+    pos_trend: float  # a_1
+    pos_sin: float    # a_2
+    pos_cos: float    # a_3
     guard: Guard
 
 
@@ -94,7 +108,7 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
     vdb = t.deadband * estimation.velocity_noise(est, f.noise.position)
     pos, neg = f.coulomb_levels
     k = f.drive.force_per_volt
-    return Params(est, pos / k, neg / k, vdb, g)
+    return Params(est, pos / k, neg / k, vdb, *f.level_shape, g)
 
 
 def initial_state(p: Params) -> State:
@@ -125,5 +139,7 @@ def step(p, s, obs):
         if d != s.direction:
             trig = d
         if p.guard.apply != 0:
-            u = clamp(p.guard, d * (p.level if d > 0 else p.level_neg))
+            m = level_multiplier(p.pos_on, p.pos_start, p.pos_inv_span, p.pos_trend,
+                                 p.pos_sin, p.pos_cos, obs.position)
+            u = clamp(p.guard, d * ((p.level if d > 0 else p.level_neg) * m))
     return State(est, d, u, v), Output(u, trig, 0, 0, 0, v, 0.0, 0.0)

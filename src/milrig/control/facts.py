@@ -24,6 +24,14 @@ them by a rule stated in its module, and its own table keeps only its design kno
     r    -> ``asymmetry``          the Coulomb level for v < 0 over that for v > 0 (1:
                                    symmetric); F_c is the mean of the two levels, so they are
                                    F_c 2 / (1 + r) for v > 0 and F_c 2 r / (1 + r) for v < 0
+    a_1, a_2, a_3 -> ``level_trend``, ``level_sin``, ``level_cos``: the level along the stroke,
+                                   a multiplier of the Coulomb level (both directions')
+                                   m(p) = 1 + a_1 (2 s - 1) + a_2 sin 2 pi s + a_3 cos 2 pi s,
+                                   s = (p - p_0) / L (``milrig identify``'s regression, its
+                                   stroke variable s; docs/identify.md); all 0: m = 1
+    p_0, L -> ``level_start``, ``level_span``: the stroke positions of s = 0 and s = 1 are
+                                   p_0 and p_0 + L (identify: the 1st and 99th percentiles of
+                                   the position in steady motion)
 
 ``[compensator.noise]`` - the sensors at rest
     B        -> ``force_band``  the no-motion band of e2 (N): |e2| stays inside it at rest
@@ -38,14 +46,19 @@ stored.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
+from .._jit import kernel
 from ..schema import Key, SchemaError
 
 TABLES = ("drive", "friction", "noise")
 MAX_DELAY = 64    # samples: the longest computation delay the kinds' delay lines hold
 
 _D, _F, _N = (f"compensator.{t}" for t in TABLES)
+_POS_SRC = ("rule: no position dependence unless measured (milrig identify writes it when the "
+            "log supports it)")
+LEVEL_FLOOR = 0.05   # the kernels' floor of the level multiplier m(p) (beyond the span)
 KEYS: tuple[Key, ...] = (
     Key(_D, "force_per_volt", float, 150.0, "N/V", "drive's force per command volt K_f G_a",
         0.0, 1e7, lo_open=True,
@@ -75,6 +88,22 @@ KEYS: tuple[Key, ...] = (
         "their mean)", 0.0, 1e3, lo_open=True,
         source="rule: symmetric unless measured (milrig identify writes it when the log "
                "supports it)"),
+    Key(_F, "level_trend", float, 0.0, "-",
+        "the level along the stroke: the linear trend a_1 of the multiplier m = 1 + a_1 (2 s - 1) "
+        "+ a_2 sin 2 pi s + a_3 cos 2 pi s, s = (p - level_start) / level_span", -1.0, 1.0,
+        source=_POS_SRC),
+    Key(_F, "level_sin", float, 0.0, "-",
+        "the level along the stroke: a_2, of sin 2 pi s (level_trend)", -1.0, 1.0,
+        source=_POS_SRC),
+    Key(_F, "level_cos", float, 0.0, "-",
+        "the level along the stroke: a_3, of cos 2 pi s (level_trend)", -1.0, 1.0,
+        source=_POS_SRC),
+    Key(_F, "level_start", float, 0.0, "m",
+        "the level along the stroke: the position p_0 of s = 0 (level_trend)", -10.0, 10.0,
+        source=_POS_SRC),
+    Key(_F, "level_span", float, 1.0, "m",
+        "the level along the stroke: the span L, s = 1 at level_start + L (level_trend)",
+        0.0, 10.0, lo_open=True, source=_POS_SRC),
     Key(_N, "force_band", float, 6.0, "N", "no-motion band of the force error e2 (|e2| at rest)",
         0.0, 1e5, lo_open=True, source="paper (section 5.2, Fig. 8: within +-6 N)"),
     Key(_N, "position", float, 2e-6, "m", "rms noise of the stroke position sensor", 0.0, 1.0,
@@ -95,6 +124,11 @@ class Friction(NamedTuple):
     presliding: float
     spike_sign: int
     asymmetry: float
+    level_trend: float
+    level_sin: float
+    level_cos: float
+    level_start: float
+    level_span: float
 
 
 class Noise(NamedTuple):
@@ -128,6 +162,15 @@ class Facts(NamedTuple):
         r = f.asymmetry
         return f.coulomb * (2.0 / (1.0 + r)), f.coulomb * (2.0 * r / (1.0 + r))
 
+    @property
+    def level_shape(self) -> tuple[int, float, float, float, float, float]:
+        """(on, p_0, 1 / L, a_1, a_2, a_3): the level multiplier along the stroke as the
+        kernels take it (:func:`level_multiplier`); on = 0 (m = 1, not computed) when
+        a_1 = a_2 = a_3 = 0."""
+        f = self.friction
+        a = (f.level_trend, f.level_sin, f.level_cos)
+        return (int(any(x != 0.0 for x in a)), f.level_start, 1.0 / f.level_span, *a)
+
 
 def _values(table, cls):
     return cls(*(getattr(table, name) for name in cls._fields))
@@ -141,4 +184,23 @@ def of(section) -> Facts:
     if 0.0 < f.friction.static < f.friction.coulomb:
         raise SchemaError(f"{_F}.static: must be 0 (not known) or at least {_F}.coulomb "
                           f"({f.friction.coulomb:g} N), got {f.friction.static:g}")
+    fr = f.friction
+    if abs(fr.level_trend) + math.hypot(fr.level_sin, fr.level_cos) >= 1.0:
+        raise SchemaError(f"{_F}.level_trend, level_sin, level_cos: abs(level_trend) + "
+                          f"hypot(level_sin, level_cos) must be below 1 (the level multiplier "
+                          f"stays positive over the stroke), got {fr.level_trend:g}, "
+                          f"{fr.level_sin:g}, {fr.level_cos:g}")
     return f
+
+
+@kernel
+def level_multiplier(on, start, inv_span, a1, a2, a3, p):
+    """m(p) = max(1 + a_1 (2 s - 1) + a_2 sin 2 pi s + a_3 cos 2 pi s, LEVEL_FLOOR),
+    s = (p - p_0) / L, the arguments those of :attr:`Facts.level_shape`; 1.0 exactly when
+    ``on`` is 0 (a kernel: the compensators call it per sample)."""
+    if on == 0:
+        return 1.0
+    s = (p - start) * inv_span
+    w = 2.0 * math.pi * s
+    m = 1.0 + a1 * (2.0 * s - 1.0) + a2 * math.sin(w) + a3 * math.cos(w)
+    return m if m > LEVEL_FLOOR else LEVEL_FLOOR

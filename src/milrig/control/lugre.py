@@ -11,7 +11,9 @@ force of elastic bristles of mean deflection z,
 m_- = 2 r / (1 + r) for v < 0, r = ``compensator.friction.asymmetry``, so that F_c and F_s
 are the means of the two directions' levels, as ``milrig identify`` defines F_c; the plant's
 direction factor, :mod:`milrig.plant.friction_levels`, acts alike. With r = 1 both factors
-are 1 exactly and the observer is the symmetric one bit for bit),
+are 1 exactly and the observer is the symmetric one bit for bit; and times the level's
+multiplier along the stroke m(p) at the measured position, ``compensator.friction.level_*``,
+:func:`.facts.level_multiplier`, 1.0 exactly and not computed with the defaults),
 
 and the compensator runs a copy of the model as an observer of the unmeasurable z, driven by
 the measured velocity, and feeds the estimated friction forward. The paper's observer adds a
@@ -60,7 +62,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import estimation
-from .facts import Facts
+from .facts import Facts, level_multiplier
 from .interface import Guard, Output, clamp, sane
 
 TABLE = "lugre"
@@ -90,6 +92,12 @@ class Params(NamedTuple):
     volts_per_newton: float   # 1 / (K_f G_a)
     up: float                 # m_+ = 2 / (1 + r): the levels' factor for v >= 0
     down: float               # m_- = 2 r / (1 + r): for v < 0
+    pos_on: int               # 1: the level varies along the stroke (a_j not all 0)
+    pos_start: float          # p_0 (m)
+    pos_inv_span: float       # 1 / L (1/m)
+    pos_trend: float          # a_1
+    pos_sin: float            # a_2
+    pos_cos: float            # a_3
     guard: Guard
 
 
@@ -112,7 +120,8 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
     sigma0 = (fc if fc > 0.0 else 1.0) / f.friction.presliding
     return Params(estimation.velocity_params(t.velocity_cutoff, rate), fc, f.static,
                   f.friction.stribeck_velocity, sigma0, t.damping,
-                  t.viscous, 1.0 / rate, 1.0 / f.drive.force_per_volt, *_factors(f), g)
+                  t.viscous, 1.0 / rate, 1.0 / f.drive.force_per_volt, *_factors(f),
+                  *f.level_shape, g)
 
 
 def _factors(f: Facts) -> tuple[float, float]:
@@ -134,9 +143,10 @@ def level(p, v):
 
 
 @kernel
-def observe(p, z, v):
-    """The observer over one sample at velocity ``v``: ``(z_hat', F_hat)``."""
-    g = level(p, v)
+def observe(p, z, v, m):
+    """The observer over one sample at velocity ``v``, the level times ``m`` (m(p)):
+    ``(z_hat', F_hat)``."""
+    g = level(p, v) * m
     if g <= 0.0:  # no Coulomb or static level: no bristle force
         return 0.0, p.sigma2 * v
     alpha = p.sigma0 * abs(v) / g
@@ -165,7 +175,9 @@ def step(p, s, obs):
         st = State(estimation.reprime(s.est), s.z, s.u, s.v)
         return st, Output(s.u, 0, 1, 0, 0, s.v, 0.0, 0.0)
     est, v, _a, _b = estimation.step(p.est, s.est, obs.position)
-    z, f = observe(p, s.z, v)
+    m = level_multiplier(p.pos_on, p.pos_start, p.pos_inv_span, p.pos_trend, p.pos_sin,
+                         p.pos_cos, obs.position)
+    z, f = observe(p, s.z, v, m)
     u = 0.0
     trig = 0
     if obs.armed != 0:

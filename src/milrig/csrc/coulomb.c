@@ -9,9 +9,11 @@
  *
  *   v_hat[k] = H_v((p[k] - p[k-1]) / T)                 (milrig_parts.h: milrig__estimate)
  *   s_hat[k] = +1 if v_hat > v_db; -1 if v_hat < -v_db; s_hat[k-1] otherwise
- *   u_c[k]   = clamp(s_hat[k] L),  L = level = F_+ / (K_f G_a) if s_hat[k] > 0, else
+ *   u_c[k]   = clamp(s_hat[k] (L m(p[k]))),  L = level = F_+ / (K_f G_a) if s_hat[k] > 0, else
  *              level_neg = F_- / (K_f G_a)  (F_+, F_- the levels of each direction: F_c_hat
- *              2 / (1 + r) and F_c_hat 2 r / (1 + r), r = compensator.friction.asymmetry)
+ *              2 / (1 + r) and F_c_hat 2 r / (1 + r), r = compensator.friction.asymmetry),
+ *              m(p) the level's multiplier along the stroke (milrig__level_multiplier; 1.0
+ *              exactly when pos_on is 0)
  *
  * Faults: the output is held, the state does not advance, the velocity estimator is re-primed.
  */
@@ -24,7 +26,9 @@ int milrig_coulomb_init(const milrig_coulomb_params *p, milrig_coulomb_state *s)
     }
     if (!milrig__estimator_ok(&p->est) || !isfinite(p->level) ||
         !isfinite(p->level_neg) || !(p->vdb >= 0.0) ||
-        !isfinite(p->vdb) || !milrig__guard_ok(&p->guard)) {
+        !isfinite(p->vdb) || !milrig__guard_ok(&p->guard) || (p->pos_on != 0 &&
+        p->pos_on != 1) || !isfinite(p->pos_start) || !isfinite(p->pos_inv_span) ||
+        !isfinite(p->pos_trend) || !isfinite(p->pos_sin) || !isfinite(p->pos_cos)) {
         return MILRIG_EPARAMS;
     }
     milrig__estimator_init(&s->est);
@@ -58,7 +62,10 @@ void milrig_coulomb_step(const milrig_coulomb_params *p, milrig_coulomb_state *s
             trig = d;
         }
         if (p->guard.apply != 0) {
-            u = milrig__clamp(&p->guard, (double)d * (d > 0 ? p->level : p->level_neg));
+            const double m = milrig__level_multiplier(p->pos_on, p->pos_start, p->pos_inv_span,
+                                                      p->pos_trend, p->pos_sin, p->pos_cos,
+                                                      obs->position);
+            u = milrig__clamp(&p->guard, (double)d * ((d > 0 ? p->level : p->level_neg) * m));
         }
     }
     s->direction = d;

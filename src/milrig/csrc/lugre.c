@@ -7,7 +7,8 @@
  * there (a test requires bit-equal outputs; exp is libm's, which the numba kernel calls too).
  * Per sample k, the observer integrated exactly over the sample with v_hat held:
  *
- *   g          = F_c + (F_s - F_c) exp(-(v_hat / v_s)^2)
+ *   g          = (F_c + (F_s - F_c) exp(-(v_hat / v_s)^2)) m_dir m(p[k])
+ *                (m_dir = up for v_hat >= 0, down below; m(p) milrig__level_multiplier)
  *   alpha      = sigma_0 |v_hat| / g,   z_ss = sgn(v_hat) g / sigma_0
  *   z_hat[k+1] = z_ss + (z_hat[k] - z_ss) exp(-alpha T)       (alpha > 0; else z_hat held)
  *   F_hat      = sigma_0 z_hat[k+1] + sigma_1 (z_hat[k+1] - z_hat[k]) / T + sigma_2 v_hat
@@ -28,7 +29,9 @@ int milrig_lugre_init(const milrig_lugre_params *p, milrig_lugre_state *s)
         !(p->sigma0 > 0.0) || !isfinite(p->sigma0) || !isfinite(p->sigma1) ||
         !isfinite(p->sigma2) || !isfinite(p->volts_per_newton) || !(p->up > 0.0) ||
         !isfinite(p->up) || !(p->down > 0.0) || !isfinite(p->down) ||
-        !milrig__guard_ok(&p->guard)) {
+        !milrig__guard_ok(&p->guard) || (p->pos_on != 0 && p->pos_on != 1) ||
+        !isfinite(p->pos_start) || !isfinite(p->pos_inv_span) || !isfinite(p->pos_trend) ||
+        !isfinite(p->pos_sin) || !isfinite(p->pos_cos)) {
         return MILRIG_EPARAMS;
     }
     milrig__estimator_init(&s->est);
@@ -43,12 +46,13 @@ static int32_t sgn(double x)
     return x > 0.0 ? 1 : (x < 0.0 ? -1 : 0);
 }
 
-/* lugre.observe: the observer over one sample at velocity v; returns z_hat', sets *f = F_hat. */
-static double observe(const milrig_lugre_params *p, double z, double v, double *f)
+/* lugre.observe: the observer over one sample at velocity v, the level times m (m(p));
+ * returns z_hat', sets *f = F_hat. */
+static double observe(const milrig_lugre_params *p, double z, double v, double m, double *f)
 {
     const double r = v / p->vs;
-    const double g = (p->fc + (p->fs - p->fc) * exp(-r * r)) *
-                     (v >= 0.0 ? p->up : p->down); /* lugre.level */
+    const double g = ((p->fc + (p->fs - p->fc) * exp(-r * r)) *
+                      (v >= 0.0 ? p->up : p->down)) * m; /* lugre.level times m */
     double alpha, z_new, zdot;
     if (g <= 0.0) { /* no Coulomb or static level: no bristle force */
         *f = p->sigma2 * v;
@@ -77,7 +81,9 @@ void milrig_lugre_step(const milrig_lugre_params *p, milrig_lugre_state *s, cons
         return;
     }
     milrig__estimate(&p->est, &s->est, obs->position, &v, &a_pred, &a_lpf);
-    z = observe(p, s->z, v, &f);
+    z = observe(p, s->z, v,
+                milrig__level_multiplier(p->pos_on, p->pos_start, p->pos_inv_span, p->pos_trend,
+                                         p->pos_sin, p->pos_cos, obs->position), &f);
     if (obs->armed != 0) {
         const int32_t d_new = sgn(z), d_old = sgn(s->z);
         if (d_new != 0 && d_new != d_old) {

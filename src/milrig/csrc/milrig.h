@@ -240,6 +240,12 @@ typedef struct {
     double level;              /* F_+ / (K_f G_a) (V): the level for v > 0 */
     double level_neg;          /* F_- / (K_f G_a) (V): the level for v < 0 */
     double vdb;                /* dead-band half-width v_db (m/s) */
+    int32_t pos_on;            /* 1: the level varies along the stroke (m(p) computed) */
+    double pos_start;          /* p_0 (m): s = 0 */
+    double pos_inv_span;       /* 1 / L (1/m) */
+    double pos_trend;          /* a_1, of 2 s - 1 */
+    double pos_sin;            /* a_2, of sin 2 pi s */
+    double pos_cos;            /* a_3, of cos 2 pi s */
     milrig_guard guard;
 } milrig_coulomb_params;
 
@@ -269,6 +275,12 @@ typedef struct {
     double volts_per_newton;   /* 1 / (K_f G_a) (V/N) */
     double up;                 /* the levels' factor for v >= 0, 2 / (1 + r) */
     double down;               /* the levels' factor for v < 0, 2 r / (1 + r) */
+    int32_t pos_on;            /* 1: the level varies along the stroke (m(p) computed) */
+    double pos_start;          /* p_0 (m): s = 0 */
+    double pos_inv_span;       /* 1 / L (1/m) */
+    double pos_trend;          /* a_1, of 2 s - 1 */
+    double pos_sin;            /* a_2, of sin 2 pi s */
+    double pos_cos;            /* a_3, of cos 2 pi s */
     milrig_guard guard;
 } milrig_lugre_params;
 

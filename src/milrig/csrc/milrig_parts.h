@@ -30,6 +30,7 @@
 #define MILRIG_HARM_R_MIN 0.01        /* control/harm.py R_MIN (N^2) */
 #define MILRIG_HARM_BETA_MAX 1.0      /* control/harm.py BETA_MAX */
 #define MILRIG_TWO_PI 6.283185307179586 /* control/dither.py TWO_PI = 2 pi */
+#define MILRIG_LEVEL_FLOOR 0.05       /* control/facts.py LEVEL_FLOOR: m(p)'s floor */
 
 /* ---- checks of params (init) ---------------------------------------------------------------- */
 
@@ -156,6 +157,22 @@ static inline int32_t milrig__resync_check(int32_t *after, int32_t *count, int32
         *count = 0;
     }
     return 0;
+}
+
+/* m(p): the Coulomb level's multiplier along the stroke (control/facts.py level_multiplier),
+ * 1 + a_1 (2 s - 1) + a_2 sin 2 pi s + a_3 cos 2 pi s, s = (p - p_0) / L, floored; 1.0 exactly
+ * when on is 0. */
+static inline double milrig__level_multiplier(int32_t on, double start, double inv_span,
+                                              double a1, double a2, double a3, double p)
+{
+    double s, w, m;
+    if (on == 0) {
+        return 1.0;
+    }
+    s = (p - start) * inv_span;
+    w = MILRIG_TWO_PI * s;
+    m = 1.0 + a1 * (2.0 * s - 1.0) + a2 * sin(w) + a3 * cos(w);
+    return m > MILRIG_LEVEL_FLOOR ? m : MILRIG_LEVEL_FLOOR;
 }
 
 /* clamp: u limited to +-limit; a non-finite value becomes 0. */

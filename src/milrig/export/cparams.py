@@ -277,6 +277,18 @@ PAPER_STATE = _state(
     ("age", i32), ("phase", i32), ("level", f64), ("extra", f64), ("u", f64), ("v", f64),
     ("a_pred", f64), ("a_lpf", f64), ("after_fault", i32), ("contradicted", i32))
 
+_LV = "compensator.friction."
+# the level's multiplier along the stroke (control/facts.py level_multiplier, Facts.level_shape)
+POSITION_LEVEL = (
+    M("pos_on", i32, "1: the level varies along the stroke (m(p) computed)", None,
+      _LV + "level_trend, level_sin, level_cos not all 0"),
+    M("pos_start", f64, "p_0, the position of s = 0", "m", _LV + "level_start"),
+    M("pos_inv_span", f64, "1 / L, L the span of s = 0 to 1", "1/m", "1 / " + _LV + "level_span"),
+    M("pos_trend", f64, "a_1, of 2 s - 1", None, _LV + "level_trend"),
+    M("pos_sin", f64, "a_2, of sin 2 pi s", None, _LV + "level_sin"),
+    M("pos_cos", f64, "a_3, of cos 2 pi s", None, _LV + "level_cos"),
+)
+
 COULOMB = Spec("milrig_coulomb_params", (
     _inline("est", ESTIMATOR),
     M("level", f64, "F_+ / (K_f G_a), the level for v > 0", "V",
@@ -287,6 +299,7 @@ COULOMB = Spec("milrig_coulomb_params", (
       "r = compensator.friction.asymmetry"),
     M("vdb", f64, "dead-band half-width v_db", "m/s",
       "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate"),
+    *POSITION_LEVEL,
     _inline("guard", GUARD),
 ))
 COULOMB_STATE = _state("milrig_coulomb_state", ("est", EST_STATE), ("direction", i32),
@@ -306,6 +319,7 @@ LUGRE = Spec("milrig_lugre_params", (
       "r = compensator.friction.asymmetry"),
     M("down", f64, "the levels' factor for v < 0, 2 r / (1 + r)", "-",
       "r = compensator.friction.asymmetry"),
+    *POSITION_LEVEL,
     _inline("guard", GUARD),
 ))
 LUGRE_STATE = _state("milrig_lugre_state", ("est", EST_STATE), ("z", f64), ("u", f64),
@@ -466,8 +480,14 @@ def paper_values(p: paper.Params) -> dict:
 
 def coulomb_values(p: coulomb.Params) -> dict:
     return {**_estimator(p.est, coulomb), "level": float(p.level),
-            "level_neg": float(p.level_neg), "vdb": float(p.vdb),
+            "level_neg": float(p.level_neg), "vdb": float(p.vdb), **_position_level(p),
             **_guard(p.guard)}
+
+
+def _position_level(p) -> dict:
+    return {"pos_on": int(p.pos_on), "pos_start": float(p.pos_start),
+            "pos_inv_span": float(p.pos_inv_span), "pos_trend": float(p.pos_trend),
+            "pos_sin": float(p.pos_sin), "pos_cos": float(p.pos_cos)}
 
 
 def lugre_values(p: lugre.Params) -> dict:
@@ -476,7 +496,7 @@ def lugre_values(p: lugre.Params) -> dict:
     return {**_estimator(p.est, lugre), "fc": float(p.fc), "fs": float(p.fs), "vs": float(p.vs),
             "sigma0": float(p.sigma0), "sigma1": float(p.sigma1), "sigma2": float(p.sigma2),
             "volts_per_newton": float(p.volts_per_newton), "up": float(p.up),
-            "down": float(p.down), **_guard(p.guard)}
+            "down": float(p.down), **_position_level(p), **_guard(p.guard)}
 
 
 def dob_values(p: dob.Params) -> dict:
