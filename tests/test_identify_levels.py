@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from milrig import config
-from milrig.control import registry
+from milrig.control import facts, registry
 from milrig.experiments import identify as idf
 from milrig.experiments import identify_facts, identify_kinds, identify_report, plant_fit
 
@@ -113,3 +113,51 @@ def test_the_fitted_plant_takes_a_supported_asymmetry(tuned):
     assert values["friction.coulomb"] == pytest.approx(cfg.friction.coulomb, rel=0.1)
     assert plant_fit.plant_config(ident, values).friction.asymmetry == pytest.approx(1.4, abs=0.03)
     assert fitted.rms_e2_sim == pytest.approx(fitted.rms_e2_log, rel=0.15)
+
+
+def _written_m(table, p):
+    fr = table["friction"]
+    f = facts.of(registry.section_from_mapping({"friction": fr}))
+    return np.array([facts.level_multiplier(*f.level_shape, x) for x in p])
+
+
+def test_a_supported_position_harmonic_is_written_and_coulomb_follows_it(tuned, tmp_path):
+    cfg, ident, t = tuned["harmonic"]
+    lv = t.facts.levels
+    assert lv.shape_writable
+    table = identify_kinds.facts_table(t.facts)
+    fr = table["friction"]
+    assert [fr[k] for k in identify_facts.LEVEL_KEYS] == pytest.approx(list(lv.shape), rel=1e-3)
+    assert fr["level_start"] == pytest.approx(lv.span[0], rel=1e-3)
+    assert fr["level_span"] == pytest.approx(lv.span[1] - lv.span[0], rel=1e-3)
+    assert any(fr[k] != 0.0 for k in identify_facts.LEVEL_KEYS)
+    # the written multiplier follows the truth's shape 1 + 0.1 sin(2 pi x / 0.05) over the
+    # steady samples (about their means: F_c carries the mean level)
+    keep = idf.steady_mask(ident.motion)
+    p = ident.motion.p[keep][::20]
+    m_true = 1.0 + 0.1 * np.sin(2 * np.pi * p / 0.05)
+    m = _written_m(table, p)
+    dev = (m - m.mean()) - (m_true - m_true.mean())
+    assert np.sqrt(np.mean(dev ** 2)) < 0.3 * np.std(m_true)
+    # coulomb, built from the written table, feeds F_c / K times that multiplier forward
+    c = registry.from_table({"kind": "coulomb", **table}, 1000.0)
+    assert c.pos_on == 1
+    # in identify.json as written facts, and in the toml the rig loads
+    s = json.loads(json.dumps(identify_report.summary(ident, t)))
+    for k in (*identify_facts.LEVEL_KEYS, "level_start", "level_span"):
+        assert s["facts"][k]["value"] == pytest.approx(fr[k], rel=1e-3)
+        assert s["compensator"]["friction"][k] == fr[k]
+    assert "which coulomb and lugre apply" in "\n".join(identify_report.facts_markdown(t))
+    path = tmp_path / "compensator.toml"
+    path.write_text(identify_report.compensator_toml(ident, "harmonic.csv", t))
+    assert config.load(path).compensator.friction.level_sin == fr["level_sin"]
+
+
+@pytest.mark.parametrize("rig", ["symmetric", "asymmetric"])
+def test_a_rig_without_position_dependence_gets_the_default_multiplier(tuned, rig):
+    _, _, t = tuned[rig]
+    assert not t.facts.levels.position_supported
+    fr = identify_kinds.facts_table(t.facts)["friction"]
+    assert [fr[k] for k in ("level_trend", "level_sin", "level_cos", "level_start",
+                            "level_span")] == [0.0, 0.0, 0.0, 0.0, 1.0]
+    assert registry.from_table({"kind": "coulomb", "friction": fr}, 1000.0).pos_on == 0

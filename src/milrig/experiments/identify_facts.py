@@ -140,6 +140,12 @@ class RigFacts:
     position_noise: Fact        # m rms
     delays: tuple = ()          # the delays D the drive-fit bootstrap chose, each with its share
     asymmetry: Fact = Fact(1.0)  # r as written: the estimate if supported, else 1
+    # the level's multiplier along the stroke as written (level_facts): defaults unless supported
+    level_trend: Fact = Fact(0.0)
+    level_sin: Fact = Fact(0.0)
+    level_cos: Fact = Fact(0.0)
+    level_start: Fact = Fact(0.0, unit="m")
+    level_span: Fact = Fact(1.0, unit="m")
     # the asymmetry and the level along the stroke, in full (identify_facts.levels)
     levels: Levels | None = dataclasses.field(default=None, compare=False)
 
@@ -454,6 +460,21 @@ class Levels:
     wald_limit: float             # the chi-square(3) quantile of SUPPORT_SD sd
     position_supported: bool
     coulomb: float                # N: F_c of the fit with the position terms
+    shape_samples: np.ndarray | None = None   # the resamples of a_j = beta_j / F_c (R x N)
+
+    @property
+    def shape(self) -> np.ndarray:
+        """a_j = beta_j / F_c (F_c of the fit with the position terms): the level's multiplier
+        m = 1 + sum a_j b_j(s) along the stroke (compensator.friction.level_trend, _sin, _cos)."""
+        return np.asarray(self.beta, float) / self.coulomb
+
+    @property
+    def shape_writable(self) -> bool:
+        """The position terms are supported and their multiplier positive over the span
+        (abs(a_1) + hypot(a_2, a_3) < 1, the compensators' check)."""
+        a = self.shape
+        return bool(self.position_supported and np.all(np.isfinite(a))
+                    and abs(a[0]) + math.hypot(a[1], a[2]) < 1.0)
 
     def asymmetry_summary(self) -> dict:
         return {"estimate": _num(self.r), "estimate_sd": _num(self.r_sd),
@@ -541,7 +562,7 @@ def levels(ident: idf.Identification, boot: dict, replicates: int = REPLICATES,
                 and abs(r - 1.0) > max(SUPPORT_SD * r_sd, ASYMMETRY_MIN))
     return Levels(r, r_samples, r_sd, r_ok, r_from, span, POSITION_TERMS, beta[0],
                   np.std(beta[1:], axis=0, ddof=1), float(var[0]), _sd(var[1:]), wald, limit,
-                  pos_ok, float(fc_pos[0]))
+                  pos_ok, float(fc_pos[0]), beta[1:] / fc_pos[1:, None])
 
 
 def _cached(ident: idf.Identification, name: str, make):
@@ -571,6 +592,34 @@ def asymmetry_fact(lv: Levels) -> Fact:
     return Fact(1.0, f.sd, f.interval, "-",
                 f"not supported by the log (estimate {lv.r:.4g} from {lv.r_from}: abs(r - 1) "
                 f"within {SUPPORT_SD:g} sd or {ASYMMETRY_MIN:g}): 1, symmetric")
+
+
+LEVEL_KEYS = ("level_trend", "level_sin", "level_cos")   # a_j of POSITION_TERMS, in order
+
+
+def level_facts(lv: Levels) -> dict:
+    """compensator.friction.level_trend, _sin, _cos, _start, _span as written: a_j = beta_j / F_c
+    over s = (p - p_1) / (p_99 - p_1) where the log supports the position dependence (and the
+    multiplier stays positive over the span), else the defaults (0, 0, 0, 0 m, 1 m: m = 1)."""
+    src = (f"the level along the stroke, -sgn v x ({', '.join(POSITION_TERMS)}) in the drive "
+           f"fit, over F_c of that fit; block bootstrap ({REPLICATES} x {BLOCK:g} s blocks)")
+    if not lv.shape_writable:
+        why = ("not supported by the log" if not lv.position_supported else
+               "supported, but abs(a_1) + hypot(a_2, a_3) >= 1 (m would not stay positive)")
+        out = {k: Fact(0.0, float(sd), unit="-", source=f"{why}: 0, no position dependence")
+               for k, sd in zip(LEVEL_KEYS, lv.beta_sd / abs(lv.coulomb), strict=True)}
+        out["level_start"] = Fact(0.0, unit="m", source=f"{why}: the default")
+        out["level_span"] = Fact(1.0, unit="m", source=f"{why}: the default")
+        return out
+    out = {k: _fact(a, lv.shape_samples[:, j], "-", src)
+           for j, (k, a) in enumerate(zip(LEVEL_KEYS, lv.shape, strict=True))}
+    p1, p99 = lv.span
+    out["level_start"] = Fact(float(p1), unit="m",
+                              source=f"s = 0: the {POSITION_SPAN[0]:g}th percentile of the "
+                                     "position in steady motion")
+    out["level_span"] = Fact(float(p99 - p1), unit="m",
+                             source=f"s = 1: the {POSITION_SPAN[1]:g}th percentile, less s = 0's")
+    return out
 
 
 # --- all the facts -------------------------------------------------------------------------------
@@ -655,6 +704,6 @@ def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Preslidi
                              "rms of the stroke less its low-pass at rest; block bootstrap"),
         delays=tuple((int(v), float(c) / boot["delay"].size)
                      for v, c in zip(delay_vals, delay_counts, strict=True)),
-        asymmetry=asymmetry_fact(lv), levels=lv,
+        asymmetry=asymmetry_fact(lv), levels=lv, **level_facts(lv),
     )
     return facts, pre

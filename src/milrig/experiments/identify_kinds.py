@@ -71,6 +71,9 @@ def facts_table(facts: RigFacts) -> dict:
     friction.update(presliding=_r(facts.presliding.value),
                     spike_sign=int(facts.spike_sign.value),
                     asymmetry=_r(facts.asymmetry.value))   # 1 unless the log supports it
+    # the level's multiplier along the stroke: the defaults (m = 1) unless the log supports it
+    friction.update({k: _r(getattr(facts, k).value) for k in
+                     ("level_trend", "level_sin", "level_cos", "level_start", "level_span")})
     return {"drive": {"force_per_volt": _r(facts.force_per_volt.value),
                       "bandwidth": _r(facts.bandwidth.value),
                       "delay": int(round(facts.delay.value))},

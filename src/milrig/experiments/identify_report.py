@@ -89,6 +89,8 @@ FACT_FIELDS = {("drive", "force_per_volt"): "force_per_volt", ("drive", "bandwid
                ("friction", "stribeck_velocity"): "stribeck_velocity",
                ("friction", "presliding"): "presliding", ("friction", "spike_sign"): "spike_sign",
                ("friction", "asymmetry"): "asymmetry",
+               **{("friction", k): k for k in ("level_trend", "level_sin", "level_cos",
+                                               "level_start", "level_span")},
                ("noise", "force_band"): "force_band", ("noise", "position"): "position_noise"}
 
 
@@ -233,6 +235,14 @@ FACT_ROWS = (("drive gain K", "force_per_volt", 1.0, "N/V", "{:.4g}"),
              ("pre-sliding length", "presliding", 1e6, "um", "{:.3g}"),
              ("spike sign", "spike_sign", 1.0, "", "{:+.0f}"),
              ("friction asymmetry r (as written)", "asymmetry", 1.0, "", "{:.4g}"),
+             ("level along the stroke a_1, of 2 s - 1 (as written)", "level_trend", 1.0, "",
+              "{:.4g}"),
+             ("level along the stroke a_2, of sin 2 pi s (as written)", "level_sin", 1.0, "",
+              "{:.4g}"),
+             ("level along the stroke a_3, of cos 2 pi s (as written)", "level_cos", 1.0, "",
+              "{:.4g}"),
+             ("stroke position of s = 0 (as written)", "level_start", 1e3, "mm", "{:.4g}"),
+             ("stroke span of s = 0 to 1 (as written)", "level_span", 1e3, "mm", "{:.4g}"),
              ("no-motion band B", "force_band", 1.0, "N", "{:.3g}"),
              ("position noise", "position_noise", 1e6, "um rms", "{:.3g}"))
 
@@ -278,8 +288,14 @@ def levels_markdown(lv) -> list[str]:
               f"{lv.span[1] * 1e3:.3g} mm): {terms}; the level's rms variation "
               f"{lv.variation:.2%} ± {lv.variation_sd:.2%} of F_c, Wald statistic "
               f"{lv.wald:.3g} against {lv.wald_limit:.3g} ({SUPPORT_SD:g} sd), "
-              f"{yes[lv.position_supported]} (beyond {SUPPORT_SD:g} sd and {POSITION_MIN:.0%}). "
-              "No kind uses it: reported only.")
+              f"{yes[lv.position_supported]} (beyond {SUPPORT_SD:g} sd and {POSITION_MIN:.0%}); "
+              + ("written as the level's multiplier m = 1 + a_1 (2 s - 1) + a_2 sin 2 pi s + "
+                 "a_3 cos 2 pi s, a_j = the coefficients over F_c "
+                 f"({', '.join(f'{a:+.4g}' for a in lv.shape)}: "
+                 "compensator.friction.level_trend, level_sin, level_cos, level_start, "
+                 "level_span), which coulomb and lugre apply."
+                 if lv.shape_writable else
+                 "written: no position dependence (m = 1)."))
     return ["### Asymmetry and position dependence", "", r_line, p_line]
 
 
