@@ -25,9 +25,9 @@ def p_of(kind, limit=None, drive=None, friction=None, noise=None, **keys):
     """Params of ``kind`` with keys of its own table, the rig facts' tables and the common
     limit."""
     table = {"kind": kind, kind: keys}
-    for name, facts in (("drive", drive), ("friction", friction), ("noise", noise)):
-        if facts:
-            table[name] = facts
+    for name, values in (("drive", drive), ("friction", friction), ("noise", noise)):
+        if values:
+            table[name] = values
     if limit is not None:
         table["limit"] = limit
     return registry.from_table(table, RATE)
