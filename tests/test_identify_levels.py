@@ -161,3 +161,10 @@ def test_a_rig_without_position_dependence_gets_the_default_multiplier(tuned, ri
     assert [fr[k] for k in ("level_trend", "level_sin", "level_cos", "level_start",
                             "level_span")] == [0.0, 0.0, 0.0, 0.0, 1.0]
     assert registry.from_table({"kind": "coulomb", "friction": fr}, 1000.0).pos_on == 0
+
+
+def test_the_toml_comments_the_default_multiplier_with_its_reason(tuned):
+    _, ident, t = tuned["symmetric"]
+    text = identify_report.compensator_toml(ident, "symmetric.csv", t)
+    line = next(ln for ln in text.splitlines() if ln.startswith("level_sin ="))
+    assert "not supported by the log" in line and "nan" not in line

@@ -606,8 +606,9 @@ def level_facts(lv: Levels) -> dict:
     if not lv.shape_writable:
         why = ("not supported by the log" if not lv.position_supported else
                "supported, but abs(a_1) + hypot(a_2, a_3) >= 1 (m would not stay positive)")
-        out = {k: Fact(0.0, float(sd), unit="-", source=f"{why}: 0, no position dependence")
-               for k, sd in zip(LEVEL_KEYS, lv.beta_sd / abs(lv.coulomb), strict=True)}
+        # (the estimates with their sd are in facts.position_dependence)
+        out = {k: Fact(0.0, unit="-", source=f"{why}: 0, no position dependence")
+               for k in LEVEL_KEYS}
         out["level_start"] = Fact(0.0, unit="m", source=f"{why}: the default")
         out["level_span"] = Fact(1.0, unit="m", source=f"{why}: the default")
         return out
