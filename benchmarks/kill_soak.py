@@ -39,7 +39,7 @@ from pathlib import Path
 
 import psutil
 
-SPEC = """seeds = 2
+SWEEP_SPEC = """seeds = 2
 [set]
 "sim.duration" = 2.0
 [grid]
@@ -49,7 +49,7 @@ SPEC = """seeds = 2
 
 def commands(work: Path) -> dict[str, list[str]]:
     spec = work / "spec.toml"
-    spec.write_text(SPEC)
+    spec.write_text(SWEEP_SPEC)
     log = work / "log.parquet"
     if not log.exists():
         subprocess.run([sys.executable, "-m", "milrig", "run", "--set", "scenario.rest=5",

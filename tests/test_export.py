@@ -422,7 +422,8 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     proc.send_signal(getattr(signal, sig))
     proc.communicate(timeout=60)
     assert proc.returncode != 0
-    _, alive = psutil.wait_procs(list(tree.values()), timeout=1.0)   # ended with milrig
+    # ended with milrig; after SIGKILL by the build itself, a second after it saw milrig die
+    _, alive = psutil.wait_procs(list(tree.values()), timeout=5.0 if sig == "SIGKILL" else 1.0)
 
     def running(p):   # a zombie has ended (only its parent, or init, has not reaped it yet)
         try:

@@ -304,9 +304,13 @@ def source_tree(cfg, root: Path, version: str = "3.0") -> tuple[cparams.CKind, d
 
 # the FMU's binary, built by FMPy (cmake) in a child process that leads its process group:
 # argv = (sources, build folder, milrig's pid). On SIGTERM it ends its whole group (cmake, make,
-# cc); on Linux it gets SIGTERM when milrig dies, even by SIGKILL (PR_SET_PDEATHSIG).
-BUILD = """import ctypes, os, signal, sys
-def end(*_):
+# cc: SIGTERM, then SIGKILL a second later); on Linux it gets SIGTERM when milrig dies, even by
+# SIGKILL (PR_SET_PDEATHSIG).
+BUILD = """import ctypes, os, signal, sys, time
+def end(*_):   # SIGTERM first, so that the compiler removes its own temporary files
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    os.killpg(0, signal.SIGTERM)
+    time.sleep(1.0)
     os.killpg(0, signal.SIGKILL)
 signal.signal(signal.SIGTERM, end)
 try:
