@@ -279,8 +279,12 @@ PAPER_STATE = _state(
 
 COULOMB = Spec("milrig_coulomb_params", (
     _inline("est", ESTIMATOR),
-    M("level", f64, "F_c_hat / (K_f G_a)", "V",
-      "compensator.friction.coulomb / compensator.drive.force_per_volt"),
+    M("level", f64, "F_+ / (K_f G_a), the level for v > 0", "V",
+      "compensator.friction.coulomb 2 / (1 + compensator.friction.asymmetry) / "
+      "compensator.drive.force_per_volt"),
+    M("level_neg", f64, "F_- / (K_f G_a), the level for v < 0", "V",
+      "compensator.friction.coulomb 2 r / (1 + r) / compensator.drive.force_per_volt, "
+      "r = compensator.friction.asymmetry"),
     M("vdb", f64, "dead-band half-width v_db", "m/s",
       "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate"),
     _inline("guard", GUARD),
@@ -298,6 +302,10 @@ LUGRE = Spec("milrig_lugre_params", (
     M("sigma1", f64, "bristle damping sigma_1 (N s/m)", None, "{t}.damping"),
     M("sigma2", f64, "viscous coefficient sigma_2 (N s/m)", None, "{t}.viscous"),
     M("volts_per_newton", f64, "1 / (K_f G_a) (V/N)", None, "1 / compensator.drive.force_per_volt"),
+    M("up", f64, "the levels' factor for v >= 0, 2 / (1 + r)", "-",
+      "r = compensator.friction.asymmetry"),
+    M("down", f64, "the levels' factor for v < 0, 2 r / (1 + r)", "-",
+      "r = compensator.friction.asymmetry"),
     _inline("guard", GUARD),
 ))
 LUGRE_STATE = _state("milrig_lugre_state", ("est", EST_STATE), ("z", f64), ("u", f64),
@@ -457,7 +465,8 @@ def paper_values(p: paper.Params) -> dict:
 
 
 def coulomb_values(p: coulomb.Params) -> dict:
-    return {**_estimator(p.est, coulomb), "level": float(p.level), "vdb": float(p.vdb),
+    return {**_estimator(p.est, coulomb), "level": float(p.level),
+            "level_neg": float(p.level_neg), "vdb": float(p.vdb),
             **_guard(p.guard)}
 
 
@@ -466,7 +475,8 @@ def lugre_values(p: lugre.Params) -> dict:
         raise ExportError("sim.rate: the LuGre observer's period differs from its estimator's")
     return {**_estimator(p.est, lugre), "fc": float(p.fc), "fs": float(p.fs), "vs": float(p.vs),
             "sigma0": float(p.sigma0), "sigma1": float(p.sigma1), "sigma2": float(p.sigma2),
-            "volts_per_newton": float(p.volts_per_newton), **_guard(p.guard)}
+            "volts_per_newton": float(p.volts_per_newton), "up": float(p.up),
+            "down": float(p.down), **_guard(p.guard)}
 
 
 def dob_values(p: dob.Params) -> dict:
