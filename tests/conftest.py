@@ -94,6 +94,9 @@ SLOW_TESTS = {
     "test_log_info.py::test_forces_in_kn_read_as_n_are_warned_about",
     "test_compare.py::test_rows_equal_single_runs",
     "test_standard_compensators.py::test_output_always_finite_and_bounded",
+    "test_logs.py::test_a_multi_rate_log_reads_the_same_whatever_the_hash_order",
+    "test_outputs.py::test_an_unwritable_home_adds_no_line_of_matplotlib",
+    "test_outputs.py::test_a_folder_where_a_result_file_goes_leaves_the_previous_result_and_names_the_file",
 }
 
 
