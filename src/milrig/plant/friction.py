@@ -96,18 +96,12 @@ def initial_state(p=None):
 
 @kernel
 def stribeck_level(p, v):
-    """g(v): the Stribeck curve, F_c at high speed rising to F_s at rest."""
-    r = v / p.vs
-    return p.fc + (p.fs - p.fc) * math.exp(-r * r)
+    """g(v): the Stribeck curve, F_c at high speed rising to F_s at rest (the general
+    kernel's, :func:`.friction_general._g`, so the two models share one expression)."""
+    return general._g(p.fc, p.fs, p.vs, v)
 
 
-@kernel
-def _sgn(v):
-    if v > 0.0:
-        return 1.0
-    if v < 0.0:
-        return -1.0
-    return 0.0
+_sgn = general._sgn
 
 
 @kernel
