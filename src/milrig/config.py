@@ -32,7 +32,7 @@ from typing import Any
 from . import _inputs
 from .control import registry as _compensators
 from .models import structure as _structure
-from .schema import Key, Matrix, SchemaError, attr, coerce, format_value, parse_value, table_class
+from .schema import Key, Matrix, SchemaError, attr, coerce, format_value, parse_value, suggest, table_class
 from .sim import references as _references
 
 ConfigError = SchemaError  # a user's configuration mistake; the message names the key
@@ -327,6 +327,11 @@ SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(k.section for k in SCHEMA))
 _BY_PATH = {k.path: k for k in SCHEMA}
 
 
+def _suggest(path: str) -> str:
+    """A "did you mean" for a mistyped key: the closest full key, or short name."""
+    return suggest(path, [*_BY_PATH, *ALIASES])
+
+
 def _children(section: str) -> list[str]:
     depth = section.count(".") + 1
     return [s for s in SECTIONS if s.startswith(section + ".") and s.count(".") == depth]
@@ -369,7 +374,7 @@ def _parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(f"--set {text!r}: {path} is a table, not a key; set its keys one by "
                           f"one (--set {path}.KEY=VALUE)")
     if canonical(path) not in _BY_PATH:
-        raise ConfigError(f"{path}: unknown key")
+        raise ConfigError(f"{path}: unknown key{_suggest(path)}")
     return path, parse_value(raw)
 
 
@@ -500,7 +505,7 @@ def build(values: dict[str, Any]) -> Any:
     canon = {canonical(k): v for k, v in values.items()}
     unknown = [typed[k] for k in canon if k not in _BY_PATH]
     if unknown:
-        raise ConfigError(f"{unknown[0]}: unknown key")
+        raise ConfigError(f"{unknown[0]}: unknown key{_suggest(unknown[0])}")
     try:
         cfg = Config(**{s: _build_section(s, canon) for s in _TOP})
         _check_consistency(cfg)
@@ -529,7 +534,7 @@ def flatten_toml(doc: dict[str, Any], origin: str = "config") -> dict[str, Any]:
                 continue
             canon = canonical(path)
             if canon not in _BY_PATH:
-                raise ConfigError(f"{path}: unknown key in {origin}")
+                raise ConfigError(f"{path}: unknown key in {origin}{_suggest(path)}")
             if any(canonical(k) == canon for k in flat):
                 raise ConfigError(f"{canon}: given twice in {origin} (once by its short name)")
             flat[path] = value
@@ -671,7 +676,7 @@ def replace(cfg, **changes: Any) -> Any:
     for k, v in changes.items():
         path = k.replace("__", ".")
         if canonical(path) not in _BY_PATH:
-            raise ConfigError(f"{path}: unknown key")
+            raise ConfigError(f"{path}: unknown key{_suggest(path)}")
         _put(values, path, v)
     return build(values)
 

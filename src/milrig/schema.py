@@ -57,8 +57,28 @@ def attr(name: str) -> str:
     return "road_class" if name == "class" else name
 
 
+def suggest(given: str, names: Iterable[str]) -> str:
+    """``" (did you mean 'name'?)"`` for the one of ``names`` closest to ``given``, or ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(given, list(names), n=1, cutoff=0.75)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def plain(value: Any) -> Any:
+    """A value built in Python as TOML would give it: numpy scalars and arrays become Python
+    numbers, booleans, strings and lists (``tolist``), so a table made with numpy validates as
+    the same table read from a file."""
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, list | tuple):
+        return [plain(v) for v in value]
+    return value
+
+
 def coerce(key: Key, value: Any) -> Any:
     """Check type, range and choices of one value; return it in its canonical type."""
+    value = plain(value)
     t = key.type
     if t is bool:
         if not isinstance(value, bool):
@@ -100,7 +120,8 @@ def coerce(key: Key, value: Any) -> Any:
         return _matrix(key, value)
     if key.choices and value not in key.choices:
         allowed = ", ".join(repr(c) for c in key.choices)
-        raise SchemaError(f"{key.path}: {_short(value)} is not one of {allowed}")
+        hint = suggest(value, key.choices) if isinstance(value, str) else ""
+        raise SchemaError(f"{key.path}: {_short(value)} is not one of {allowed}{hint}")
     if key.lo is not None and (value < key.lo or (key.lo_open and value == key.lo)):
         op = ">" if key.lo_open else ">="
         raise SchemaError(f"{key.path}: must be {op} {key.lo:.12g} {key.unit}, got {_short(value)}")

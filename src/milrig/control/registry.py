@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..schema import Key, SchemaError, table_class, validate_table
+from ..schema import Key, SchemaError, suggest, table_class, validate_table
 from . import coulomb, dither, dob, facts, interface, lugre, paper, predictive, shaped
 
 
@@ -173,14 +173,16 @@ def section_from_mapping(table: Mapping[str, Any], origin: str = "compensator ta
             sub_known = {k.name for k in KINDS_TABLE_KEYS[name]}
             for sub, v in value.items():
                 if sub not in sub_known:
-                    raise SchemaError(f"{_C}.{name}.{sub}: unknown key in {origin}")
+                    raise SchemaError(f"{_C}.{name}.{sub}: unknown key in {origin}"
+                                      f"{suggest(sub, sub_known)}")
                 _put(flat, f"{_C}.{name}.{sub}", v, origin)
         elif name in known:
             flat[f"{_C}.{name}"] = value
         elif name in ALIASES:
             _put(flat, f"{_C}.{'.'.join(ALIASES[name])}", value, origin)
         else:
-            raise SchemaError(f"{_C}.{name}: unknown key in {origin}")
+            raise SchemaError(f"{_C}.{name}: unknown key in {origin}"
+                              f"{suggest(name, [*known, *ALIASES, *_TableClasses])}")
     if flat.get(f"{_C}.kind") in SIMULATION_ONLY:
         raise SchemaError(f"{_C}.kind: {flat[f'{_C}.kind']!r} is a simulation-only reference "
                           f"(it sees the rig's truth), not a real-time compensator")

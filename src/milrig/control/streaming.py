@@ -15,6 +15,8 @@ Both work for any kind in :mod:`milrig.control.registry` and need nothing outsid
 
 from __future__ import annotations
 
+import decimal
+import numbers
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
@@ -80,14 +82,18 @@ class Compensator:
 
 
 def _real(value, name: str) -> float:
-    """One sample as a float (NaN and inf pass: the kernel treats them as a faulty sample);
-    TypeError naming ``name`` for anything that is not one real number."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer
-                                                             | np.floating):
+    """One sample as a float (NaN and inf pass: the kernel treats them as a faulty sample): any
+    real number (Python, numpy, a fraction or decimal, a 0-d array of one); TypeError naming ``name`` for
+    anything that is not one real number."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
+        value = value[()]
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real | decimal.Decimal):
         raise TypeError(f"step: {name} must be one real number, got {type(value).__name__} "
                         f"{value!r:.40}")
     try:
         return float(value)
+    except ValueError:      # a signalling NaN Decimal
+        raise TypeError(f"step: {name} must be one real number, got {value!r:.40}") from None
     except OverflowError:   # an integer beyond a float's range
         raise ValueError(f"step: {name} = an integer of {len(str(abs(int(value))))} digits, "
                          f"beyond a float's range") from None

@@ -58,6 +58,7 @@ from typing import Any, NamedTuple
 
 from .. import config as config_mod
 from ..errors import UserError
+from ..schema import suggest
 
 SECTIONS = ("base", "seeds", "set", "grid", "random")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "loguniform": ("low", "high"),
@@ -301,7 +302,7 @@ def build(base_flat: dict[str, Any], values: Mapping[str, Any]):
     ``config.apply_overrides(base, ["key=value", ...])`` gives, without formatting and parsing."""
     for key in values:
         if config_mod.canonical(key) not in base_flat:
-            raise config_mod.ConfigError(f"{key}: unknown key")
+            raise config_mod.ConfigError(f"{key}: unknown key{suggest(key, base_flat)}")
     return config_mod.build({**base_flat, **values})   # short names win over the base's full ones
 
 

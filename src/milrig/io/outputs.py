@@ -43,7 +43,18 @@ class OutputError(UserError):
 
 
 def _why(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError) and not _cwd_exists():
+        return "the current folder no longer exists; give --out as an absolute path or cd " \
+               "to an existing folder"
     return exc.strerror or type(exc).__name__
+
+
+def _cwd_exists() -> bool:
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        return False
+    return True
 
 
 def ensure_dir(path: str | Path) -> Path:
