@@ -124,6 +124,10 @@ SetOpt = Annotated[list[str] | None, typer.Option(
     "(repeatable; milrig config --doc lists every key).")]
 JsonOpt = Annotated[bool, typer.Option("--json", metavar="",
                                        help="Print one JSON object (raw numbers, SI units).")]
+WindowOpt = Annotated[str | None, typer.Option(
+    "--window", metavar="T0:T1", help="The time span the PNG figures draw, in the trace's own "
+    "seconds (a log's time as its time column states it), e.g. 10:12. Default: each figure's "
+    "own slice. view.html always holds the whole trace.", show_default=False)]
 
 
 def output_path(text) -> Path:

@@ -8,18 +8,28 @@ from pathlib import Path
 from typing import Annotated
 
 from .. import config as config_mod
-from .common import ConfigOpt, JsonOpt, SetOpt, command, err, load_config, out_option
+from .common import (
+    ConfigOpt,
+    JsonOpt,
+    SetOpt,
+    WindowOpt,
+    command,
+    err,
+    load_config,
+    out_option,
+)
 
 # runs shorter than this many samples finish before a progress bar would be useful
 PROGRESS_MIN_SAMPLES = 200_000
 
 OutOpt = Annotated[Path | None, out_option(
-    "Write trace.parquet, metrics.json, config.toml and the figures into this folder.")]
+    "Write trace.parquet, metrics.json, config.toml, the figures and view.html into this "
+    "folder.")]
 
 
 @command()
 def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
-        out: OutOpt = None) -> None:
+        out: OutOpt = None, window: WindowOpt = None) -> None:
     """One run of the rig: its metrics, and with --out the trace and figures.
 
     Prints RMS(e1), RMS(e2) and their total (N), the friction-spike peak (N), the true velocity
@@ -29,21 +39,27 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
 
     --out DIR writes trace.parquet (every signal, the config in its metadata), metrics.json,
     config.toml, the figures (time line, e2 against velocity, motion and, when compensated,
-    the detection figures against the uncompensated run) and manifest.json.
+    the detection figures against the uncompensated run), view.html (the whole trace to zoom
+    into, in a browser: e2, stroke, velocity, u_c, the reversals, window and triggers, a link
+    to each reversal) and manifest.json. --window T0:T1 sets the span the time figures draw.
 
     \b
     Examples:
       milrig run --json
       milrig run --set compensator.kind=complete --set compensator.steps=2
       milrig run -c paper --set scenario.kind=sine --out out/sine
+      milrig run --set compensator.kind=complete --out out/comp --window 20:22
     """
     from ..io import outputs
+    from ..io import window as window_mod
     from ..sim import build
     from ..sim.run import check_fits, simulate, uncompensated
 
+    span = window_mod.parse_window(window, out)
     cfg = load_config(config, set_)
     check_fits(cfg, write_trace=out is not None)
     n = build.n_samples(cfg)
+    window_mod.check_window(span, 0.0, (n - 1) / cfg.sim.rate, "the run's")
     if n >= PROGRESS_MIN_SAMPLES and sys.stderr.isatty():
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -56,7 +72,7 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
     m = result.metrics()
     m["wall_s"] = result.wall_s
     if out is not None:
-        from ..io import figures, trace
+        from ..io import figures, trace, views
         from ..io.console import wrote as console_wrote
 
         with outputs.staged(out, "milrig run") as stage:
@@ -64,7 +80,8 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
             stage.write("metrics.json", json.dumps(m, indent=2) + "\n")
             stage.write("config.toml", config_mod.to_toml(cfg))
             baseline = uncompensated(cfg) if cfg.compensator.kind != "none" else None
-            figures.run_figures(result, stage.root, baseline=baseline)
+            figures.run_figures(result, stage.root, baseline=baseline, window=span)
+            views.write(stage.path(views.VIEW_FILE), views.run_view(result, baseline))
     if json_:
         print(json.dumps(m))
     else:

@@ -97,8 +97,13 @@ def describe(cfg) -> str:
 
 # --- public figures -------------------------------------------------------------------------
 
-def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
+def run_figures(result, out_dir: str | Path, baseline=None,
+                window: tuple[float, float] | None = None) -> list[Path]:
     """Write the figures of one run into ``out_dir``; returns their paths.
+
+    ``window`` (``--window T0:T1``, s): the span the time-axis figures draw (timeline, motion,
+    structure, compensation; the close-up shows the first trigger inside it), instead of
+    their default slices.
 
     Always ``timeline.png``, ``motion.png`` and ``error_vs_velocity.png``; for a flexible
     structure in a road run also ``structure.png`` (:func:`structure_response`, against
@@ -114,8 +119,9 @@ def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
     kind = cfg.compensator.kind
     what = describe(cfg)
     triggered = bool(np.any(cols["trigger"] != 0))
-    paths = [timeline(cols, out / "timeline.png", warmup=warmup, title=f"Force tracking: {what}"),
-             motion(cols, out / "motion.png", t_range=motion_range(cfg, cols["t"]),
+    paths = [timeline(cols, out / "timeline.png", t_range=window, warmup=warmup,
+                      title=f"Force tracking: {what}"),
+             motion(cols, out / "motion.png", t_range=window or motion_range(cfg, cols["t"]),
                     title=f"Motion: {describe_scenario(cfg)}{_cycles(cfg)}",
                     period=cfg.road.period if cfg.scenario.kind == "road" else None)]
     base = None if baseline is None else baseline.columns()
@@ -127,7 +133,7 @@ def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
             base if kind != "none" else None, cols, out / "structure.png",
             emulated=inputs.emulated_structure(cfg), warmup=warmup,
             modes=structure.mode_frequencies(cfg.structure, cfg.model),
-            label=describe_compensator(cfg),
+            label=describe_compensator(cfg), t_range=window,
             title=f"Structure ({cfg.structure.kind}): {what}"))
     scatter = out / "error_vs_velocity.png"
     title = f"Force error against velocity: {what}"
@@ -140,11 +146,11 @@ def run_figures(result, out_dir: str | Path, baseline=None) -> list[Path]:
     else:
         paths.append(error_vs_velocity(base, scatter, warmup, label="no compensation",
                                        others={label: cols}, title=title))
-    paths.append(compensation(base, cols, out / "compensation.png",
+    paths.append(compensation(base, cols, out / "compensation.png", t_range=window,
                               title=f"Detection and compensation: {what}"))
     if triggered:
         paths.append(compensation(base, cols, out / "compensation_zoom.png",
-                                  t_range=zoom_range(cols),
+                                  t_range=zoom_range(cols, _first_trigger_in(cols, window)),
                                   title=f"The first trigger, close up: {what}"))
     return paths
 
@@ -302,7 +308,8 @@ STRUCTURE_SPAN = 2.0   # s: the time panels of the structure figure
 
 def structure_response(cols_none: Cols | None, cols: Cols, path: str | Path,
                        emulated: np.ndarray, warmup: float = 0.0, modes=(),
-                       label: str = "compensated", title: str = "Structure") -> Path:
+                       label: str = "compensated", title: str = "Structure",
+                       t_range: tuple[float, float] | None = None) -> Path:
     """A flexible structure's response to the rig's force errors (paper section 2).
 
     The rig's structure is driven by the measured force x, the emulated one by z*; their
@@ -318,8 +325,11 @@ def structure_response(cols_none: Cols | None, cols: Cols, path: str | Path,
 
     t = cols["t"]
     dt = float(t[1] - t[0])
-    lo, hi = timeline_range(t, warmup)
-    hi = min(hi, lo + STRUCTURE_SPAN)
+    if t_range is None:
+        lo, hi = timeline_range(t, warmup)
+        hi = min(hi, lo + STRUCTURE_SPAN)
+    else:
+        lo, hi = t_range
     k = _within(t, lo, hi)
     after = t >= warmup
     runs = [(label, cols, "C0", 0.8)] if cols_none is None else [
@@ -420,11 +430,24 @@ def compensation(cols_none: Cols | None, cols_comp: Cols, path: str | Path,
     return Path(path)
 
 
-def replay_figure(cols: Cols, path: str | Path, source: str, kind: str) -> Path:
+def replay_figure(cols: Cols, path: str | Path, source: str, kind: str,
+                  window: tuple[float, float] | None = None) -> Path:
     """The compensator's decisions over a replayed log: the logged e2 (the compensator's output
-    is not fed back in a replay), the Rule-1 window, the triggers and the u_c it would add."""
-    return compensation(None, cols, path, label="logged e2 (replay: u_c not fed back)",
+    is not fed back in a replay), the Rule-1 window, the triggers and the u_c it would add.
+    ``cols["t"]`` is the log's own clock; ``window`` the span drawn (default: 1 s from just
+    before the first trigger)."""
+    return compensation(None, cols, path, t_range=window,
+                        label="logged e2 (replay: u_c not fed back)",
                         title=f"Replay of {source} through compensator {kind}")
+
+
+def _first_trigger_in(cols: Cols, window: tuple[float, float] | None) -> int:
+    """The number of the first trigger inside ``window`` (0: the first of all, or none there)."""
+    if window is None:
+        return 0
+    tt = cols["t"][np.flatnonzero(cols["trigger"] != 0)]
+    inside = np.flatnonzero((tt >= window[0]) & (tt <= window[1]))
+    return int(inside[0]) if inside.size else 0
 
 
 # --- time ranges ------------------------------------------------------------------------------

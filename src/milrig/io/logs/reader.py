@@ -93,7 +93,8 @@ def _sample_label(i: int) -> str:
 
 @dataclass(frozen=True)
 class Log:
-    """A log's signals by role in SI units on the grid ``t`` = k / ``rate`` (s from its start)."""
+    """A log's signals by role in SI units on the grid ``t`` = k / ``rate`` (s from its start;
+    ``t0 + t`` on the log's own clock)."""
 
     path: str
     format: str
@@ -113,6 +114,9 @@ class Log:
     # where sample i of the signals is in the file ("line 6002" of a CSV, "row 6001" of a
     # table; "sample i + 1" once resampled): every command names a sample the same way
     where: Callable[[int], str] = field(default=_sample_label, compare=False)
+    # the log's own clock at t[0] (s): the time column's first value on the grid (epoch seconds
+    # for date-times), 0 without a time column; t0 + t is the time as the log states it
+    t0: float = 0.0
 
     def __getitem__(self, role: str) -> np.ndarray:
         return self.signals[role]
@@ -558,9 +562,10 @@ class _Reading:
             used_units[r] = u
         sources = {r: found[r].name for r in roles}
         extras = self._extras(src, found, primary, row)
+        t0 = 0.0
         if bases:
-            t, values, extras, resampled, rate = self._on_grid(bases, on, values, extras,
-                                                               primary, row)
+            t, values, extras, resampled, rate, t0 = self._on_grid(bases, on, values, extras,
+                                                                   primary, row)
             used_units["time"] = self._time_unit(next(iter(bases.values())))[1] or "date-time"
         else:
             rate = self._require_rate()
@@ -587,7 +592,7 @@ class _Reading:
         return Log(str(self.path), src.format, float(rate), t, out, extras, sources, used_units,
                    tuple(self.warnings), resampled, src.config_text, tuple(self.notes),
                    time_source, listing, dict(self.why_missing),
-                   _sample_label if resampled or row is None else row)
+                   _sample_label if resampled or row is None else row, float(t0))
 
     def _require_rate(self) -> float:
         if self.rate is None:
@@ -662,7 +667,8 @@ class _Reading:
         return s, first
 
     def _on_grid(self, bases, on, values, extras, primary, row):
-        """Put every signal on t_k = k / rate: untouched when already there, else resampled."""
+        """Put every signal on t_k = k / rate: untouched when already there, else resampled;
+        also the log's own time of t_0 (s)."""
         seconds = {k: self._seconds(b, row if k is None else None) for k, b in bases.items()}
         keys = list(bases)
         s0, first0 = seconds[keys[0]]
@@ -679,7 +685,7 @@ class _Reading:
         if same:
             tol = max(GRID_TOLERANCE * T, 8.0 * self._resolution)
             if float(np.max(np.abs(s0 - np.arange(s0.size) * T))) <= tol:
-                return np.arange(s0.size) / rate, values, extras, False, rate
+                return np.arange(s0.size) / rate, values, extras, False, rate, first0
         # resample each time base onto the span that all of them cover
         origin = min(first for _, first in seconds.values())
         abs_t = {k: s + (first - origin) for k, (s, first) in seconds.items()}
@@ -695,7 +701,7 @@ class _Reading:
         ta = abs_t[primary.time] if primary.time in abs_t else abs_t[keys[0]]
         out_extras = {name: _resample(ta, v, grid) for name, v in extras.items()}
         self.warnings.append(self._resample_message(abs_t, bases, rate, len(keys) > 1))
-        return np.arange(m) / rate, out, out_extras, True, rate
+        return np.arange(m) / rate, out, out_extras, True, rate, origin + lo
 
     def _own_rate_check(self, tb: Column, rate: float) -> None:
         """The log's own rate (no control rate given) must be one sim.rate takes."""
