@@ -10,7 +10,17 @@ import typer
 
 from .. import config as config_mod
 from ..errors import UserError
-from .common import ConfigOpt, JsonOpt, SetOpt, command, err, load_config, out_option, say
+from .common import (
+    ConfigOpt,
+    JsonOpt,
+    SetOpt,
+    WindowOpt,
+    command,
+    err,
+    load_config,
+    out_option,
+    say,
+)
 
 ROLES_HELP = ("time (s), z (demand force, N), x (load-cell force, N), e2 (force error z - x, N), "
               "position (stroke, m), u (command, V), current (A)")
@@ -31,7 +41,8 @@ def replay(log: Annotated[Path, typer.Argument(
                help="Recorded log: CSV/TSV, Parquet, HDF5, MAT (v5, v7.3), MDF4 or TDMS.")],
            config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
            out: Annotated[Path | None, out_option(
-               "Write replay.parquet (u_c, window, triggers, faults) and replay.png here.")] = None,
+               "Write replay.parquet (u_c, window, triggers, faults), replay.png and view.html "
+               "here.")] = None,
            column: Annotated[list[str] | None, typer.Option(
                "--column", metavar="ROLE=NAME", help=COLUMN_HELP)] = None,
            units: Annotated[list[str] | None, typer.Option(
@@ -41,6 +52,7 @@ def replay(log: Annotated[Path, typer.Argument(
            position_column: Annotated[str | None, typer.Option(
                "--position-column", metavar="NAME",
                help="Same as --column position=NAME.")] = None,
+           window: WindowOpt = None,
            ) -> None:
     """Run the compensator over a recorded log, as in the loop.
 
@@ -56,6 +68,10 @@ def replay(log: Annotated[Path, typer.Argument(
     none (a warning says so) - pass --set compensator.kind=complete. The compensator's output
     is not fed back: e2 stays the logged one, and u_c is what the compensator would add.
 
+    With --out it writes replay.parquet, replay.png and view.html (the whole log to zoom into
+    in a browser, with the reversals, window and triggers), all on the log's own clock: the
+    time column's values as the log states them (--window T0:T1 for replay.png in them).
+
     Prints the samples, the duration (s), the triggers, faults and the fraction of time in the
     Rule-1 window; with the true velocity in the log (a simulated one) the detection as in
     milrig run, and with the applied u_comp its largest difference from the replay's (V).
@@ -66,10 +82,13 @@ def replay(log: Annotated[Path, typer.Argument(
       milrig replay log.csv --column e2=FE --column position=Stroke
       milrig replay log.csv --units position=mm --set compensator.kind=complete
       milrig replay out/run/trace.parquet --set compensator.force_threshold=2
+      milrig replay log.csv --set compensator.kind=complete --out out/r --window 120:122
     """
-    from ..experiments.replay import fault_warnings, replay_log
-    from ..io import figures, logs, outputs, trace
+    from ..experiments.replay import fault_warnings, log_reversals, replay_log
+    from ..io import figures, logs, outputs, trace, views
+    from ..io import window as window_mod
 
+    span = window_mod.parse_window(window, out)
     mapping = logs.parse_pairs(column, "--column")
     for role, name, option in (("e2", e2_column, "--e2-column"),
                                ("position", position_column, "--position-column")):
@@ -90,16 +109,24 @@ def replay(log: Annotated[Path, typer.Argument(
         raise ReplayInputError(f"{log}: the log lasts {duration:.6g} s, not longer than "
                                f"{keys} = {start_time(cfg):g} s, before which the compensator "
                                "is off: nothing to replay (pass --set sim.warmup=0)")
+    clock = data.t0 + data.t   # the log's own time
+    window_mod.check_window(span, float(clock[0]), float(clock[-1]), "the log's")
     result = replay_log(data.columns(), cfg, source=str(log))
     warnings = list(data.warnings) + fault_warnings(data.columns(), cfg, data.sources,
                                                     data.units)
     if cfg.compensator.kind == "none":
         warnings.append(NONE_WARNING)
     if out is not None:
+        cols = {**data.columns(), **result.columns}
+        rev_t, rev_d, rev_source = log_reversals(cols, data.rate)
         with outputs.staged(out, "milrig replay") as stage:
-            trace.write_columns(stage.path("replay.parquet"), result.columns, cfg)
-            figures.replay_figure({**data.columns(), **result.columns}, stage.path("replay.png"),
-                                  source=log.name, kind=cfg.compensator.kind)
+            trace.write_columns(stage.path("replay.parquet"), {**result.columns, "t": clock}, cfg)
+            figures.replay_figure({**cols, "t": clock}, stage.path("replay.png"),
+                                  source=log.name, kind=cfg.compensator.kind, window=span)
+            views.write(stage.path(views.VIEW_FILE), views.replay_view(
+                cols, data.t0, data.rate, start_time(cfg),
+                f"milrig replay: {log.name} through compensator {cfg.compensator.kind}",
+                reversals=(rev_t, rev_d), reversal_source=rev_source))
     say(data.notes, warnings)
     if json_:
         print(json.dumps(result.summary))

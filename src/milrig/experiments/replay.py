@@ -117,3 +117,26 @@ def _replay(cols: dict, cfg, e2: str, position: str) -> Replay:
     if "u_comp" in cols:
         summary["max_abs_diff_u_comp_vs_log"] = float(np.max(np.abs(u - cols["u_comp"]))) if n else 0.0
     return Replay(out, summary)
+
+
+def log_reversals(cols: dict, rate: float) -> tuple[np.ndarray, np.ndarray, str]:
+    """The velocity reversals of a log, for its view: (times from the log's start, new
+    directions, where they come from). Of the true velocity when the log has one (a simulated
+    log), else the clean reversals of the smoothed stroke, as identify and ``milrig log info``
+    find them; none when the stroke has gaps or is too short to analyse."""
+    if "velocity_true" in cols:
+        rev = scoring.reversals(np.asarray(cols["t"], float) - float(cols["t"][0]),
+                                np.asarray(cols["velocity_true"], float))
+        return rev.t, rev.direction, "sign changes of the logged true stroke velocity"
+    none = (np.empty(0), np.empty(0, np.int64))
+    p = np.asarray(cols.get("position", ()), float)
+    if p.size == 0 or not np.all(np.isfinite(p)):
+        return (*none, "none: the stroke has missing samples")
+    from . import identify as ident
+
+    try:
+        m = ident.motion(p, rate)
+    except ValueError:   # shorter than the analysis filter's padding
+        return (*none, "none: the log is too short for the motion analysis")
+    return (np.asarray(m.rev_t, float), np.asarray(m.rev_dir, np.int64),
+            "the clean reversals of the smoothed stroke velocity, as identify finds them")
