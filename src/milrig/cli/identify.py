@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from .common import JsonOpt, busy, command, err, out_option, progress, say
+from .common import JsonOpt, WindowOpt, busy, command, err, out_option, progress, say
 from .replay import COLUMN_HELP, UNITS_HELP
 
 
@@ -18,8 +18,8 @@ def identify(log: Annotated[Path, typer.Argument(
                  metavar="LOG", help="Log of the rig without compensation: CSV/TSV, Parquet, "
                  "HDF5, MAT (v5, v7.3), MDF4 or TDMS.", show_default=False)],
              out: Annotated[Path | None, out_option(
-                 "Write compensator.toml, identify.json, report.md and the figures here "
-                 "(default: print compensator.toml).")] = None,
+                 "Write compensator.toml, identify.json, report.md, the figures and view.html "
+                 "here (default: print compensator.toml).")] = None,
              column: Annotated[list[str] | None, typer.Option(
                  "--column", metavar="ROLE=NAME", help=COLUMN_HELP)] = None,
              units: Annotated[list[str] | None, typer.Option(
@@ -39,7 +39,7 @@ def identify(log: Annotated[Path, typer.Argument(
                  "log of the rig (read with the same --column and --units): fit %, residual "
                  "whiteness, predicted against measured e2 and spike; writes validate.json, "
                  "validate.md and validate.png with --out.", show_default=False)] = None,
-             json_: JsonOpt = False) -> None:
+             json_: JsonOpt = False, window: WindowOpt = None) -> None:
     """The compensator for a rig, from a log of it running without compensation.
 
     The log needs the demand force z and the load-cell force x (N; or the force error e2 and
@@ -56,7 +56,10 @@ def identify(log: Annotated[Path, typer.Argument(
 
     Writes compensator.toml, whose [compensator] table alone configures the compensator on top
     of any rig config (milrig run --config rig.toml --config compensator.toml), and
-    plant.toml; without --out it prints compensator.toml (the table of kinds on stderr).
+    plant.toml; without --out it prints compensator.toml (the table of kinds on stderr). With
+    --out also view.html: the whole log to zoom into in a browser, its e2 and the e2 predicted
+    with the identified compensator, its window and triggers, the reversals used, on the log's
+    own clock (--window T0:T1 for prediction.png in it).
 
     \b
     Examples:
@@ -68,8 +71,10 @@ def identify(log: Annotated[Path, typer.Argument(
     from ..experiments import identify as ident_mod
     from ..experiments import identify_kinds
     from ..experiments import identify_report as report
-    from ..io import logs, outputs
+    from ..io import logs, outputs, views
+    from ..io import window as window_mod
 
+    span = window_mod.parse_window(window, out)
     identify_kinds.check_kind(kind)
     mapping = logs.parse_pairs(column, "--column")
     unit_map = logs.parse_pairs(units, "--units")
@@ -77,6 +82,7 @@ def identify(log: Annotated[Path, typer.Argument(
     _check_rate(rate)
     data = logs.read_log(log, mapping, unit_map, rate=rate, need=logs.NEEDS["identify"],
                          rate_name="--rate")
+    window_mod.check_window(span, data.t0, data.t0 + float(data.t[-1]), "the log's")
     signals = dict(data.signals)
     if "u_comp" in data.extras:
         signals["u_comp"] = data.extras["u_comp"]
@@ -116,7 +122,8 @@ def identify(log: Annotated[Path, typer.Argument(
         with outputs.staged(out, "milrig identify") as stage:
             stage.write("compensator.toml", toml_text)
             stage.write("identify.json", json.dumps(summary, indent=2) + "\n")
-            names = report.figures(ident, stage.root)
+            names = report.figures(ident, stage.root, t0=data.t0, window=span)
+            views.write(stage.path(views.VIEW_FILE), views.identify_view(ident, data.t0))
             text = report.markdown(ident, log.name, names, tuned)
             if fitted is not None:
                 stage.write("plant.toml", fitted.toml(log.name))

@@ -64,11 +64,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage, optimize, signal
 
 from ..errors import UserError
+
+if TYPE_CHECKING:
+    from .prediction import Predicted
 
 # --- analysis choices (not compensator parameters) -------------------------------------------
 ANALYSIS_CUTOFF = 50.0     # Hz: zero-phase low-pass of the position for v and a (above road motion)
@@ -857,6 +861,10 @@ class Identification:
     warnings: list = field(default_factory=list)
     signals: dict = field(default_factory=dict)     # the log's arrays by role (SI)
     predicted_e2: np.ndarray | None = None          # e2 predicted with the chosen compensator
+    # the whole prediction (e2, u_c, trigger) and the Rule-1 window of the compensator as it
+    # acts on the predicted e2 (the view of identify --out draws them)
+    predicted: Predicted | None = None
+    predicted_window: np.ndarray | None = None
     warmup: float = 1.0
 
     @property
@@ -1011,7 +1019,7 @@ def identify(signals: Mapping[str, np.ndarray], rate: float, source: str = "log"
              warmup: float = 1.0, where: Callable[[int], str] | None = None) -> Identification:
     """Identify the compensator for the rig of a no-compensation log (module docstring);
     ``where(i)`` names sample i in messages (the log reader's ``Log.where``: its file line)."""
-    from ..control import registry
+    from ..control import registry, streaming
     from . import prediction
 
     sig = _signals(signals, source, where)
@@ -1077,6 +1085,11 @@ def identify(signals: Mapping[str, np.ndarray], rate: float, source: str = "log"
             f"{best.rms_e2:.3g} N against {ident.rms_e2_log:.3g} N without): kind = none")
     params = registry.from_table(compensator_table(ident, best, digits=DIGITS), rate,
                                  origin="identify")
-    ident.predicted_e2 = prediction.closed_loop(loop, params, sig["e2"], sig["position"],
-                                                sig["z"], sig["u"], armed_from=k0).e2
+    pr = prediction.closed_loop(loop, params, sig["e2"], sig["position"], sig["z"], sig["u"],
+                                armed_from=k0)
+    ident.predicted_e2, ident.predicted = pr.e2, pr
+    # the window, which the closed loop does not return: the same kernel over the predicted
+    # e2 (the paper's kinds read e2 and the stroke only, so its triggers are the loop's)
+    ident.predicted_window = streaming.replay(params, pr.e2, sig["position"],
+                                              armed_from=k0)[1].window
     return ident

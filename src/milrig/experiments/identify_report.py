@@ -421,8 +421,10 @@ def markdown(ident: Identification, log_name: str, figures: dict[str, str], tune
     return "\n".join(out)
 
 
-def figures(ident: Identification, out_dir: str | Path) -> dict[str, str]:
-    """Draw the report's figures into ``out_dir``; ``{key: file name}``."""
+def figures(ident: Identification, out_dir: str | Path, t0: float = 0.0,
+            window: tuple[float, float] | None = None) -> dict[str, str]:
+    """Draw the report's figures into ``out_dir``; ``{key: file name}``. ``t0``: the log's
+    own time of its first sample; ``window``: the span prediction.png draws (on that clock)."""
     from ..io import identify_figures as fig
 
     out = Path(out_dir)
@@ -433,7 +435,7 @@ def figures(ident: Identification, out_dir: str | Path) -> dict[str, str]:
     fig.noise(ident, out / names["noise"])
     fig.force_velocity(ident, out / names["force_velocity"])
     fig.ripple(ident, out / names["ripple"])
-    fig.prediction(ident, out / names["prediction"])
+    fig.prediction(ident, out / names["prediction"], t0=t0, window=window)
     return names
 
 

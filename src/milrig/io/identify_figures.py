@@ -121,18 +121,27 @@ def ripple(ident, path: Path) -> Path:
     return path
 
 
-def prediction(ident, path: Path) -> Path:
-    t = np.arange(ident.signals["e2"].size) / ident.rate
+def prediction(ident, path: Path, t0: float = 0.0,
+               window: tuple[float, float] | None = None) -> Path:
+    """e2 of the log and e2 predicted with the chosen compensator over ``window`` (s, on the
+    log's clock ``t0 + t``; default: 2 s in motion with reversals)."""
+    t = t0 + np.arange(ident.signals["e2"].size) / ident.rate
     m = ident.motion
-    # a slice of 2 s in motion with reversals, after the warm-up
-    start = float(m.rev_t[min(len(m.rev_t) - 1, len(m.rev_t) // 3)]) - 0.2 if m.rev_t.size else 0.0
-    sl = (t >= start) & (t < start + 2.0)
+    rev_t = t0 + m.rev_t
+    if window is None:   # a slice of 2 s in motion with reversals, after the warm-up
+        start = float(rev_t[min(len(rev_t) - 1, len(rev_t) // 3)]) - 0.2 if rev_t.size else t0
+        window = (start, start + 2.0)
+    start, stop = window
+    sl = (t >= start) & (t < stop)
     with saving(path, figsize=(WIDTH, 3.6)) as (_fig, ax):
         ax.plot(t[sl], ident.signals["e2"][sl], color="0.55", lw=0.8, label="log (no compensation)")
         if ident.predicted_e2 is not None and ident.kind != "none":
             ax.plot(t[sl], ident.predicted_e2[sl], color="C3", lw=0.9, label="predicted, compensated")
-        for tr in m.rev_t[(m.rev_t >= start) & (m.rev_t < start + 2.0)]:
+        for tr in rev_t[(rev_t >= start) & (rev_t < stop)]:
             ax.axvline(tr, color="0.8", lw=0.6)
+        ax.set_xlim(start, stop)
+        ax.set_title(f"The log's e2 and the e2 predicted with the identified compensator, "
+                     f"{start:g}-{stop:g} s", fontsize="medium")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("e2 (N)")
         ax.legend(fontsize=8, loc="upper right")

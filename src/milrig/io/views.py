@@ -266,10 +266,11 @@ def identify_view(ident, t0: float = 0.0) -> View:
     if pred is not None and ident.kind != "none":
         view.rows.append("Rule-1 window")
         view.window_row = len(view.rows)
-        view.window = window_spans(t0 + t, pred.window)
+        view.window = window_spans(t0 + t, ident.predicted_window)
         view.triggers.append(triggers_of(t0 + t, pred.trigger, pred.e2,
                                          name="trigger (predicted)"))
-    view.notes.append("The prediction: the identified paper compensator, its output through the "
+    view.notes.append("The prediction: the paper's compensator as identify tunes it (the kind "
+                      "written to compensator.toml is in report.md), its output through the "
                       "identified drive and PI force loop, the log's friction and noise kept.")
     return view
 
