@@ -68,8 +68,9 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
     table: RMS e1, RMS e2 and their total (N, mean and standard deviation over the seeds), the
     share of the removable error, the spike peak (N), the worst seed and the worst grid rig
     against no compensation (%), and false and missed triggers per run. Writes compare.md,
-    compare.json and two figures: e2 against velocity per compensator, and the total against
-    each grid parameter. The runs go to the workers of milrig sweep: local processes, or a
+    compare.json, two figures: e2 against velocity per compensator, and the total against
+    each grid parameter, and view.html: every kind's e2 on seed sim.seed overlaid, with its
+    triggers and the reversals, to zoom into in a browser, and the table per kind. The runs go to the workers of milrig sweep: local processes, or a
     Dask cluster with --scheduler.
 
     \b
@@ -114,6 +115,10 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
             title=f"Force error against the true stroke velocity, seed {cfg.sim.seed} (grey: none)")
         if payload["grids"]:
             compare_figures.robustness(payload["grids"], stage.path("compare_robustness.png"))
+        from ..io import views
+
+        views.write(stage.path(views.VIEW_FILE),
+                    views.compare_view(payload, cfg.sim.rate, cfg.sim.seed))
     from ..io.console import wrote
 
     print(table, end="")

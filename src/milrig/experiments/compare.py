@@ -160,14 +160,17 @@ def n_distinct(base, jobs: Sequence[Sequence[str]]) -> int:
 
 
 def scatter_of(cfg) -> dict:
-    """The e2-against-velocity cloud of one run (t >= warmup): true velocity and e2, float32."""
+    """The e2-against-velocity cloud of one run (t >= warmup): true velocity and e2, float32;
+    and for the view its triggers (int8) and ``start``, the time of its first sample (s)."""
     from ..sim import build
     from ..sim.run import simulate
 
     r = simulate(cfg)
     keep = r.t >= build.start_time(cfg)
     return {"velocity": r.trace.velocity_true[keep].astype(np.float32),
-            "e2": r.trace.e2[keep].astype(np.float32)}
+            "e2": r.trace.e2[keep].astype(np.float32),
+            "trigger": r.trace.trigger[keep].astype(np.int8),
+            "start": float(r.t[keep][0]) if keep.any() else 0.0}
 
 
 def compare(cfg, names: Sequence[str] | None = None, seeds: int = 10, grids: list[Grid] | None = None,

@@ -279,7 +279,7 @@ def compare_view(payload: Mapping, rate: float, seed: int) -> View:
     """The view of ``milrig compare --out``: every kind's e2 on seed ``seed`` overlaid (its own
     colour and line style; click a legend entry to hide a kind), its triggers, the reversals of
     the uncompensated run's true velocity, and the per-kind metrics over every seed."""
-    traces = payload["traces"]
+    traces = payload["scatter"]
     names = list(traces)
     base = traces.get("none", traces[names[0]])
     start = float(base["start"])
