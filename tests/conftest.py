@@ -97,6 +97,8 @@ SLOW_TESTS = {
     "test_logs.py::test_a_multi_rate_log_reads_the_same_whatever_the_hash_order",
     "test_outputs.py::test_an_unwritable_home_adds_no_line_of_matplotlib",
     "test_outputs.py::test_a_folder_where_a_result_file_goes_leaves_the_previous_result_and_names_the_file",
+    "test_views.py::test_identify_writes_the_view_with_its_prediction",
+    "test_views.py::test_compare_writes_every_kinds_e2",
 }
 
 

@@ -6,6 +6,12 @@ Every image loads (naturalWidth > 0), the browser logs no console error, every i
 and a screenshot of the first screen is kept: in the test's tmp folder and, for a person to
 look at, in out/test-artefacts/report-first-screen.png (git-ignored).
 
+The interactive views (view.html of run, replay and compare) likewise: the plot renders with no
+console error, its series have points, its reversal and trigger markers are those of the page's
+data (the trace's exact times), and clicking a reversal's link zooms the time axis to it, where
+the series are then drawn sample by sample; a screenshot of each zoomed view is kept in
+out/test-artefacts/.
+
 Without chromium the test is skipped with a message saying how to install it - except under
 CI (the CI variable set), where a missing browser is a failure: there it must run.
 """
@@ -132,3 +138,97 @@ def test_screenshot_of_the_first_screen(page, tmp_path):
     assert width >= SCREEN[0] // 2, width
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(shot, ARTEFACTS / shot.name)
+
+
+# --- view.html: the interactive views of run, replay and compare --------------------------------
+
+VIEW_WAIT = 30   # s: plotly.js parses 4.8 MB of script first
+
+
+@pytest.fixture(scope="module")
+def view_pages(tmp_path_factory) -> dict[str, Path]:
+    """The views of a short compensated run, of its replay and of a small compare."""
+    out = tmp_path_factory.mktemp("browser-views")
+    short = ["--set", "sim.duration=6"]
+    for args in (["run", "--set", "compensator.kind=complete", *short, "--out", str(out / "run")],
+                 ["replay", str(out / "run" / "trace.parquet"), "--out", str(out / "replay")],
+                 ["compare", "--kinds", "none,complete", "--seeds", "1", "--vary", "none", *short,
+                  "--out", str(out / "compare")]):
+        res = CliRunner().invoke(app, args)
+        assert res.exit_code == 0, (args, res.output, res.exception)
+    return {name: out / name / "view.html" for name in ("run", "replay", "compare")}
+
+
+def _open_view(browser, path: Path):
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    browser.get_log("browser")   # drop what earlier pages logged
+    browser.get(path.as_uri())
+    WebDriverWait(browser, VIEW_WAIT).until(lambda d: d.execute_script(
+        "var g = document.getElementById('milrig-view');"
+        "return g !== null && g.getAttribute('data-ready') === '1';"))
+    return browser
+
+
+PLOT_STATE = """
+var g = document.getElementById('milrig-view');
+return {range: g._fullLayout.xaxis.range.slice(),
+        traces: g._fullData.map(function (t) {
+          return {name: t.name, meta: t.meta || null, n: t.x ? t.x.length : 0,
+                  x: (t.meta && t.meta.marker) ? Array.from(t.x) : null}; }),
+        svgTraces: g.querySelectorAll('.scatterlayer .trace').length};
+"""
+
+
+@pytest.mark.parametrize("name", ["run", "replay", "compare"])
+def test_a_view_renders_its_trace_and_markers(browser, view_pages, name):
+    from milrig.io import views
+
+    page = _open_view(browser, view_pages[name])
+    errors = [e for e in page.get_log("browser") if e.get("level") == "SEVERE"]
+    assert not errors, errors
+    state = page.execute_script(PLOT_STATE)
+    series = [t for t in state["traces"] if t["meta"] and t["meta"].get("series")]
+    assert series and all(t["n"] > 100 for t in series), series
+    assert state["svgTraces"] >= len(series)
+    data = views.read_data(view_pages[name])
+    marks = {t["meta"]["marker"]: t for t in state["traces"]
+             if t["meta"] and t["meta"].get("marker")}
+    assert marks["reversal"]["x"] == pytest.approx(data["reversals"], abs=1e-9)
+    assert len(data["reversals"]) > 10
+    triggers = sorted(x for t in state["traces"] if t["meta"] and
+                      t["meta"].get("marker") == "trigger" for x in t["x"])
+    expected = sorted(x for v in data["triggers"].values() for x in v)
+    assert triggers and triggers == pytest.approx(expected, abs=1e-9)
+    if name != "compare":
+        assert "window" in marks and len(marks["window"]["x"]) > 4 * len(data["window"]["start"])
+
+
+@pytest.mark.parametrize("name", ["run", "replay", "compare"])
+def test_a_reversals_link_zooms_to_it(browser, view_pages, name):
+    from milrig.io import views
+
+    page = _open_view(browser, view_pages[name])
+    before = page.execute_script(PLOT_STATE)
+    links = page.find_elements("css selector", "a.reversal")
+    data = views.read_data(view_pages[name])
+    assert len(links) == len(data["reversals"])
+    i = len(links) // 2
+    page.execute_script("arguments[0].scrollIntoView(); arguments[0].click();", links[i])
+    t = data["reversals"][i]
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(page, 10).until(lambda d: d.execute_script(
+        "return document.getElementById('milrig-view')._fullLayout.xaxis.range[0];") > 0.5 *
+        (before["range"][0] + t))
+    after = page.execute_script(PLOT_STATE)
+    assert after["range"] == pytest.approx([t - views.ZOOM_HALF, t + views.ZOOM_HALF], abs=1e-6)
+    assert before["range"][1] - before["range"][0] > 4.0   # the whole trace before
+    # zoomed in, the series are drawn sample by sample (0.3 s at 1 kHz), not as the envelope
+    series = [s for s in after["traces"] if s["meta"] and s["meta"].get("series")]
+    assert all(300 <= s["n"] <= 310 for s in series), [s["n"] for s in series]
+    errors = [e for e in page.get_log("browser") if e.get("level") == "SEVERE"]
+    assert not errors, errors
+    shot = ARTEFACTS / f"view-{name}-zoomed.png"
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    assert page.save_screenshot(str(shot))

@@ -70,8 +70,8 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
     against no compensation (%), and false and missed triggers per run. Writes compare.md,
     compare.json, two figures: e2 against velocity per compensator, and the total against
     each grid parameter, and view.html: every kind's e2 on seed sim.seed overlaid, with its
-    triggers and the reversals, to zoom into in a browser, and the table per kind. The runs go to the workers of milrig sweep: local processes, or a
-    Dask cluster with --scheduler.
+    triggers and the reversals, to zoom into in a browser, and the table per kind. The runs
+    go to the workers of milrig sweep: local processes, or a Dask cluster with --scheduler.
 
     \b
     Examples:
