@@ -82,7 +82,7 @@ def replay(log: Annotated[Path, typer.Argument(
       milrig replay log.csv --column e2=FE --column position=Stroke
       milrig replay log.csv --units position=mm --set compensator.kind=complete
       milrig replay out/run/trace.parquet --set compensator.force_threshold=2
-      milrig replay log.csv --set compensator.kind=complete --out out/r --window 120:122
+      milrig replay log.csv -s compensator.kind=complete -o out/r --window 120:122
     """
     from ..experiments.replay import fault_warnings, log_reversals, replay_log
     from ..io import figures, logs, outputs, trace, views

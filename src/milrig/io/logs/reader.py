@@ -17,10 +17,11 @@ with the library made for it (:mod:`.text`, :mod:`.arrow`, :mod:`.hdf`, :mod:`.m
    metadata, a channel's unit; ``Time_ms``: ms), else SI; converted with the table of
    :mod:`.units`, where a leading minus negates (``--units x=-N``: a reversed load cell).
 3. **time** - the time column (numbers in its unit, epoch seconds, date-times or durations;
-   seconds from the first sample), else the time base the format carries (an MDF master, a
-   TDMS waveform increment, a Simulink ``time`` field, a dSPACE raster), else samples at the
-   control rate. Timestamps on the control-rate grid (within a 10^-4 of a sample, or the
-   resolution of the stored timestamps) are taken as they are, values untouched. Timestamps
+   seconds from the first sample, whose own time is kept as :attr:`Log.t0`), else the time base
+   the format carries (an MDF master, a TDMS waveform increment, a Simulink ``time`` field, a
+   dSPACE raster), else samples at the control rate. Timestamps on the control-rate grid
+   (within a 10^-4 of a sample, or the resolution of the stored timestamps) are taken as they
+   are, values untouched. Timestamps
    with jitter, dropped samples (gaps up to :data:`MAX_GAP` s) or a clock a little off (within
    :data:`RATE_TOLERANCE`) are resampled to the grid t_k = k / rate by linear interpolation
    (flags and counters: the last sample before t_k), with a warning saying how much. Anything
