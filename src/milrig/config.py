@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -515,9 +516,24 @@ def build(values: dict[str, Any]) -> Any:
     return cfg
 
 
-def flatten_toml(doc: dict[str, Any], origin: str = "config") -> dict[str, Any]:
-    """``{"sim": {"seed": 1}}`` -> ``{"sim.seed": 1}``, rejecting unknown sections and keys."""
+def suggest(name: str) -> str:
+    """``"; did you mean sim.duration?"`` for a mistyped key or table name (``sim.durration``),
+    or ``""`` when no name of the schema (key, short name or table) is close to it."""
+    import difflib
+
+    names = [*_BY_PATH, *ALIASES, *SECTIONS]
+    close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.75)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
+def flatten_toml(doc: dict[str, Any], origin: str = "config",
+                 hint: bool = False) -> dict[str, Any]:
+    """``{"sim": {"seed": 1}}`` -> ``{"sim.seed": 1}``, rejecting unknown sections and keys
+    (with ``hint``, the error says which name was probably meant: :func:`suggest`)."""
     flat: dict[str, Any] = {}
+
+    def more(name: str) -> str:
+        return suggest(name) if hint else ""
 
     def walk(prefix: str, table: dict[str, Any]) -> None:
         for name, value in table.items():
@@ -529,14 +545,14 @@ def flatten_toml(doc: dict[str, Any], origin: str = "config") -> dict[str, Any]:
                 continue
             canon = canonical(path)
             if canon not in _BY_PATH:
-                raise ConfigError(f"{path}: unknown key in {origin}")
+                raise ConfigError(f"{path}: unknown key in {origin}{more(path)}")
             if any(canonical(k) == canon for k in flat):
                 raise ConfigError(f"{canon}: given twice in {origin} (once by its short name)")
             flat[path] = value
 
     for section, table in doc.items():
         if section not in _TOP:
-            raise ConfigError(f"{section}: unknown section in {origin}")
+            raise ConfigError(f"{section}: unknown section in {origin}{more(section)}")
         if not isinstance(table, dict):
             raise ConfigError(f"{section}: must be a table in {origin}")
         walk(section, table)
@@ -563,23 +579,71 @@ def resolve(path: str | Path) -> Path:
     return presets().get(p.stem if p.suffix == ".toml" else p.name, p)
 
 
-def load(path: str | Path | list | tuple | None = None,
-         overrides: list[str] | tuple[str, ...] = ()) -> Any:
+def load(path: str | Path | Mapping | list | tuple | None = None,
+         overrides: list[str] | tuple[str, ...] = (), settings: Mapping | None = None,
+         origin: str = "settings") -> Any:
     """Read a TOML file (or the defaults), apply ``section.key=value`` overrides, validate.
 
     ``path`` may name a shipped preset (``"paper"``, see :func:`presets`), or be a list of files
     read in order, each key of a later file replacing the same key of an earlier one (a rig's
-    config, then a compensator table such as ``milrig identify`` writes).
+    config, then a compensator table such as ``milrig identify`` writes). From Python, an item
+    may also be a config object (every key of it) or a dict (:func:`flatten_mapping`).
+    ``settings``, a dict of the same form, is applied after them and before ``overrides``;
+    its mistakes are named as in ``origin``.
     """
     paths = [] if path is None else list(path) if isinstance(path, list | tuple) else [path]
     values: dict[str, Any] = {}
     for one in paths:
-        one = resolve(one)
-        for key, value in flatten_toml(read_toml(one), str(one)).items():
+        if isinstance(one, Config):
+            items = to_flat(one)
+        elif isinstance(one, Mapping):
+            items = flatten_mapping(one, "the config dict")
+        else:
+            one = resolve(one)
+            items = flatten_toml(read_toml(one), str(one))
+        for key, value in items.items():
             _put(values, key, value)
+    for key, value in flatten_mapping(settings or {}, origin).items():
+        _put(values, key, value)
     for text in overrides:
         _put(values, *_parse_override(text))
     return build(values)
+
+
+def _plain(value: Any) -> Any:
+    """A value given in Python as TOML would give it: dicts for tables, lists for arrays (a
+    numpy array or tuple too), Python numbers for numpy scalars."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if type(value).__module__ == "numpy":
+        return _plain(value.tolist())   # an array: a list; a numpy scalar: a Python number
+    return value
+
+
+def flatten_mapping(doc: Mapping, origin: str = "the config dict") -> dict[str, Any]:
+    """A config given in Python as ``{"section.key": value}``: tables by name, nested as in
+    TOML (``{"sim": {"duration": 5}}``, ``{"compensator.paper": {"steps": 2}}``), and keys by
+    their dotted names (``{"sim.duration": 5}``, short names too), later entries replacing
+    earlier ones. A name that is no table or key is refused with the name probably meant
+    (``sim.durration: unknown key in ORIGIN; did you mean sim.duration?``)."""
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f"{origin}: expected a dict of tables and keys, got {type(doc).__name__}")
+    flat: dict[str, Any] = {}
+    for name, value in doc.items():
+        if not isinstance(name, str):
+            raise ConfigError(f"{name!r}: a table or key name is a string, in {origin}")
+        parts = name.split(".")
+        if parts[0] not in _TOP:
+            what = "key" if len(parts) > 1 else "table"
+            raise ConfigError(f"{name}: unknown {what} in {origin}{suggest(name)}")
+        nested = _plain(value)
+        for part in reversed(parts[1:]):
+            nested = {part: nested}
+        for key, v in flatten_toml({parts[0]: nested}, origin, hint=True).items():
+            _put(flat, key, v)
+    return flat
 
 
 MAX_TOML_BYTES = 16 << 20   # a config or sweep spec is a few kB; more is not one

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -80,7 +79,7 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
       milrig compare --robustness --out out/map
     """
     from ..experiments import compare as cmp
-    from ..io import compare_figures, outputs
+    from ..io import outputs
 
     cfg = load_config(config, set_)
     names = kind_list(kinds)
@@ -106,14 +105,7 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
     with outputs.staged(out, "milrig compare") as stage, progress("comparing", "runs") as update:
         payload = cmp.compare(cfg, names, seeds, grids, workers, progress=update,
                               scheduler=scheduler)
-        table = cmp.markdown(payload)
-        stage.write("compare.md", "# milrig compare\n\n" + table)
-        stage.write("compare.json", json.dumps(cmp.json_payload(payload), indent=1) + "\n")
-        compare_figures.e2_velocity(
-            payload["scatter"], stage.path("compare_e2_velocity.png"),
-            title=f"Force error against the true stroke velocity, seed {cfg.sim.seed} (grey: none)")
-        if payload["grids"]:
-            compare_figures.robustness(payload["grids"], stage.path("compare_robustness.png"))
+        table = cmp.write(stage, payload, cfg.sim.seed)
     from ..io.console import wrote
 
     print(table, end="")

@@ -65,86 +65,37 @@ def identify(log: Annotated[Path, typer.Argument(
       milrig identify log.csv --validate log2.csv -o id/
       milrig run --config id/compensator.toml --json
     """
-    from ..experiments import identify as ident_mod
-    from ..experiments import identify_kinds
-    from ..experiments import identify_report as report
-    from ..io import logs, outputs
+    from ..experiments import identify_log
+    from ..io import outputs
 
-    identify_kinds.check_kind(kind)
-    mapping = logs.parse_pairs(column, "--column")
-    unit_map = logs.parse_pairs(units, "--units")
-    logs.check_units(unit_map)
-    _check_rate(rate)
-    data = logs.read_log(log, mapping, unit_map, rate=rate, need=logs.NEEDS["identify"],
-                         rate_name="--rate")
-    signals = dict(data.signals)
-    if "u_comp" in data.extras:
-        signals["u_comp"] = data.extras["u_comp"]
-    checked = None
-    if validate is not None:   # read and checked before the fit: a bad LOG2 fails at once
-        from ..experiments import validate as validate_mod
-
-        data2 = logs.read_log(validate, mapping, unit_map, rate=rate, need=("x", "position", "u"),
-                              rate_name="--rate")
-        checked = validate_mod.check_log(validate_mod.log_signals(data2), data2.rate,
-                                         str(validate), data.rate)
-    with busy("identifying the compensator (predicting each candidate in closed loop)"):
-        ident = ident_mod.identify(signals, data.rate, source=str(log), where=data.where)
-    fitted = None
-    if plant:
-        from ..experiments import plant_fit
-
-        with busy("fitting the simulated plant to the log"):
-            fitted = plant_fit.fit(ident)
-    with progress("bootstrapping the rig facts, predicting every kind on the fitted plant"
-                  ) as update:
-        tuned = identify_kinds.tune(ident, fitted, kind, progress=update)
-    toml_text = report.compensator_toml(ident, log.name, tuned)
-    summary = report.summary(ident, tuned)
-    if fitted is not None:
-        summary["plant"] = fitted.summary()
-    val = None
-    if checked is not None:
-        with busy(f"validating the identified model on {validate}"):
-            val = validate_mod.validate(ident, checked, str(validate),
-                                        None if fitted is None else fitted.values)
-    say(data.notes, (*data.warnings, *ident.warnings, *tuned.warnings,
-                     *(data2.warnings if val is not None else ())))
+    res = identify_log.identify_log(log, column, units, rate, plant=plant, kind=kind,
+                                    validate=validate, busy=busy, progress=progress)
+    say(res.notes, res.warnings)
     if out is not None:
         from ..io.console import wrote
 
         with outputs.staged(out, "milrig identify") as stage:
-            stage.write("compensator.toml", toml_text)
-            stage.write("identify.json", json.dumps(summary, indent=2) + "\n")
-            names = report.figures(ident, stage.root)
-            text = report.markdown(ident, log.name, names, tuned)
-            if fitted is not None:
-                stage.write("plant.toml", fitted.toml(log.name))
-                text += "\n" + fitted.markdown(stage.root)
-            stage.write("report.md", text)
-            if val is not None:
-                val.write(stage)
+            identify_log.write(stage, res)
+    val, summary = res.validation, res.summary
     if val is not None:
         err.print(f"milrig: {val.line()}", highlight=False, markup=False, soft_wrap=True)
         summary["validation"] = val.summary()   # --json: after identify.json was written
     if json_:
         print(json.dumps(summary))
     elif out is None:
-        err.print(report.kinds_text(tuned), highlight=False, markup=False, soft_wrap=True)
-        print(toml_text, end="")
+        from ..experiments import identify_report as report
+
+        err.print(report.kinds_text(res.tuned), highlight=False, markup=False, soft_wrap=True)
+        print(res.toml, end="")
     else:
-        print(report.kinds_text(tuned))
+        from ..experiments import identify_report as report
+
+        print(report.kinds_text(res.tuned))
         err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
 
 
 def _check_rate(rate: float | None) -> None:
-    """--rate within the control rates a config takes (sim.rate), else a UserError naming it."""
-    import math
+    """--rate within the control rates a config takes (``milrig log info`` checks it too)."""
+    from ..experiments.identify_log import check_rate
 
-    from .. import config as config_mod
-    from ..errors import UserError
-
-    key = next(k for k in config_mod.SCHEMA if k.path == "sim.rate")
-    if rate is not None and not (math.isfinite(rate) and key.lo <= rate <= key.hi):
-        raise UserError(f"--rate {rate:g}: a control rate must be from {key.lo:g} to {key.hi:g} "
-                        "Hz (as sim.rate)")
+    check_rate(rate)

@@ -15,13 +15,10 @@ from .common import (
     WorkersOpt,
     command,
     err,
-    fail,
     load_config,
     out_option,
     progress,
 )
-
-EXTRA = ("robustness", "convergence")
 
 
 @command()
@@ -60,20 +57,13 @@ def reproduce(what: Annotated[str, typer.Argument(
       milrig reproduce robustness --out out/robust
       milrig reproduce all --robustness out/robust/robustness.parquet
     """
-    from ..experiments import paper
+    from ..experiments import reproduction
     from ..io import outputs
     from ..io.console import wrote
 
-    if what != "all" and what not in paper.WHAT and what not in EXTRA:
-        fail(f"reproduce: unknown experiment {what!r} "
-             f"(expected all, {', '.join(paper.WHAT + EXTRA)})")
+    reproduction.check(what, None)   # an unknown experiment before a bad config
     cfg = load_config(config, set_)
-    if seeds is not None and what not in EXTRA:
-        from ..experiments.sweep import check_run_count
-
-        chosen = paper.WHAT if what == "all" else (what,)
-        check_run_count(seeds * sum(len(paper.jobs(w)) for w in chosen),
-                        f"--seeds {seeds} x the runs of reproduce {what}")
+    reproduction.check(what, seeds)
     summary = None
     if robustness is not None:
         from ..experiments import robustness as rb
@@ -81,40 +71,11 @@ def reproduce(what: Annotated[str, typer.Argument(
         summary = rb.summary(rb.read(robustness))
     with outputs.staged(out, f"milrig reproduce {what}") as stage, \
             progress(f"reproducing {what}", "runs") as update:
-        if what == "robustness":
-            from ..experiments import robustness as rb
-
-            res = rb.run(cfg, stage.root, seeds=tuple(range(seeds or rb.GRID_SEEDS)),
-                         workers=workers, progress=update, cache_dir=out / rb.CACHE)
-        elif what == "convergence":
-            from ..experiments import convergence
-
-            res = convergence.run(cfg, stage.root, seeds=tuple(range(seeds or len(paper.SEEDS))),
-                                  workers=workers, progress=update)
-        else:
-            from ..experiments import report
-
-            chosen = paper.WHAT if what == "all" else (what,)
-            res = report.reproduce(chosen, cfg, stage.root, workers=workers, progress=update,
-                                   seeds=tuple(range(seeds or len(paper.SEEDS))),
-                                   robustness=summary, report_dir=out)
-    for line in res["closing"] if "closing" in res else _closing(res):
+        res = reproduction.run(what, cfg, stage.root, out, seeds=seeds, workers=workers,
+                               robustness=summary, progress=update)
+    for line in reproduction.closing(res):
         print(line)
     meta = res["meta"]
     runs = f"{meta['runs']} runs in " if "runs" in meta else ""
     err.print(f"{runs}{meta['wall_s']:.1f} s; report: {out / res.get('report', 'report.md')}; "
               + wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
-
-
-def _closing(payload: dict) -> list[str]:
-    lines, not_run = [], []
-    for c in payload["claims"]:
-        if c["holds"] is None:
-            not_run.append(c["key"])
-            continue
-        mark = "holds" if c["holds"] else "DOES NOT HOLD"
-        dep = "" if c["independent"] else "  [not independent]"
-        lines.append(f"{mark:>14}  {c['key']}: {c['ours']}{dep}")
-    if not_run:
-        lines.append(f"{'not run':>14}  {', '.join(not_run)} (their experiments were not run)")
-    return lines

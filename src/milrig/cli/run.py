@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
-from .. import config as config_mod
 from .common import ConfigOpt, JsonOpt, SetOpt, command, err, load_config, out_option
 
 # runs shorter than this many samples finish before a progress bar would be useful
@@ -37,9 +36,8 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
       milrig run --set compensator.kind=complete --set compensator.steps=2
       milrig run -c paper --set scenario.kind=sine --out out/sine
     """
-    from ..io import outputs
     from ..sim import build
-    from ..sim.run import check_fits, simulate, uncompensated
+    from ..sim.run import check_fits, simulate
 
     cfg = load_config(config, set_)
     check_fits(cfg, write_trace=out is not None)
@@ -56,15 +54,10 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
     m = result.metrics()
     m["wall_s"] = result.wall_s
     if out is not None:
-        from ..io import figures, trace
+        from ..io import run_files
         from ..io.console import wrote as console_wrote
 
-        with outputs.staged(out, "milrig run") as stage:
-            trace.write(stage.path("trace.parquet"), result)
-            stage.write("metrics.json", json.dumps(m, indent=2) + "\n")
-            stage.write("config.toml", config_mod.to_toml(cfg))
-            baseline = uncompensated(cfg) if cfg.compensator.kind != "none" else None
-            figures.run_figures(result, stage.root, baseline=baseline)
+        manifest = run_files.write(out, result, m)
     if json_:
         print(json.dumps(m))
     else:
@@ -73,4 +66,4 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
 
         print("\n".join(console.metric_lines(m, UNITS)))
     if out is not None:
-        err.print(console_wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+        err.print(console_wrote(out, manifest), highlight=False, markup=False, soft_wrap=True)

@@ -28,6 +28,7 @@ Dask cluster); a run is a pure function of its config, and identical configs are
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -237,6 +238,27 @@ def compare(cfg, names: Sequence[str] | None = None, seeds: int = 10, grids: lis
         payload["scatter"] = {e.name: c for e, c in zip(ents, clouds, strict=True)}
     payload["meta"]["wall_s"] = time.perf_counter() - t0
     return payload
+
+
+def figure_title(seed: int) -> str:
+    """The title of ``compare_e2_velocity.png`` (the scatter is that of the first seed)."""
+    return f"Force error against the true stroke velocity, seed {seed} (grey: none)"
+
+
+def write(stage, payload: dict, seed: int) -> str:
+    """Write what ``milrig compare --out`` writes into a :func:`milrig.io.outputs.staged`
+    stage: compare.md, compare.json and the figures (``seed``: the first seed, whose e2 clouds
+    the payload holds). Returns the Markdown table."""
+    from ..io import compare_figures
+
+    table = markdown(payload)
+    stage.write("compare.md", "# milrig compare\n\n" + table)
+    stage.write("compare.json", json.dumps(json_payload(payload), indent=1) + "\n")
+    compare_figures.e2_velocity(payload["scatter"], stage.path("compare_e2_velocity.png"),
+                                title=figure_title(seed))
+    if payload["grids"]:
+        compare_figures.robustness(payload["grids"], stage.path("compare_robustness.png"))
+    return table
 
 
 def _stats(values) -> dict:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
@@ -461,19 +462,37 @@ def zoom_range(cols: Cols, around_trigger_index: int = 0,
 # --- helpers ----------------------------------------------------------------------------------
 
 _FIGURE_KEYS = ("figsize", "layout", "dpi")
+_KEPT: ContextVar[list | None] = ContextVar("milrig_kept_figures", default=None)
+
+
+@contextmanager
+def kept() -> Iterator[list[Figure]]:
+    """Within the block, the figures that :func:`saving` makes are not written but appended
+    to the yielded list (the Python API's ``plot()``: a figure function draws exactly what the
+    command writes, and returns it)."""
+    figs: list[Figure] = []
+    token = _KEPT.set(figs)
+    try:
+        yield figs
+    finally:
+        _KEPT.reset(token)
 
 
 @contextmanager
 def saving(path: str | Path, **subplots) -> Iterator:
     """A figure with ``Figure.subplots(**subplots)`` (``figsize`` and ``layout`` go to the
-    figure), yielded as ``(fig, axes)``; saved to ``path`` when the block ends without error.
-    No pyplot: nothing to close, no global state."""
+    figure), yielded as ``(fig, axes)``; saved to ``path`` when the block ends without error
+    (inside :func:`kept`: kept instead). No pyplot: nothing to close, no global state."""
     fig_kw = {k: subplots.pop(k) for k in _FIGURE_KEYS if k in subplots}
     fig = Figure(**fig_kw)
     axes = fig.subplots(**subplots)
     yield fig, axes
     if "layout" not in fig_kw:
         fig.tight_layout()
+    keep = _KEPT.get()
+    if keep is not None:
+        keep.append(fig)
+        return
     fig.savefig(path, dpi=DPI)
 
 
