@@ -19,6 +19,13 @@ from ..errors import UserError
 from . import build, inputs, metrics, references, rig
 from .memory import RunTooBig, available_memory, check_fits  # noqa: F401  (this module's API)
 
+# the unit of every column of Result.columns() ("-": a flag or a code)
+TRACE_UNITS = {"t": "s", "road": "m", "x_s": "m", "stroke": "m", "position": "m", "z_star": "N",
+               "z": "N", "x": "N", "e1": "N", "e2": "N", "velocity": "m/s", "velocity_true": "m/s",
+               "accel_pred": "m/s^2", "accel_lpf": "m/s^2", "u": "V", "u_comp": "V",
+               "current": "A", "friction": "N", "load": "N", "window": "-", "detect": "-",
+               "trigger": "-", "fault": "-", "injected": "-"}
+
 
 @dataclass(frozen=True)
 class Result:
