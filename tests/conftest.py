@@ -75,8 +75,10 @@ LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_
 # that take more than about 2 s of CPU each; what is left is ~3900 tests in about a minute
 SLOW_MODULES = {*LONGEST_FIRST, "test_identify_levels.py", "test_improvements.py",
                 "test_robustness.py", "test_jit.py", "test_export.py", "test_startup.py",
-                "test_browser.py", "test_convergence.py"}
+                "test_browser.py", "test_convergence.py", "test_notebook.py"}
 SLOW_TESTS = {
+    "test_api.py::test_identify_from_a_run_is_identify_of_its_trace",
+    "test_api.py::test_reproduce_table2_judges_the_claims",
     "test_readme.py::test_every_readme_command_works_as_written_from_another_folder",
     "test_log_info.py::test_identify_refuses_a_stroke_in_mm_read_as_m_and_identifies_it_with_units",
     "test_rest.py::test_identify_takes_a_milrig_run_log_with_rest",
