@@ -26,13 +26,25 @@ from __future__ import annotations
 import dataclasses
 import os
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from . import _inputs
 from .control import registry as _compensators
 from .models import structure as _structure
-from .schema import Key, Matrix, SchemaError, attr, coerce, format_value, parse_value, suggest, table_class
+from .schema import (
+    Key,
+    Matrix,
+    SchemaError,
+    attr,
+    coerce,
+    format_value,
+    parse_value,
+    plain,
+    suggest,
+    table_class,
+)
 from .sim import references as _references
 
 ConfigError = SchemaError  # a user's configuration mistake; the message names the key
@@ -328,8 +340,9 @@ _BY_PATH = {k.path: k for k in SCHEMA}
 
 
 def _suggest(path: str) -> str:
-    """A "did you mean" for a mistyped key: the closest full key, or short name."""
-    return suggest(path, [*_BY_PATH, *ALIASES])
+    """A "did you mean" for a mistyped key or table: the closest full key, short name or
+    table."""
+    return suggest(path, [*_BY_PATH, *ALIASES, *SECTIONS])
 
 
 def _children(section: str) -> list[str]:
@@ -521,7 +534,8 @@ def build(values: dict[str, Any]) -> Any:
 
 
 def flatten_toml(doc: dict[str, Any], origin: str = "config") -> dict[str, Any]:
-    """``{"sim": {"seed": 1}}`` -> ``{"sim.seed": 1}``, rejecting unknown sections and keys."""
+    """``{"sim": {"seed": 1}}`` -> ``{"sim.seed": 1}``, rejecting unknown sections and keys
+    (the error says which name was probably meant)."""
     flat: dict[str, Any] = {}
 
     def walk(prefix: str, table: dict[str, Any]) -> None:
@@ -541,7 +555,7 @@ def flatten_toml(doc: dict[str, Any], origin: str = "config") -> dict[str, Any]:
 
     for section, table in doc.items():
         if section not in _TOP:
-            raise ConfigError(f"{section}: unknown section in {origin}")
+            raise ConfigError(f"{section}: unknown section in {origin}{_suggest(section)}")
         if not isinstance(table, dict):
             raise ConfigError(f"{section}: must be a table in {origin}")
         walk(section, table)
@@ -568,23 +582,59 @@ def resolve(path: str | Path) -> Path:
     return presets().get(p.stem if p.suffix == ".toml" else p.name, p)
 
 
-def load(path: str | Path | list | tuple | None = None,
-         overrides: list[str] | tuple[str, ...] = ()) -> Any:
+def load(path: str | Path | Mapping | list | tuple | None = None,
+         overrides: list[str] | tuple[str, ...] = (), settings: Mapping | None = None,
+         origin: str = "settings") -> Any:
     """Read a TOML file (or the defaults), apply ``section.key=value`` overrides, validate.
 
     ``path`` may name a shipped preset (``"paper"``, see :func:`presets`), or be a list of files
     read in order, each key of a later file replacing the same key of an earlier one (a rig's
-    config, then a compensator table such as ``milrig identify`` writes).
+    config, then a compensator table such as ``milrig identify`` writes). From Python, an item
+    may also be a config object (every key of it) or a dict (:func:`flatten_mapping`).
+    ``settings``, a dict of the same form, is applied after them and before ``overrides``;
+    its mistakes are named as in ``origin``.
     """
     paths = [] if path is None else list(path) if isinstance(path, list | tuple) else [path]
     values: dict[str, Any] = {}
     for one in paths:
-        one = resolve(one)
-        for key, value in flatten_toml(read_toml(one), str(one)).items():
+        if isinstance(one, Config):
+            items = to_flat(one)
+        elif isinstance(one, Mapping):
+            items = flatten_mapping(one, "the config dict")
+        else:
+            one = resolve(one)
+            items = flatten_toml(read_toml(one), str(one))
+        for key, value in items.items():
             _put(values, key, value)
+    for key, value in flatten_mapping(settings or {}, origin).items():
+        _put(values, key, value)
     for text in overrides:
         _put(values, *_parse_override(text))
     return build(values)
+
+
+def flatten_mapping(doc: Mapping, origin: str = "the config dict") -> dict[str, Any]:
+    """A config given in Python as ``{"section.key": value}``: tables by name, nested as in
+    TOML (``{"sim": {"duration": 5}}``, ``{"compensator.paper": {"steps": 2}}``), and keys by
+    their dotted names (``{"sim.duration": 5}``, short names too), later entries replacing
+    earlier ones. A name that is no table or key is refused with the name probably meant
+    (``sim.durration: unknown key in ORIGIN; did you mean sim.duration?``)."""
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f"{origin}: expected a dict of tables and keys, got {type(doc).__name__}")
+    flat: dict[str, Any] = {}
+    for name, value in doc.items():
+        if not isinstance(name, str):
+            raise ConfigError(f"{name!r}: a table or key name is a string, in {origin}")
+        parts = name.split(".")
+        if parts[0] not in _TOP:
+            what = "key" if len(parts) > 1 else "table"
+            raise ConfigError(f"{name}: unknown {what} in {origin}{_suggest(name)}")
+        nested = plain(value)
+        for part in reversed(parts[1:]):
+            nested = {part: nested}
+        for key, v in flatten_toml({parts[0]: nested}, origin).items():
+            _put(flat, key, v)
+    return flat
 
 
 MAX_TOML_BYTES = 16 << 20   # a config or sweep spec is a few kB; more is not one

@@ -66,13 +66,15 @@ def suggest(given: str, names: Iterable[str]) -> str:
 
 
 def plain(value: Any) -> Any:
-    """A value built in Python as TOML would give it: numpy scalars and arrays become Python
-    numbers, booleans, strings and lists (``tolist``), so a table made with numpy validates as
-    the same table read from a file."""
-    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
-        return value.tolist()
+    """A value given in Python as TOML would give it: dicts for tables, lists for arrays (a
+    numpy array or tuple too), Python numbers, booleans and strings for numpy scalars; so a
+    table made with numpy validates as the same table read from a file."""
+    if isinstance(value, Mapping):
+        return {k: plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [plain(v) for v in value]
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return plain(value.tolist())   # an array: a list; a numpy scalar: a Python value
     return value
 
 

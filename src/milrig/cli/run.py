@@ -7,17 +7,7 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
-from .. import config as config_mod
-from .common import (
-    ConfigOpt,
-    JsonOpt,
-    SetOpt,
-    WindowOpt,
-    command,
-    err,
-    load_config,
-    out_option,
-)
+from .common import ConfigOpt, JsonOpt, SetOpt, WindowOpt, command, err, load_config, out_option
 
 # runs shorter than this many samples finish before a progress bar would be useful
 PROGRESS_MIN_SAMPLES = 200_000
@@ -50,10 +40,9 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
       milrig run -c paper --set scenario.kind=sine --out out/sine
       milrig run --set compensator.kind=complete --out out/comp --window 20:22
     """
-    from ..io import outputs
     from ..io import window as window_mod
     from ..sim import build
-    from ..sim.run import check_fits, simulate, uncompensated
+    from ..sim.run import check_fits, simulate
 
     span = window_mod.parse_window(window, out)
     cfg = load_config(config, set_)
@@ -72,16 +61,10 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
     m = result.metrics()
     m["wall_s"] = result.wall_s
     if out is not None:
-        from ..io import figures, trace, views
+        from ..io import run_files
         from ..io.console import wrote as console_wrote
 
-        with outputs.staged(out, "milrig run") as stage:
-            trace.write(stage.path("trace.parquet"), result)
-            stage.write("metrics.json", json.dumps(m, indent=2) + "\n")
-            stage.write("config.toml", config_mod.to_toml(cfg))
-            baseline = uncompensated(cfg) if cfg.compensator.kind != "none" else None
-            figures.run_figures(result, stage.root, baseline=baseline, window=span)
-            views.write(stage.path(views.VIEW_FILE), views.run_view(result, baseline))
+        manifest = run_files.write(out, result, m, window=span)
     if json_:
         print(json.dumps(m))
     else:
@@ -90,4 +73,4 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
 
         print("\n".join(console.metric_lines(m, UNITS)))
     if out is not None:
-        err.print(console_wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+        err.print(console_wrote(out, manifest), highlight=False, markup=False, soft_wrap=True)
