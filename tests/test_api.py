@@ -62,10 +62,10 @@ def test_config_files_in_order_dicts_dotted_keys_and_set(tmp_path):
 
 
 @pytest.mark.parametrize("call, named", [
-    (lambda: milrig.run(**{"sim.durration": 5}), "sim.durration: unknown key in milrig.run(); "
-                                                  "did you mean sim.duration?"),
-    (lambda: milrig.run(sim={"durration": 5}), "did you mean sim.duration?"),
-    (lambda: milrig.run(simm={"duration": 5}), "simm: unknown table in milrig.run(); did you mean sim?"),
+    (lambda: milrig.run(**{"sim.durration": 5}), "sim.durration: unknown key in milrig.run() "
+                                                  "(did you mean 'sim.duration'?)"),
+    (lambda: milrig.run(sim={"durration": 5}), "did you mean 'sim.duration'?"),
+    (lambda: milrig.run(simm={"duration": 5}), "simm: unknown table in milrig.run() (did you mean 'sim'?)"),
     (lambda: milrig.run(compensator={"kind": "complet"}), "compensator.kind: 'complet' is not one"),
     (lambda: milrig.run(sim={"duration": "long"}), "sim.duration: expected a number"),
     (lambda: milrig.run(set=["sim.nokey=1"]), "sim.nokey: unknown key"),

@@ -385,12 +385,12 @@ def test_a_missing_tmpdir_still_exports_an_fmu(tmp_path):
 
 UMASKED = {
     "run --out": (["run", "--set", "sim.duration=2", "--out", "OUT"], "OUT"),
-    "sweep": (["sweep", "SPEC", "--out", "OUT"], "OUT"),
+    "sweep": (["sweep", "SWEEP_SPEC", "--out", "OUT"], "OUT"),
     "export c": (["export", "c", "--set", "compensator.kind=complete", "--out", "OUT"], "OUT"),
     "export fmu": (["export", "fmu", "--set", "compensator.kind=complete", "--out", "OUT.fmu"],
                    "OUT.fmu"),
 }
-SPEC = """seeds = 1
+SWEEP_SPEC = """seeds = 1
 [set]
 "sim.duration" = 2.0
 [grid]
@@ -403,10 +403,10 @@ SPEC = """seeds = 1
 def test_every_output_file_honours_the_umask(tmp_path, name, mask):
     """Files 0666 and folders 0777 less the umask, like any program's (the sweep's parts and
     the .fmu were once 0600 from mkstemp)."""
-    (tmp_path / "spec.toml").write_text(SPEC)
+    (tmp_path / "spec.toml").write_text(SWEEP_SPEC)
     args, target = UMASKED[name]
     out = tmp_path / "OUT"
-    args = [str(tmp_path / "spec.toml") if a == "SPEC" else
+    args = [str(tmp_path / "spec.toml") if a == "SWEEP_SPEC" else
             str(out) + a[3:] if a.startswith("OUT") else a for a in args]
     res = _sh(f"umask {mask:03o} && " + _milrig(*args), timeout=600)
     assert res.returncode == 0, res.stderr
@@ -469,7 +469,7 @@ def _sweep_table(folder: Path):
 @pytest.fixture(scope="module")
 def lone_sweep(tmp_path_factory):
     d = tmp_path_factory.mktemp("sweep")
-    (d / "spec.toml").write_text(SPEC)
+    (d / "spec.toml").write_text(SWEEP_SPEC)
     res = _sh(_milrig("sweep", d / "spec.toml", "--out", d / "out"))
     assert res.returncode == 0, res.stderr
     return d / "spec.toml", _sweep_table(d / "out")
@@ -523,7 +523,7 @@ def test_a_sweep_resumed_with_a_wider_grid_runs_only_the_new_points(tmp_path, lo
     out = tmp_path / "out"
     assert _sh(_milrig("sweep", spec, "--out", out)).returncode == 0
     wider = tmp_path / "wider.toml"
-    wider.write_text(SPEC.replace("[5.0, 8.0]", "[5.0, 8.0, 11.0]"))
+    wider.write_text(SWEEP_SPEC.replace("[5.0, 8.0]", "[5.0, 8.0, 11.0]"))
     res = _sh(_milrig("sweep", wider, "--out", out))
     assert res.returncode == 0, res.stderr
     assert "3 runs (1 run now, 2 resumed)" in res.stdout + res.stderr, res.stdout
@@ -649,3 +649,46 @@ def test_a_checkpoint_taken_mid_stream_continues_as_the_stream(stream):
     saved = copy.deepcopy(comp)
     rest = [saved.step(float(e), float(p)) for e, p in zip(e2[2000:], pos[2000:], strict=True)]
     np.testing.assert_array_equal(rest, ref[2000:])
+
+
+# --- NUL padding (a preallocated logger file) --------------------------------------------------
+
+def _padded_log(tmp_path, loop, pad: int, tail: bytes = b"") -> Path:
+    c = loop.columns()
+    p = tmp_path / "padded.csv"
+    pcsv.write_csv(pa.table({"t": c["t"], "e2": c["e2"], "position": c["position"]}), p)
+    with open(p, "ab") as f:
+        f.truncate(p.stat().st_size + pad)   # a sparse run of NUL bytes, as a logger leaves it
+        f.seek(0, 2)
+        f.write(tail)
+    return p
+
+
+def test_a_log_padded_with_nul_bytes_reads_as_its_text_and_says_so(loop, tmp_path):
+    p = _padded_log(tmp_path, loop, 3_000_000)
+    log = logs.read_log(p, rate=None, need=("e2", "position"))
+    assert [w for w in log.warnings if "NUL" in w and "3 MB" in w and "left out" in w]
+    _same_as_the_loop(_replayed(p, warning="NUL bytes after the text")[1], loop)
+
+
+def test_a_nul_byte_with_text_after_it_is_named_by_its_line(loop, tmp_path):
+    p = _padded_log(tmp_path, loop, 1000, tail=b"1.0,2.0,3.0\n")
+    res = _sh(_milrig("replay", p, "--json"))
+    _one_error_line(res, str(p), "line 4002 holds a NUL byte", "text follows")
+
+
+def test_a_large_nul_padded_log_costs_the_memory_of_its_text(loop, tmp_path):
+    """The issue's 512 MB padded CSV at a quarter of the size: reading it takes what reading
+    its text alone takes (one scan chunk more), not several times the file."""
+    p = _padded_log(tmp_path, loop, 128 << 20)
+    plain = tmp_path / "plain.csv"
+    plain.write_bytes(p.read_bytes().rstrip(b"\x00"))
+    code = ("import resource, sys; from milrig.io import logs; "
+            "logs.read_log(sys.argv[1], rate=None, need=('e2', 'position')); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    peak = {}
+    for name, path in (("padded", p), ("plain", plain)):
+        res = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
+                             text=True, check=True)
+        peak[name] = int(res.stdout) * 1024
+    assert peak["padded"] - peak["plain"] < 2 * (16 << 20), peak

@@ -34,5 +34,5 @@ def test_the_notebook_runs_and_shows_what_it_says(tmp_path, monkeypatch):
     html = "".join(o.get("data", {}).get("text/html", "") for o in outputs)
     assert "RunResult" in html and "IdentifyResult" in html and "rms_total" in html
     text = "".join(o.get("text", "") for o in outputs)
-    assert "did you mean sim.duration?" in text
+    assert "did you mean 'sim.duration'?" in text
     assert "two_step_better" in text

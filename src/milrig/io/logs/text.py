@@ -121,11 +121,52 @@ def _is_comment(line: str) -> bool:
 
 def read(path: Path) -> Source:
     try:
-        raw = path.read_bytes()
+        raw, padding = _unpadded(path)
     except OSError as exc:
         raise LogError(f"cannot read ({exc.strerror or type(exc).__name__})") from None
     text = decode_text(raw)
-    return _read_fast(text) or _read_lines(text)
+    del raw
+    src = _read_fast(text) or _read_lines(text)
+    if padding:
+        src.messages.append(f"{padding / 1e6:.3g} MB of NUL bytes after the text (a "
+                            "preallocated logger file's padding) left out")
+    return src
+
+
+_SCAN_CHUNK = 1 << 24   # bytes: the NUL scan holds one chunk at a time
+
+
+def _unpadded(path: Path) -> tuple[bytes, int]:
+    """The file's bytes without the NUL bytes a logger pads a preallocated file with, and how
+    many were left out. A NUL byte with text after it is no padding: LogError naming its line
+    (found before the file is read whole, so a damaged file costs one chunk of memory).
+    UTF-16 text (with its byte-order mark) is read as it is."""
+    with open(path, "rb") as f:
+        if f.read(2) in (b"\xff\xfe", b"\xfe\xff"):
+            return path.read_bytes(), 0
+        f.seek(0)
+        first = None      # offset of the first NUL byte
+        lines = 1         # the line it is on
+        offset = 0
+        while chunk := f.read(_SCAN_CHUNK):
+            if first is None:
+                k = chunk.find(b"\x00")
+                if k >= 0:
+                    first = offset + k
+                    lines += chunk.count(b"\n", 0, k)
+                    chunk = chunk[k:]
+                    offset += k
+                else:
+                    lines += chunk.count(b"\n")
+            if first is not None and chunk.strip(b"\x00\r\n\t "):
+                at = offset + len(chunk) - len(chunk.lstrip(b"\x00"))
+                raise LogError(f"line {lines} holds a NUL byte (at byte {first}) and text follows "
+                               f"at byte {at}: not a text log (damaged, or a binary file)")
+            offset += len(chunk)
+        f.seek(0)
+        if first is None:
+            return f.read(), 0
+        return f.read(first), offset - first
 
 
 _HEAD_CHARS = 1 << 16
