@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
+import functools
 import html
 import json
 import platform
@@ -764,22 +765,16 @@ def render_markdown(bl: list[tuple], out_dir: Path) -> str:
 
 
 def _inline_md(text: str) -> str:
-    """Escape, then the Markdown marks the report uses: [links](href), **bold**, *italic*,
-    `code`."""
-    import re
+    """One line of the report's Markdown (links, bold, italic, code) as HTML, by markdown-it
+    (CommonMark; raw HTML in the text is escaped, not passed)."""
+    return _markdown().renderInline(text)
 
-    t = html.escape(text, quote=False)
-    links: list[str] = []
 
-    def link(m):
-        links.append(f"<a href=\"{html.escape(m.group(2))}\">{m.group(1)}</a>")
-        return f"\x00{len(links) - 1}\x00"
+@functools.cache
+def _markdown():
+    from markdown_it import MarkdownIt
 
-    t = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", link, t)
-    t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
-    t = re.sub(r"(?<![\w*])\*(?!\s)(.+?)(?<!\s)\*(?![\w*])", r"<i>\1</i>", t)
-    t = re.sub(r"`(.+?)`", r"<code>\1</code>", t)
-    return re.sub("\x00(\\d+)\x00", lambda m: links[int(m.group(1))], t)
+    return MarkdownIt("commonmark", {"html": False})
 
 
 STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
