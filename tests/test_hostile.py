@@ -692,3 +692,40 @@ def test_a_large_nul_padded_log_costs_the_memory_of_its_text(loop, tmp_path):
                              text=True, check=True)
         peak[name] = int(res.stdout) * 1024
     assert peak["padded"] - peak["plain"] < 2 * (16 << 20), peak
+
+
+# --- one command's result is not replaced by another's -----------------------------------------
+
+@pytest.mark.parametrize("first, second", [
+    (["reproduce", "table2", "--seeds", "1"], ["reproduce", "table1", "--seeds", "1"]),
+    (["run", "--set", "sim.duration=2"], ["sweep", "SWEEP"]),
+    (["sweep", "SWEEP"], ["calibrate"]),
+    (["run", "--set", "sim.duration=2"], ["identify", "LOG", "--no-plant"]),
+], ids=["reproduce table1 over all", "sweep over run", "calibrate over sweep",
+        "identify over run"])
+def test_a_folder_holding_another_commands_result_is_refused_and_kept(tmp_path, small_log,
+                                                                     first, second):
+    """The issue's case: ``reproduce table1 --out out/`` after ``make demo`` replaced the full
+    report. Refused before any work, naming the folder and both commands; the result stays."""
+    (tmp_path / "spec.toml").write_text(SWEEP_SPEC)
+    out = tmp_path / "out"
+
+    def args(a):
+        return [str(tmp_path / "spec.toml") if x == "SWEEP" else str(small_log) if x == "LOG"
+                else x for x in a] + ["--out", str(out)]
+
+    assert _sh(_milrig(*args(first))).returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    line = _one_error_line(_sh(_milrig(*args(second))), str(out), f"milrig {first[0]}",
+                           f"milrig {second[0]}")
+    assert "another folder" in line
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+    assert not (out / "parts").exists() or first[0] == "sweep"
+
+
+def test_the_same_command_replaces_its_own_result(tmp_path):
+    out = tmp_path / "out"
+    for seed in (0, 1):
+        assert _sh(_milrig("run", "--set", "sim.duration=2", "--set", f"sim.seed={seed}",
+                           "--out", out)).returncode == 0
+    assert config.load(out / "config.toml").sim.seed == 1

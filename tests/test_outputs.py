@@ -16,12 +16,16 @@ def test_commit_replaces_the_previous_result_and_keeps_foreign_files(tmp_path):
         st.write("a.txt", "1")
         st.write("sub/b.txt", "2")
     assert json.loads((tmp_path / "manifest.json").read_text())["files"] == ["a.txt", "sub/b.txt"]
-    with outputs.staged(tmp_path, "second") as st:
+    with outputs.staged(tmp_path, "first", again=True) as st:
         st.write("a.txt", "new")
     assert (tmp_path / "a.txt").read_text() == "new"
     assert not (tmp_path / "sub" / "b.txt").exists()          # belonged to the previous result
     assert (tmp_path / "mine.txt").read_text() == "a user's own file"
-    assert outputs.read_manifest(tmp_path)["command"] == "second"
+    assert outputs.read_manifest(tmp_path)["again"] is True
+    with pytest.raises(outputs.OutputError, match="holds the result of `first`"), \
+            outputs.staged(tmp_path, "second") as st:   # another command's: refused, kept
+        st.write("a.txt", "other")
+    assert (tmp_path / "a.txt").read_text() == "new"
     assert not list(tmp_path.glob(outputs.STAGE_PREFIX + "*"))
 
 
@@ -30,7 +34,7 @@ def test_an_interrupted_command_leaves_the_previous_result(tmp_path, exc):
     with outputs.staged(tmp_path, "first") as st:
         st.write("a.txt", "1")
     before = outputs.read_manifest(tmp_path)
-    with pytest.raises(exc), outputs.staged(tmp_path, "second") as st:
+    with pytest.raises(exc), outputs.staged(tmp_path, "first") as st:
         st.write("a.txt", "half")
         st.write("c.txt", "half")
         raise exc()

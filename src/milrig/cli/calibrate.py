@@ -33,6 +33,9 @@ SIGNATURES = {"rms_e2": ("RMS(e2), road, no compensation", "N"),
               "still_p999": ("no motion: 99.9th percentile of |e2|", "N")}
 
 
+CALIBRATE_COMMAND = "milrig calibrate"
+
+
 @command()
 def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
               out: OutOpt = None,
@@ -63,6 +66,8 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
     from ..io import outputs
 
     cfg = load_config(config, set_)
+    if out is not None:   # before the runs: a folder holding another command's result
+        outputs.check_not_another_result(out, CALIBRATE_COMMAND)
     with progress("calibrating", "runs") as update:
         sig = calibration.signatures(cfg, progress=update)
     report = {"paper": calibration.PAPER, "measured": sig["measured"]}
@@ -71,7 +76,7 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
             report["sensitivity"] = calibration.standard_sweeps(cfg, tuple(range(seeds)),
                                                                 progress=update)
     if out is not None:
-        with outputs.staged(out, "milrig calibrate") as stage:
+        with outputs.staged(out, CALIBRATE_COMMAND) as stage:
             calibration.figures(sig, stage.root)
             stage.write("calibration.json", json.dumps(report, indent=2) + "\n")
     if json_:

@@ -32,7 +32,7 @@ set with --set section.key=value (milrig config --doc lists them).
 Examples:
   milrig run --json
   milrig run --set compensator.kind=complete --out out/run
-  milrig reproduce table2 --seeds 2 --out out/
+  milrig reproduce table2 --seeds 2 --out out/quick
   milrig config --doc
 """
 

@@ -73,6 +73,8 @@ def identify(log: Annotated[Path, typer.Argument(
     from ..io import window as window_mod
 
     span = window_mod.parse_window(window, out)
+    if out is not None:   # before the fit: a folder holding another command's result
+        outputs.check_not_another_result(out, "milrig identify")
     res = identify_log.identify_log(log, column, units, rate, plant=plant, kind=kind,
                                     validate=validate, busy=busy, progress=progress,
                                     window=span)

@@ -52,7 +52,7 @@ def reproduce(what: Annotated[str, typer.Argument(
 
     \b
     Examples:
-      milrig reproduce table2 --seeds 2 --out out/
+      milrig reproduce table2 --seeds 2 --out out/quick
       milrig reproduce all --out out/
       milrig reproduce robustness --out out/robust
       milrig reproduce all --robustness out/robust/robustness.parquet

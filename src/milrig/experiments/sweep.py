@@ -770,6 +770,8 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     if job is not None:
         pickle.dumps(job)   # a job goes to the workers by reference: module-level functions only
     spec.config(0)                      # a typo stops here, before any process starts
+    if out is not None:                 # so does a folder holding another command's result
+        outputs.check_not_another_result(out, SWEEP_COMMAND)
     parts = None if out is None else Path(out) / results.PARTS_DIR
     finished = results.finished_ids(parts) if parts is not None and os.path.isdir(parts) else set()
     stale = results.stale_parts(parts) if parts is not None and os.path.isdir(parts) else 0
@@ -809,10 +811,13 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
                  stale)
 
 
+SWEEP_COMMAND = "milrig sweep"   # the command a sweep's manifest names
+
+
 def _write_outputs(spec: Spec, table, out: Path, wall: float, figures: bool) -> None:
     from ..io import outputs, results, sweep_figures
 
-    with outputs.staged(out, "milrig sweep", runs=spec.n_runs,
+    with outputs.staged(out, SWEEP_COMMAND, runs=spec.n_runs,
                         failed=table.num_rows - table["error"].null_count) as stage:
         stage.write("spec.toml", spec.to_toml())
         stage.write("base.toml", config_mod.to_toml(spec.base))

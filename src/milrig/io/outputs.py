@@ -156,6 +156,16 @@ def read_manifest(out_dir: str | Path) -> dict | None:
         return None
 
 
+def check_not_another_result(out_dir: str | Path, command: str) -> None:
+    """OutputError if ``out_dir`` holds the complete result of a command other than
+    ``command`` (one result never silently replaces another's figures and report)."""
+    prev = read_manifest(out_dir)
+    other = prev.get("command") if isinstance(prev, dict) else None
+    if isinstance(other, str) and other != command:
+        raise OutputError(f"{out_dir}: holds the result of `{other}` (its manifest.json); write "
+                          f"`{command}` into another folder, or remove that result first")
+
+
 def _remove_stale_stages(out_dir: Path) -> None:
     for st in out_dir.glob(STAGE_PREFIX + "*"):
         try:
@@ -275,9 +285,13 @@ def _commit(stage: Stage, command: str, extra: dict) -> dict:
 def staged(out_dir: str | Path, command: str, **extra) -> Iterator[Stage]:
     """Stage a command's outputs for ``out_dir``; commit them when the block ends normally.
 
-    ``command`` (e.g. ``"milrig run"``) and ``extra`` (JSON-able) go into the manifest.
+    ``command`` (e.g. ``"milrig run"``) and ``extra`` (JSON-able) go into the manifest. A
+    folder holding the complete result of another command (its manifest names another one,
+    e.g. ``milrig reproduce all`` where ``milrig reproduce table1`` goes) is refused, naming
+    it: a result is replaced only by the same command's.
     """
     out = ensure_dir(out_dir)
+    check_not_another_result(out, command)
     _remove_stale_stages(out)
     try:
         root = Path(tempfile.mkdtemp(prefix=f"{STAGE_PREFIX}{os.getpid()}-", dir=out))
