@@ -59,8 +59,9 @@ def commands(work: Path) -> dict[str, list[str]]:
     return {
         "sweep": ["sweep", str(spec), "--workers", "2", "--out", "{out}"],
         "run": ["run", "--set", "sim.duration=3", "--out", "{out}"],
-        "export c": ["export", "c", "--out", "{out}"],
-        "export fmu": ["export", "fmu", "--out", "{out}/comp.fmu"],
+        "export c": ["export", "c", "--set", "compensator.kind=complete", "--out", "{out}"],
+        "export fmu": ["export", "fmu", "--set", "compensator.kind=complete", "--out",
+                       "{out}/comp.fmu"],
         "identify": ["identify", str(log), "--no-plant", "--out", "{out}"],
     }
 

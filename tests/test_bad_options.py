@@ -257,7 +257,8 @@ LONG = "n" * 300   # longer than a file name may be
     (["run", "--config", LONG + ".toml"], "cannot read config"),
     (["replay", LONG + ".csv"], "cannot read"),
     (["sweep", LONG + ".toml", "--out", "OUT"], "cannot read sweep spec"),
-    (["export", "fmu", "--out", LONG + ".fmu"], "cannot write"),
+    (["export", "fmu", "--set", "compensator.kind=complete", "--out", LONG + ".fmu"],
+     "cannot write"),
 ], ids=["run --out", "--config", "replay LOG", "sweep FILE", "export fmu --out"])
 def test_a_name_too_long_is_one_line(args, expect, tmp_path):
     out = tmp_path / "out"

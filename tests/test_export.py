@@ -403,7 +403,8 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "o.fmu"
-    proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--set",
+                             "compensator.kind=complete", "--out", str(out)],
                             env={**os.environ, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     me = psutil.Process(proc.pid)
@@ -436,8 +437,9 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     assert not out.exists()
     if sig == "SIGKILL":
         assert [p.name.startswith("milrig-fmu-") for p in tmp.iterdir()] == [True]
-        again = subprocess.run([sys.executable, "-m", "milrig", "export", "fmu", "--out",
-                                str(out)], env={**os.environ, "TMPDIR": str(tmp)},
-                               capture_output=True, timeout=300)
+        again = subprocess.run([sys.executable, "-m", "milrig", "export", "fmu", "--set",
+                                "compensator.kind=complete", "--out", str(out)],
+                               env={**os.environ, "TMPDIR": str(tmp)}, capture_output=True,
+                               timeout=300)
         assert again.returncode == 0 and out.exists()
     assert list(tmp.iterdir()) == []

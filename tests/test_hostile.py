@@ -377,8 +377,9 @@ def test_an_unwritable_numba_cache_folder_still_runs(tmp_path):
 
 
 def test_a_missing_tmpdir_still_exports_an_fmu(tmp_path):
-    res = _sh(_milrig("export", "fmu", "--out", tmp_path / "c.fmu"),
-              env={"TMPDIR": str(tmp_path / "no" / "such")}, timeout=600)
+    res = _sh(_milrig("export", "fmu", "--set", "compensator.kind=complete", "--out",
+                      tmp_path / "c.fmu"), env={"TMPDIR": str(tmp_path / "no" / "such")},
+              timeout=600)
     assert res.returncode == 0, res.stderr
     assert zipfile.ZipFile(tmp_path / "c.fmu").testzip() is None
 

@@ -12,6 +12,7 @@
 #define MILRIG_FMU_COMMON_H
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "milrig.h"
@@ -19,7 +20,15 @@
 
 typedef enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED } fmu_phase;
 
-typedef enum { ROLE_INDEPENDENT, ROLE_PARAMETER, ROLE_INPUT, ROLE_OUTPUT } fmu_role;
+/* ROLE_PARAMETER: variability fixed; ROLE_TUNABLE: variability tunable, a param the step reads
+ * afresh every sample and no state is derived from at init, so it may change between steps. */
+typedef enum {
+    ROLE_INDEPENDENT,
+    ROLE_PARAMETER,
+    ROLE_TUNABLE,
+    ROLE_INPUT,
+    ROLE_OUTPUT
+} fmu_role;
 
 /* Everything an FMU state snapshot holds. */
 typedef struct {
@@ -42,17 +51,40 @@ static void fmu_defaults(fmu_values *v)
     v->phase = PHASE_INSTANTIATED;
 }
 
-/* Parameters (variability fixed) before the end of initialization, inputs until terminated. */
+/* Fixed parameters before the end of initialization; tunable parameters and inputs until
+ * terminated. */
 static int fmu_settable(const fmu_values *v, fmu_role role)
 {
     switch (role) {
     case ROLE_PARAMETER:
         return v->phase == PHASE_INSTANTIATED || v->phase == PHASE_INIT;
+    case ROLE_TUNABLE:
     case ROLE_INPUT:
         return v->phase != PHASE_TERMINATED;
     default:
         return 0;
     }
+}
+
+/* 1 when a tunable parameter was just set while stepping: its new value must pass the checks
+ * of init before the next step uses it (fmu_params_ok). */
+static int fmu_retuned(const fmu_values *v, fmu_role role)
+{
+    return role == ROLE_TUNABLE && v->phase == PHASE_STEP;
+}
+
+/* 1 when the params pass the compensator's checks: init on a scratch state (the instance's
+ * state is untouched, so a tuned value takes effect at the next step without a reset). */
+static int fmu_params_ok(const fmu_values *v)
+{
+    milrig_config_state_t *scratch = (milrig_config_state_t *)malloc(sizeof *scratch);
+    int ok;
+    if (scratch == NULL) {
+        return 0;
+    }
+    ok = milrig_config_init(&v->p, scratch) == MILRIG_OK;
+    free(scratch);
+    return ok;
 }
 
 /* End of initialization: check the params, start the compensator. 0 or MILRIG_EPARAMS. */

@@ -112,6 +112,8 @@ class M(NamedTuple):
     source: str = ""          # config keys it is derived from; "{t}" is the kind's table
     baked: bool = False       # fixed by the export (sizes or selects code): not an FMU parameter
     inline: bool = False      # a nested struct whose members are entries of their own names
+    tunable: bool = False     # read afresh at every step, no state derived from it at init: an
+    #                           FMU parameter that may change between steps (variability tunable)
 
 
 class Entry(NamedTuple):
@@ -181,10 +183,10 @@ def _resolve(obj, path: str):
 
 BIQUAD = Spec("milrig_biquad", tuple(M(n, f64) for n in ("b0", "b1", "b2", "a1", "a2")))
 GUARD = Spec("milrig_guard", (
-    M("fe_max", f64, "fault bound on |e2|", "N", "compensator.fault_force"),
-    M("pos_max", f64, "fault bound on |position|", "m", "compensator.fault_position"),
-    M("limit", f64, "output limit |u_c|", "V", "compensator.limit"),
-    M("apply", i32, "0: decide but output u_c = 0", None, "compensator.apply"),
+    M("fe_max", f64, "fault bound on |e2|", "N", "compensator.fault_force", tunable=True),
+    M("pos_max", f64, "fault bound on |position|", "m", "compensator.fault_position", tunable=True),
+    M("limit", f64, "output limit |u_c|", "V", "compensator.limit", tunable=True),
+    M("apply", i32, "0: decide but output u_c = 0", None, "compensator.apply", tunable=True),
 ))
 ESTIMATOR = Spec("milrig_estimator_params", (
     M("period", f64, "control period T", "s", "1 / sim.rate", baked=True),
@@ -195,11 +197,11 @@ ESTIMATOR = Spec("milrig_estimator_params", (
       "{t}.predict_window, predict_order, predict_ahead, sim.rate"),
 ))
 DETECTOR = Spec("milrig_detector_params", (
-    M("horizon", f64, "T_T, Rule 1 horizon", "s", "{t}.horizon"),
+    M("horizon", f64, "T_T, Rule 1 horizon", "s", "{t}.horizon", tunable=True),
     M("extension", i32, "window extension after a sign change (samples)", None,
-      "{t}.extension * sim.rate"),
+      "{t}.extension * sim.rate", tunable=True),
     M("detect_mode", i32, "MILRIG_DETECT_* detector mode", baked=True),
-    M("threshold", f64, "F_T, Rule 2 threshold", "N", "{t}.force_threshold"),
+    M("threshold", f64, "F_T, Rule 2 threshold", "N", "{t}.force_threshold", tunable=True),
     M("n_envelope", i32, "envelope length N", baked=True),
     M("envelope", Arr(f64, MAX_ENVELOPE), "G_T(1..N) (N per envelope step)", None,
       "{t}.envelope, envelope_duration, sim.rate"),
@@ -262,11 +264,11 @@ PAPER = Spec("milrig_paper_params", (
     _inline("det", DETECTOR),
     M("steps", i32, "1: one step; 2: two-step mode", None, "{t}.steps"),
     M("step", f64, "Coulomb step dU", "V",
-      "{t}.step, or 2 compensator.friction.coulomb / compensator.drive.force_per_volt"),
-    M("step1", f64, "first step dU1 of two-step mode", "V", "{t}.step1, or 2 dU"),
+      "{t}.step, or 2 compensator.friction.coulomb / compensator.drive.force_per_volt", tunable=True),
+    M("step1", f64, "first step dU1 of two-step mode", "V", "{t}.step1, or 2 dU", tunable=True),
     M("step2_threshold", f64, "|e2| level whose downward crossing fires step 2", "N",
-      "{t}.step2_threshold"),
-    M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate"),
+      "{t}.step2_threshold", tunable=True),
+    M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate", tunable=True),
     M("step2_delay", i32, "> 0: step 2 this many samples after step 1", None,
       "{t}.step2_delay * sim.rate"),
     _inline("guard", GUARD),
@@ -293,12 +295,12 @@ COULOMB = Spec("milrig_coulomb_params", (
     _inline("est", ESTIMATOR),
     M("level", f64, "F_+ / (K_f G_a), the level for v > 0", "V",
       "compensator.friction.coulomb 2 / (1 + compensator.friction.asymmetry) / "
-      "compensator.drive.force_per_volt"),
+      "compensator.drive.force_per_volt", tunable=True),
     M("level_neg", f64, "F_- / (K_f G_a), the level for v < 0", "V",
       "compensator.friction.coulomb 2 r / (1 + r) / compensator.drive.force_per_volt, "
-      "r = compensator.friction.asymmetry"),
+      "r = compensator.friction.asymmetry", tunable=True),
     M("vdb", f64, "dead-band half-width v_db", "m/s",
-      "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate"),
+      "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate", tunable=True),
     *POSITION_LEVEL,
     _inline("guard", GUARD),
 ))
@@ -339,7 +341,7 @@ DOB_STATE = _state("milrig_dob_state", ("primed", i32), ("xn", f64), ("q1", f64)
 SHAPED = Spec("milrig_shaped_params", (
     _inline("est", ESTIMATOR),
     _inline("det", DETECTOR),
-    M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate"),
+    M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate", tunable=True),
     M("n_profile", i32, "samples N_p of the learnt step profile", None,
       "{t}.profile_time, buffer, compensator.drive.delay, sim.rate", baked=True),
     M("prof0", Arr(f64, MAX_PROFILE), "initial step profile r[m] (a step: 1)", None,
@@ -354,7 +356,7 @@ SHAPED = Spec("milrig_shaped_params", (
     M("adapt", i32, "0: keep fc0", None, "{t}.adapt_time > 0"),
     M("speed", f64, "|centred velocity| to learn the Coulomb level", "m/s", "{t}.adapt_speed"),
     M("fc_max", f64, "Coulomb level bound", "N", "compensator.limit * compensator.drive.force_per_volt"),
-    M("learn", f64, "learnt profile's gain gamma", None, "{t}.learn_gain"),
+    M("learn", f64, "learnt profile's gain gamma", None, "{t}.learn_gain", tunable=True),
     M("rho", f64, "per-sample decay of the level after the profile", None,
       "{t}.profile_time, sim.rate"),
     _inline("guard", GUARD),
@@ -396,7 +398,7 @@ PREDICTIVE = Spec("milrig_predictive_params", (
     M("adapt", i32, "0: keep fc0 and the first model", None, "{t}.adapt_time > 0"),
     M("fc_max", f64, "Coulomb level bound", "N", "compensator.limit * compensator.drive.force_per_volt"),
     M("hyst", f64, "|phi| beyond which the direction diagnostic flips", None,
-      "{t}.direction_hysteresis"),
+      "{t}.direction_hysteresis", tunable=True),
     _inline("guard", GUARD),
     _inline("harm", HARM),
 ))
@@ -419,7 +421,7 @@ DITHER = Spec("milrig_dither_params", (
     M("waveform", i32, "MILRIG_WAVE_* dither waveform", None, "{t}.waveform"),
     M("amplitude", f64, "A_u: peak of the dither command", "V",
       "{t}.amplitude_ratio, waveform, compensator.friction.coulomb, "
-      "compensator.drive.force_per_volt, bandwidth, sim.rate"),
+      "compensator.drive.force_per_volt, bandwidth, sim.rate", tunable=True),
     M("vfade", f64, "v_f: |velocity| at which a faded dither is gone (0: no fade)", "m/s",
       "{t}.fade * compensator.friction.stribeck_velocity"),
     _inline("guard", GUARD),

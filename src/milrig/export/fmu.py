@@ -128,9 +128,12 @@ def variables(k: cparams.CKind, values: dict) -> list[Var]:
         nonlocal vr
         is_int = m.type is cparams.i32 or (isinstance(m.type, cparams.Arr)
                                           and m.type.elem is cparams.i32)
-        vs.append(Var(name, vr, "Int32" if is_int else "Float64", "parameter", "fixed", lvalue,
-                      start=start, unit=m.unit if m.unit in UNITS else None,
-                      description=doc + (f" (from {src})" if src else "")))
+        tunable = m.tunable and not isinstance(m.type, (cparams.Arr, cparams.Spec))
+        vs.append(Var(name, vr, "Int32" if is_int else "Float64", "parameter",
+                      "tunable" if tunable else "fixed", lvalue, start=start,
+                      unit=m.unit if m.unit in UNITS else None,
+                      description=doc + (f" (from {src})" if src else ""),
+                      role="ROLE_TUNABLE" if tunable else None))
         vr += 1
 
     for e in k.params.entries():
@@ -177,14 +180,36 @@ def _common_header(root, cfg):
     ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": repr(period)})
 
 
+TIMING = ("one compensator sample per communication step of 1 / sim.rate; the outputs after "
+          "doStep(t_k, T) are those of the inputs set at t_k, so an importer's output row at "
+          "t_(k+1) is sample k, one row later than line k of the C example "
+          "(milrig export c); no output depends directly on an input")
+
+
+def generation_date() -> str:
+    """``generationDateAndTime``: now in UTC (xs:dateTime, seconds), or the time of
+    ``$SOURCE_DATE_EPOCH`` for a reproducible build."""
+    import datetime as dt
+
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    try:
+        when = (dt.datetime.fromtimestamp(int(epoch), dt.UTC) if epoch
+                else dt.datetime.now(dt.UTC))
+    except (ValueError, OverflowError, OSError):
+        when = dt.datetime.now(dt.UTC)
+    return when.replace(microsecond=0).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
 def _root(cfg, k: cparams.CKind, version: str, token: str) -> ET.Element:
     from .c import clib_version
 
     kind = cfg.compensator.kind
     what = f"{kind}, {cfg.compensator.paper.steps} step(s)" if k.name == "paper" else kind
     attrs = {"fmiVersion": version, "modelName": model_identifier(k),
-             "description": f"milrig friction compensator ({what}) at {cfg.sim.rate:g} Hz",
-             "generationTool": f"milrig {clib_version()}", "variableNamingConvention": "flat"}
+             "description": f"milrig friction compensator ({what}) at {cfg.sim.rate:g} Hz: "
+                            + TIMING,
+             "generationTool": f"milrig {clib_version()}",
+             "generationDateAndTime": generation_date(), "variableNamingConvention": "flat"}
     attrs["instantiationToken" if version == "3.0" else "guid"] = token
     return ET.Element("fmiModelDescription", attrs)
 
@@ -326,9 +351,14 @@ build_platform_binary(sys.argv[1], sys.argv[2], cmake_options={
 """
 
 
-def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
+def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0",
+              check: tuple | None = None) -> dict:
     """Build the FMU (FMI ``fmi_version``, 3.0 or 2.0) of ``cfg`` and write it (atomically) to
     ``out_path``.
+
+    With ``check = (log, samples)`` (samples from :func:`.check.read`) the FMU is simulated
+    with FMPy over the samples before it is written and compared with replay
+    (:class:`.check.CheckError` if it differs; nothing is written), the summary's ``check``.
 
     Returns a summary: path, platform binary, number of parameters. Raises :class:`FmuError`
     when FMPy, CMake or a C compiler is missing, ExportError for a config the C library cannot
@@ -372,11 +402,21 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0") -> dict:
             raise RuntimeError("the generated FMU does not validate: " + "; ".join(problems))
         binaries = sorted(str(p.relative_to(root)) for p in (root / "binaries").rglob("*")
                           if p.is_file())
+        checked = None
+        if check is not None:
+            from . import check as check_mod
+
+            log, samples = check
+            want = check_mod.reference(samples, cfg, str(log))
+            got = check_mod.run_fmu(archive, cfg, samples)
+            checked = check_mod.compare(got, want, f"the FMU (FMI {fmi_version})", log)
         outputs.write_atomic(out, archive.read_bytes())
     n_par = sum(1 for v in variables(k, values) if v.causality == "parameter")
+    n_tun = sum(1 for v in variables(k, values) if v.variability == "tunable")
     return {"fmu": str(out), "fmi_version": fmi_version, "model_identifier": model_identifier(k),
-            "binaries": binaries, "parameters": n_par, "kind": cfg.compensator.kind,
-            "fmpy": fmpy.__version__}
+            "binaries": binaries, "parameters": n_par, "tunable": n_tun,
+            "kind": cfg.compensator.kind, "fmpy": fmpy.__version__,
+            **({"check": checked} if checked is not None else {})}
 
 
 # ---- running it ---------------------------------------------------------------------------------
