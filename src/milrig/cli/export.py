@@ -145,7 +145,10 @@ def export_c(out: Annotated[Path, out_option("Folder for the C sources (required
     cfg = _config(config, set_)
     samples = _check_log(check, cfg, column, units)
     with busy("writing the C export (a short simulated run for the sample)"):
-        files, checked = run_export(cfg, out, check=(check, samples) if check else None)
+        notes: list[str] = []
+        files, checked = run_export(cfg, out, check=(check, samples) if check else None,
+                                    warnings=notes)
+    say(warnings=notes)
     summary = {"out": str(out), "kind": cfg.compensator.kind, "files": files}
     if checked is not None:
         summary["check"] = checked

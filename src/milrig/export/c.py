@@ -332,23 +332,38 @@ def library_files(kind: cparams.CKind | None = None) -> dict[str, str]:
     return {name: (src / name).read_text() for name in names}
 
 
-def export_c(cfg, out_dir: str | Path, check: tuple | None = None):
+def export_c(cfg, out_dir: str | Path, check: tuple | None = None,
+             warnings: list | None = None):
     """Write the C export of ``cfg`` into ``out_dir``; returns the file names written and, with
     ``check = (log, samples)`` (samples from :func:`.check.read`), the check's summary (else
     None). The example is then compiled and run over the samples before anything is put in
-    place: :class:`.check.CheckError` if it does not reproduce replay, and nothing is written."""
+    place: :class:`.check.CheckError` if it does not reproduce replay, and nothing is written.
+    ``warnings`` (a list) receives what the caller should say (no sample, and why)."""
+    from ..errors import UserError
     from ..io import outputs
     from ..sim.build import start_sample
 
+    warnings = [] if warnings is None else warnings
     k = cparams.ckind(cfg.compensator.kind)
-    sample = sample_files(cfg)
+    try:
+        sample = sample_files(cfg)
+    except UserError as exc:   # the simulated rig cannot run this config: no sample, say why
+        sample = {"_samples": "0", "_duration": "0.0", "_why": str(exc)}
     n, duration = int(sample.pop("_samples")), float(sample.pop("_duration"))
+    why = sample.pop("_why", None)
     five = reads_xu(cfg.compensator.kind)
     readme = README.format(
         version=clib_version(), kind=cfg.compensator.kind, rate=cfg.sim.rate, source=k.source,
         input_format=INPUT_5 if five else INPUT_2, warm=start_sample(cfg),
         columns="five" if five else "two", samples=n, seconds=n / cfg.sim.rate,
         duration=duration)
+    if why is not None:
+        start = readme.index("## The sample")
+        end = readme.index("On your own log:")
+        readme = (readme[:start] + "## The sample\n\nNo sample was written: the simulated rig "
+                  f"cannot run this config ({why}).\n\n" + readme[end:])
+        warnings.append(f"no sample input written: the simulated rig cannot run this config "
+                        f"({why})")
     files = {**library_files(k), **config_sources(cfg),
              "example.c": (cparams.csrc() / "example.c").read_text(),
              "Makefile": MAKEFILE.format(source=k.source),
