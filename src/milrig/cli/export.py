@@ -39,7 +39,7 @@ artefact and proves it reproduces milrig replay on your log. See docs/deploy.md.
 Examples:
   milrig export c --config ident/compensator.toml --out comp_c/
   milrig export fmu --set compensator.kind=complete --out comp.fmu
-  milrig export c --set compensator.kind=complete --out comp_c/ --check rig_log.csv
+  milrig export c -s compensator.kind=complete -o comp_c/ --check rig_log.csv
 """
 export_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help=EXPORT_HELP, cls=Group)
 app.add_typer(export_app, name="export")
@@ -58,9 +58,9 @@ CheckOpt = Annotated[Path | None, typer.Option(
          "run it over this log's samples: exit 2 unless its u_c equals that of milrig replay "
          "of the same config on the log to 1e-12 V. Prints the largest difference.")]
 ColumnOpt = Annotated[list[str] | None, typer.Option(
-    "--column", metavar="ROLE=NAME", help="With --check: " + COLUMN_HELP)]
+    "--column", metavar="ROLE=NAME", help="With --check: t" + COLUMN_HELP[1:])]
 UnitsOpt = Annotated[list[str] | None, typer.Option(
-    "--units", metavar="ROLE=UNIT", help="With --check: " + UNITS_HELP)]
+    "--units", metavar="ROLE=UNIT", help="With --check: t" + UNITS_HELP[1:])]
 
 
 def _asked_for_none(sets: list[str] | None) -> bool:
@@ -136,9 +136,9 @@ def export_c(out: Annotated[Path, out_option("Folder for the C sources (required
     \b
     Examples:
       milrig export c --config ident/compensator.toml --out comp_c/
-      milrig export c --config my_rig.toml --set compensator.kind=complete --out comp_c/
+      milrig export c --config my_rig.toml -s compensator.kind=complete -o comp_c/
       make -C comp_c check
-      milrig export c --set compensator.kind=complete --out comp_c/ --check rig_log.csv
+      milrig export c -s compensator.kind=complete -o comp_c/ --check rig_log.csv
     """
     from ..export.c import export_c as run_export
 
@@ -189,8 +189,8 @@ def export_fmu(out: Annotated[Path, out_option("The FMU file to write, NAME.fmu 
     \b
     Examples:
       milrig export fmu --config ident/compensator.toml --out comp.fmu
-      milrig export fmu --set compensator.kind=complete --fmi-version 2.0 --out comp2.fmu
-      milrig export fmu --set compensator.kind=complete --out comp.fmu --check rig_log.csv
+      milrig export fmu -s compensator.kind=complete --fmi-version 2.0 -o c2.fmu
+      milrig export fmu -s compensator.kind=complete -o c.fmu --check rig_log.csv
     """
     from ..export.fmu import build_fmu
 
