@@ -7,6 +7,7 @@
 * :mod:`.c` - ``milrig export c``: header, sources, params initialiser, example loop.
 * :mod:`.fmu` - ``milrig export fmu``: FMI 3.0 / 2.0 co-simulation FMUs built with FMPy's
   build tooling, and simulating one over a log.
+* :mod:`.check` - ``--check LOG``: the built example or FMU over a log against ``milrig replay``.
 
 The C sources (``csrc/<kind>.c``, one per compensator, the shared parts in
 ``csrc/milrig_parts.h``) are the one other copy of the kernels' logic (``control/``); tests hold

@@ -12,6 +12,7 @@ Files written (atomically, with a manifest):
     Makefile          builds ``example`` with the flags bit-equality needs
     CMakeLists.txt    the same as a CMake project: library target ``milrig_compensator``,
                       the ``example`` program and a CTest comparing it with the sample
+                      (sample_check.cmake)
     README.md         how to build, the example's input and output formats, the sample
     sample_input.txt  the columns the example reads, from a short simulated run of the config
     sample_output.txt what the example prints for it (``milrig replay`` of those samples)
