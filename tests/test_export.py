@@ -75,7 +75,9 @@ def c_export(cfg_file, tmp_path_factory):
 def test_export_c_writes_the_library_params_and_example(c_export):
     names = {p.name for p in c_export.iterdir()}
     assert names == {"milrig.h", "milrig_parts.h", "paper.c", "milrig_config.h",
-                     "milrig_config.c", "example.c", "Makefile", "config.toml", "manifest.json"}
+                     "milrig_config.c", "example.c", "Makefile", "config.toml", "manifest.json",
+                     "CMakeLists.txt", "sample_check.cmake", "README.md", "sample_input.txt",
+                     "sample_output.txt"}
     for name in ("milrig.h", "milrig_parts.h", "paper.c"):
         assert (c_export / name).read_text() == (cparams.csrc() / name).read_text()
 
@@ -403,7 +405,8 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "o.fmu"
-    proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--set",
+                             "compensator.kind=complete", "--out", str(out)],
                             env={**os.environ, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     me = psutil.Process(proc.pid)
@@ -436,8 +439,9 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     assert not out.exists()
     if sig == "SIGKILL":
         assert [p.name.startswith("milrig-fmu-") for p in tmp.iterdir()] == [True]
-        again = subprocess.run([sys.executable, "-m", "milrig", "export", "fmu", "--out",
-                                str(out)], env={**os.environ, "TMPDIR": str(tmp)},
-                               capture_output=True, timeout=300)
+        again = subprocess.run([sys.executable, "-m", "milrig", "export", "fmu", "--set",
+                                "compensator.kind=complete", "--out", str(out)],
+                               env={**os.environ, "TMPDIR": str(tmp)}, capture_output=True,
+                               timeout=300)
         assert again.returncode == 0 and out.exists()
     assert list(tmp.iterdir()) == []
