@@ -399,6 +399,21 @@ def _put(values: dict[str, Any], path: str, value: Any) -> None:
     values[path] = value
 
 
+def _put_layer(values: dict[str, Any], items: Mapping[str, Any]) -> None:
+    """Set the keys of one layer (a config file, a dict, the --set options together) over the
+    earlier ones in ``values``. A kind alias (``compensator.kind = "complete-2step"``,
+    :data:`milrig.control.registry.KIND_ALIASES`), given in this layer or an earlier one, sets
+    its keys here: an earlier layer's value of them is replaced, one of this layer's that
+    differs is refused, naming both keys. The alias itself stays until :func:`build`."""
+    for key, value in items.items():
+        _put(values, key, value)
+    canon = {canonical(k): v for k, v in values.items()}
+    resolved = _compensators.resolve_kind(canon, {canonical(k): v for k, v in items.items()})
+    if resolved is not canon:
+        for path in _compensators.KIND_ALIASES[canon["compensator.kind"]][1]:
+            _put(values, f"compensator.{path}", resolved[f"compensator.{path}"])
+
+
 def _check_consistency(c) -> None:
     nyq = c.sim.rate / 2.0
     if c.road.f_min >= c.road.f_max:
@@ -508,17 +523,21 @@ def _build_section(section: str, values: dict[str, Any]):
     return _CLASSES[section](**fields)
 
 
-def build(values: dict[str, Any]) -> Any:
+def build(values: dict[str, Any], given: Mapping[str, Any] | None = None) -> Any:
     """Make a validated :data:`Config` from ``{"section.key": value}`` (missing -> default).
 
     Keys may be given by their short names (:data:`ALIASES`); an error then names the key as it
-    was given, with its full name.
+    was given, with its full name. A kind alias (``compensator.kind = "complete-2step"``) is
+    resolved into its kind and the keys it sets; ``given``, the keys given together with it
+    (default: all of ``values``), may not set those to other values (the rest are replaced).
     """
     typed = {canonical(k): k for k in values}
     canon = {canonical(k): v for k, v in values.items()}
     unknown = [typed[k] for k in canon if k not in _BY_PATH]
     if unknown:
         raise ConfigError(f"{unknown[0]}: unknown key{_suggest(unknown[0])}")
+    canon = _compensators.resolve_kind(
+        canon, None if given is None else {canonical(k): v for k, v in given.items()})
     try:
         cfg = Config(**{s: _build_section(s, canon) for s in _TOP})
         _check_consistency(cfg)
@@ -604,13 +623,18 @@ def load(path: str | Path | Mapping | list | tuple | None = None,
         else:
             one = resolve(one)
             items = flatten_toml(read_toml(one), str(one))
-        for key, value in items.items():
-            _put(values, key, value)
-    for key, value in flatten_mapping(settings or {}, origin).items():
-        _put(values, key, value)
+        _put_layer(values, items)
+    _put_layer(values, flatten_mapping(settings or {}, origin))
+    _put_layer(values, _overrides(overrides))
+    return build(values, given={})   # each layer's kind alias was checked as it came
+
+
+def _overrides(overrides) -> dict[str, Any]:
+    """``section.key=value`` overrides as one layer (a key set twice: the later value)."""
+    items: dict[str, Any] = {}
     for text in overrides:
-        _put(values, *_parse_override(text))
-    return build(values)
+        _put(items, *_parse_override(text))
+    return items
 
 
 def flatten_mapping(doc: Mapping, origin: str = "the config dict") -> dict[str, Any]:
@@ -699,9 +723,8 @@ def from_toml_text(text: str, origin: str) -> Any:
 def apply_overrides(cfg, overrides: list[str] | tuple[str, ...]) -> Any:
     """``cfg`` with ``section.key=value`` overrides applied (validated like ``--set``)."""
     values = to_flat(cfg)
-    for text in overrides:
-        _put(values, *_parse_override(text))
-    return build(values)
+    _put_layer(values, _overrides(overrides))
+    return build(values, given={})
 
 
 def _get(cfg, path: str) -> Any:
@@ -722,13 +745,14 @@ def to_flat(cfg) -> dict[str, Any]:
 
 def replace(cfg, **changes: Any) -> Any:
     """A copy of ``cfg`` with ``{"section.key": value}``-style changes (keys use '__' for '.')."""
-    values = to_flat(cfg)
+    values, layer = to_flat(cfg), {}
     for k, v in changes.items():
         path = k.replace("__", ".")
         if canonical(path) not in _BY_PATH:
             raise ConfigError(f"{path}: unknown key{_suggest(path)}")
-        _put(values, path, v)
-    return build(values)
+        _put(layer, path, v)
+    _put_layer(values, layer)
+    return build(values, given={})
 
 
 def to_toml(cfg) -> str:

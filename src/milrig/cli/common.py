@@ -15,6 +15,7 @@ from typing import Annotated
 import typer
 
 from .. import config as config_mod
+from ..control import registry as _registry
 from ..errors import UserError
 
 # Help is click's plain formatter (``rich_markup_mode=None``): it re-flows each paragraph of a
@@ -128,6 +129,10 @@ WindowOpt = Annotated[str | None, typer.Option(
     "--window", metavar="T0:T1", help="The time span the PNG figures draw, in the trace's own "
     "seconds (a log's time as its time column states it), e.g. 10:12. Default: each figure's "
     "own slice. view.html always holds the whole trace.", show_default=False)]
+
+
+# the names compensator.kind takes, as every help and error message lists them
+KIND_NAMES = ", ".join(_registry.KIND_NAMES)
 
 
 def output_path(text) -> Path:

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from .common import (
+    KIND_NAMES,
     MAX_SEEDS,
     ConfigOpt,
     SchedulerOpt,
@@ -25,9 +26,9 @@ from .common import (
 @command()
 def compare(config: ConfigOpt = None, set_: SetOpt = None,
             kinds: Annotated[str | None, typer.Option(
-                "--kinds", metavar="KIND,KIND,...", help="Compensators to compare (default: "
-                "every kind, complete-2step, complete-resync, complete-2step-resync, ideal and "
-                "the frictionless floor).")] = None,
+                "--kinds", metavar="KIND,KIND,...", help="Compensators to compare: any "
+                f"compensator.kind ({KIND_NAMES}), the simulation-only references ideal and "
+                "oracle, and floor (the frictionless rig). Default: all but oracle.")] = None,
             seeds: Annotated[int, typer.Option(
                 "--seeds", min=1, max=MAX_SEEDS, metavar="N",
                 help="Seeds per compensator: sim.seed, sim.seed + 1, ...")] = 10,

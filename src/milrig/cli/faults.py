@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from .common import (
+    KIND_NAMES,
     MAX_SEEDS,
     ConfigOpt,
     SetOpt,
@@ -26,8 +27,8 @@ from .common import (
 @command()
 def faults(config: ConfigOpt = None, set_: SetOpt = None,
            kinds: Annotated[str | None, typer.Option(
-               "--kinds", metavar="KIND,KIND,...", help="Compensators to test (default: every "
-               "kind and complete-2step).")] = None,
+               "--kinds", metavar="KIND,KIND,...", help="Compensators to test: any "
+               f"compensator.kind but none ({KIND_NAMES}). Default: all of them.")] = None,
            seeds: Annotated[int, typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
                                               help="Seeds per case, from sim.seed on.")] = 3,
            start: Annotated[float, typer.Option("--start", metavar="SECONDS",

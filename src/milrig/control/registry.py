@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..schema import Key, SchemaError, suggest, table_class, validate_table
+from ..schema import Key, SchemaError, plain, suggest, table_class, validate_table
 from . import coulomb, dither, dob, facts, interface, lugre, paper, predictive, shaped
 
 
@@ -45,6 +45,58 @@ KINDS: dict[str, Kind] = {
     "dither": Kind(dither, {}),
 }
 
+# Kind names that are a kind with some of its design knobs set: the paper's two-step variant
+# (section 7) and milrig's velocity check at every sample. Each is resolved where a table is
+# validated (here, and in milrig.config) into ``kind`` and the keys it sets, so there is one
+# compensator behind it and a validated table never holds the alias; a key it sets that is
+# also given with another value is refused, naming both.
+KIND_ALIASES: dict[str, tuple[str, dict[str, Any]]] = {
+    "complete-2step": ("complete", {"paper.steps": 2}),
+    "complete-resync": ("complete", {"paper.resync_always": True}),
+    "complete-2step-resync": ("complete", {"paper.steps": 2, "paper.resync_always": True}),
+}
+
+# every name compensator.kind takes, in the order the help and error messages list them
+KIND_NAMES: tuple[str, ...] = tuple(
+    n for k in KINDS for n in (k, *(a for a, (t, _) in KIND_ALIASES.items() if t == k)))
+
+
+def alias_meaning(name: str) -> str:
+    """What the alias ``name`` stands for, e.g. ``kind = complete, paper.steps = 2``."""
+    target, sets = KIND_ALIASES[name]
+    return ", ".join([f"kind = {target}", *(f"{k} = {_toml(v)}" for k, v in sets.items())])
+
+
+def _toml(v) -> str:
+    return ("true" if v else "false") if isinstance(v, bool) else str(v)
+
+
+def resolve_kind(flat: dict[str, Any], given: Mapping[str, Any] | None = None,
+                 prefix: str = "compensator") -> dict[str, Any]:
+    """``flat`` (``{"compensator.kind": ..., "compensator.paper.steps": ...}``, full names) with
+    an alias of :data:`KIND_ALIASES` as ``kind`` replaced by its kind and the keys it sets.
+
+    ``given`` holds the keys given together with (or after) the alias, as
+    ``{full name: value}``; one of them that the alias sets to another value is refused with
+    one line naming both keys (default: every key of ``flat``). Other keys of ``flat`` (an
+    earlier config's, the defaults) are replaced."""
+    name = flat.get(f"{prefix}.kind")
+    if not isinstance(name, str) or name not in KIND_ALIASES:
+        return flat
+    target, sets = KIND_ALIASES[name]
+    given = flat if given is None else given
+    out = dict(flat)
+    out[f"{prefix}.kind"] = target
+    for key, value in sets.items():
+        path = f"{prefix}.{key}"
+        if path in given and plain(given[path]) != value:
+            raise SchemaError(f"{prefix}.kind = {name!r} sets {path} = {_toml(value)}, but "
+                              f"{path} = {_toml(given[path])} is given too; give kind = "
+                              f"{target!r} with {path} = {_toml(given[path])}, or drop {path}")
+        out[path] = value
+    return out
+
+
 MODULES: tuple[ModuleType, ...] = tuple(dict.fromkeys(k.module for k in KINDS.values()))
 for _m in MODULES:
     interface.register_kernel(_m.Params, _m.step)
@@ -65,7 +117,9 @@ SIMULATION_ONLY: tuple[str, ...] = ("oracle", "ideal")
 COMMON_KEYS: tuple[Key, ...] = (
     Key(_C, "kind", str, "none", "-",
         "compensation algorithm: the paper's (complete, profile-only, threshold-only - Table 1), "
-        "none, or another kind (docs/compensator.md)", choices=tuple(KINDS), source="choice"),
+        "none, or another kind (docs/compensator.md); "
+        + "; ".join(f"{a}: {alias_meaning(a)}" for a in KIND_ALIASES),
+        choices=KIND_NAMES, source="choice"),
     Key(_C, "apply", bool, True, "-",
         "false: detect and trigger but output u_c = 0 (detection-only tests, Figs 12-13)",
         source="choice"),
@@ -183,6 +237,7 @@ def section_from_mapping(table: Mapping[str, Any], origin: str = "compensator ta
         else:
             raise SchemaError(f"{_C}.{name}: unknown key in {origin}"
                               f"{suggest(name, [*known, *ALIASES, *_TableClasses])}")
+    flat = resolve_kind(flat)   # complete-2step: kind complete, paper.steps 2
     if flat.get(f"{_C}.kind") in SIMULATION_ONLY:
         raise SchemaError(f"{_C}.kind: {flat[f'{_C}.kind']!r} is a simulation-only reference "
                           f"(it sees the rig's truth), not a real-time compensator")

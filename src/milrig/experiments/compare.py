@@ -74,7 +74,7 @@ def entry(name: str) -> Entry:
         return Entry(name, (f"compensator.kind={name}",), False)
     if name in references.KINDS:
         return Entry(name, (f"compensator.kind={name}",), True)
-    known = ", ".join((*registry.KINDS, *EXTRA, *references.KINDS))
+    known = ", ".join((*registry.KIND_NAMES, *references.KINDS, FLOOR))
     raise CompareError(f"--kinds: unknown compensator {name!r} (one of {known})")
 
 

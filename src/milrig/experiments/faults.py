@@ -84,9 +84,9 @@ class FaultsError(UserError):
 
 
 def kinds() -> tuple[str, ...]:
-    """The compensators judged: every real-time kind but ``none``, and the paper's variants
-    (:data:`.variants.PAPER`)."""
-    return tuple(k for k in registry.KINDS if k != "none") + tuple(variants.PAPER)
+    """The compensators judged: every real-time kind but ``none``, with the paper's variants
+    (the kind aliases, :data:`.variants.PAPER`) after ``complete``."""
+    return tuple(k for k in registry.KIND_NAMES if k != "none")
 
 
 def kind_overrides(name: str) -> tuple[str, ...]:

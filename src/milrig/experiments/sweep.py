@@ -303,7 +303,8 @@ def build(base_flat: dict[str, Any], values: Mapping[str, Any]):
     for key in values:
         if config_mod.canonical(key) not in base_flat:
             raise config_mod.ConfigError(f"{key}: unknown key{suggest(key, base_flat)}")
-    return config_mod.build({**base_flat, **values})   # short names win over the base's full ones
+    # short names win over the base's full ones; a kind alias replaces the base's keys it sets
+    return config_mod.build({**base_flat, **values}, given=values)
 
 
 def _same_value(a, b) -> bool:

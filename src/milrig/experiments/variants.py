@@ -1,5 +1,6 @@
 """Named variants of the paper's compensator, as config overrides, for the experiments that
-judge compensators side by side (``milrig compare``, ``milrig faults``):
+judge compensators side by side (``milrig compare``, ``milrig faults``). They are the kind
+aliases of :data:`milrig.control.registry.KIND_ALIASES`, which ``compensator.kind`` takes too:
 
 * ``complete-2step``: the complete algorithm with two steps (paper section 7);
 * ``complete-resync``, ``complete-2step-resync``: the same with the velocity check running at
@@ -8,17 +9,12 @@ judge compensators side by side (``milrig compare``, ``milrig faults``):
 
 from __future__ import annotations
 
+from ..control import registry
 from ..errors import UserError
 
-_COMPLETE = ("compensator.kind=complete",)
-_TWO = ("compensator.paper.steps=2",)
-_ALWAYS = ("compensator.paper.resync_always=true",)
-
-PAPER: dict[str, tuple[str, ...]] = {
-    "complete-2step": (*_COMPLETE, *_TWO),
-    "complete-resync": (*_COMPLETE, *_ALWAYS),
-    "complete-2step-resync": (*_COMPLETE, *_TWO, *_ALWAYS),
-}
+# one source: the kind aliases of the registry, which compensator.kind takes as well
+PAPER: dict[str, tuple[str, ...]] = {name: (f"compensator.kind={name}",)
+                                     for name in registry.KIND_ALIASES}
 
 
 def check(base, name: str, overrides) -> None:
@@ -32,7 +28,7 @@ def check(base, name: str, overrides) -> None:
     except UserError as e:
         if name not in PAPER:
             raise
-        sets = ", ".join(o for o in PAPER[name] if o not in _COMPLETE)
-        raise UserError(f"--kinds: {name} (the paper's compensator with {sets}) cannot run on "
+        sets = registry.alias_meaning(name)
+        raise UserError(f"--kinds: {name} ({sets}) cannot run on "
                         f"this config ({e}); leave it out by naming the compensators with "
                         "--kinds") from None
