@@ -637,6 +637,20 @@ def _overrides(overrides) -> dict[str, Any]:
     return items
 
 
+def given_keys(path: str | Path | list | tuple | None = None,
+               overrides: list[str] | tuple[str, ...] = ()) -> set[str]:
+    """The full names of the keys that the config files ``path`` and the ``overrides`` set (not
+    the defaults): e.g. whether ``sim.rate`` was given at all."""
+    paths = [] if path is None else list(path) if isinstance(path, list | tuple) else [path]
+    keys = set()
+    for one in paths:
+        if not isinstance(one, Mapping | Config):
+            one = resolve(one)
+            keys |= {canonical(k) for k in flatten_toml(read_toml(one), str(one))}
+    keys |= {canonical(k) for k in _overrides(overrides)}
+    return keys
+
+
 def flatten_mapping(doc: Mapping, origin: str = "the config dict") -> dict[str, Any]:
     """A config given in Python as ``{"section.key": value}``: tables by name, nested as in
     TOML (``{"sim": {"duration": 5}}``, ``{"compensator.paper": {"steps": 2}}``), and keys by

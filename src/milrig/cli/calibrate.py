@@ -6,19 +6,20 @@ import json
 from pathlib import Path
 from typing import Annotated
 
-import typer
-
 from .common import (
-    MAX_SEEDS,
+    GRID_SEEDS,
     ConfigOpt,
     JsonOpt,
     SetOpt,
+    WorkersOpt,
     command,
     err,
     flag,
     load_config,
     out_option,
     progress,
+    seed_range,
+    seeds_option,
 )
 
 OutOpt = Annotated[Path | None, out_option(
@@ -40,9 +41,9 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
                   "--sensitivity", "Also sweep the noise spectrum, the current loop and the "
                                    "plant's force-error effects (the tables of "
                                    "docs/calibration.md; minutes).")] = False,
-              seeds: Annotated[int, typer.Option(
-                  "--seeds", min=1, max=MAX_SEEDS, metavar="N",
-                  help="Sensitivity: means over seeds 0..N-1.")] = 1,
+              seeds: Annotated[int, seeds_option(
+                  "point of --sensitivity (its means)", GRID_SEEDS)] = GRID_SEEDS,
+              workers: WorkersOpt = None,
               ) -> None:
     """The rig's no-compensation signatures beside the paper's.
 
@@ -68,7 +69,8 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
     report = {"paper": calibration.PAPER, "measured": sig["measured"]}
     if sensitivity:
         with progress("sensitivity", "runs") as update:
-            report["sensitivity"] = calibration.standard_sweeps(cfg, tuple(range(seeds)),
+            report["sensitivity"] = calibration.standard_sweeps(cfg, seed_range(cfg, seeds),
+                                                                workers=workers,
                                                                 progress=update)
     if out is not None:
         with outputs.staged(out, "milrig calibrate") as stage:

@@ -159,6 +159,23 @@ MAX_SEEDS = 100_000   # --seeds: more is no study a machine finishes (and would 
 WORKERS_PER_CORE = 4   # --workers: more local processes than this per core is no speed-up
 
 
+STUDY_SEEDS = 10   # --seeds of a table of means and spreads (compare, faults, reproduce)
+GRID_SEEDS = 2     # --seeds per point of a grid of rigs (calibrate --sensitivity, robustness)
+
+
+def seeds_option(per: str, default: int, more: str = "") -> typer.models.OptionInfo:
+    """The ``--seeds N`` option: N seeds from ``sim.seed`` on, the same on every command, with
+    the command's default stated (:data:`STUDY_SEEDS` or :data:`GRID_SEEDS`)."""
+    return typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
+                        help=f"Seeds per {per}: sim.seed, sim.seed + 1, ..., sim.seed + N - 1 "
+                        f"(default: {default}{more}).", show_default=False)
+
+
+def seed_range(cfg, n: int) -> tuple[int, ...]:
+    """The seeds of ``--seeds n``: ``sim.seed`` .. ``sim.seed + n - 1``."""
+    return tuple(range(cfg.sim.seed, cfg.sim.seed + n))
+
+
 def _workers(value: int | None) -> int | None:
     """--workers: at most :data:`WORKERS_PER_CORE` per core (each is a process of its own:
     ``--workers 1000`` forked a thousand)."""

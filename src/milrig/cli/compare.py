@@ -9,7 +9,7 @@ import typer
 
 from .common import (
     KIND_NAMES,
-    MAX_SEEDS,
+    STUDY_SEEDS,
     ConfigOpt,
     SchedulerOpt,
     SetOpt,
@@ -20,6 +20,7 @@ from .common import (
     load_config,
     out_option,
     progress,
+    seeds_option,
 )
 
 
@@ -29,9 +30,8 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
                 "--kinds", metavar="KIND,KIND,...", help="Compensators to compare: any "
                 f"compensator.kind ({KIND_NAMES}), the simulation-only references ideal and "
                 "oracle, and floor (the frictionless rig). Default: all but oracle.")] = None,
-            seeds: Annotated[int, typer.Option(
-                "--seeds", min=1, max=MAX_SEEDS, metavar="N",
-                help="Seeds per compensator: sim.seed, sim.seed + 1, ...")] = 10,
+            seeds: Annotated[int, seeds_option("compensator", STUDY_SEEDS,
+                                               "; with --robustness, per rig")] = STUDY_SEEDS,
             vary: Annotated[str, typer.Option(
                 "--vary", metavar="GRID", help="Robustness grid: builtin (Coulomb level "
                 "x0.5/1/2, current-loop bandwidth 30/100/300 Hz), KEY=v1,v2,... "

@@ -10,7 +10,7 @@ import typer
 
 from .common import (
     KIND_NAMES,
-    MAX_SEEDS,
+    STUDY_SEEDS,
     ConfigOpt,
     SetOpt,
     WorkersOpt,
@@ -21,6 +21,7 @@ from .common import (
     load_config,
     out_option,
     progress,
+    seeds_option,
 )
 
 
@@ -29,8 +30,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
            kinds: Annotated[str | None, typer.Option(
                "--kinds", metavar="KIND,KIND,...", help="Compensators to test: any "
                f"compensator.kind but none ({KIND_NAMES}). Default: all of them.")] = None,
-           seeds: Annotated[int, typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
-                                              help="Seeds per case, from sim.seed on.")] = 3,
+           seeds: Annotated[int, seeds_option("case", STUDY_SEEDS)] = STUDY_SEEDS,
            start: Annotated[float, typer.Option("--start", metavar="SECONDS",
                                                 help="When the first fault begins.")] = 5.0,
            every: Annotated[float, typer.Option("--every", metavar="SECONDS",

@@ -9,14 +9,30 @@ from typing import Annotated
 
 import typer
 
-from .common import JsonOpt, WindowOpt, busy, command, err, out_option, progress, say
+from .common import (
+    ConfigOpt,
+    JsonOpt,
+    SetOpt,
+    WindowOpt,
+    busy,
+    command,
+    err,
+    load_config,
+    out_option,
+    progress,
+    say,
+)
 from .replay import COLUMN_HELP, UNITS_HELP
+
+RATE_HELP = ("Control rate of the rig (Hz): the rate the log is resampled to. Default: the log's "
+             "own, from its time column.")
 
 
 @command()
 def identify(log: Annotated[Path, typer.Argument(
                  metavar="LOG", help="Log of the rig without compensation: CSV/TSV, Parquet, "
                  "HDF5, MAT (v5, v7.3), MDF4 or TDMS.", show_default=False)],
+             config: ConfigOpt = None, set_: SetOpt = None,
              out: Annotated[Path | None, out_option(
                  "Write compensator.toml, identify.json, report.md, the figures and view.html "
                  "here (default: print compensator.toml).")] = None,
@@ -25,8 +41,7 @@ def identify(log: Annotated[Path, typer.Argument(
              units: Annotated[list[str] | None, typer.Option(
                  "--units", metavar="ROLE=UNIT", help=UNITS_HELP)] = None,
              rate: Annotated[float | None, typer.Option(
-                 "--rate", metavar="HZ", help="Control rate of the rig (Hz); default: the "
-                 "log's own, from its time column.")] = None,
+                 "--rate", metavar="HZ", help=RATE_HELP + " The same as --set sim.rate=HZ.")] = None,
              plant: Annotated[bool, typer.Option(
                  "--plant/--no-plant", help="Fit the simulated plant to the log (plant.toml) "
                  "and predict every kind on it (default); --no-plant: skip both, and write the "
@@ -61,6 +76,10 @@ def identify(log: Annotated[Path, typer.Argument(
     with the identified compensator, its window and triggers, the reversals used, on the log's
     own clock (--window T0:T1 for prediction.png in it).
 
+    --config and --set give the rig's config (as for milrig run): the plant fit keeps its keys
+    that the log does not determine, and sim.rate, when they give it, is the control rate the
+    log is resampled to (--rate HZ is the same as --set sim.rate=HZ); else the log's own rate.
+
     \b
     Examples:
       milrig identify log.csv --column position=stroke --units position=mm -o id/
@@ -73,9 +92,10 @@ def identify(log: Annotated[Path, typer.Argument(
     from ..io import window as window_mod
 
     span = window_mod.parse_window(window, out)
+    base, rate = _base_and_rate(config, set_, rate)
     res = identify_log.identify_log(log, column, units, rate, plant=plant, kind=kind,
                                     validate=validate, busy=busy, progress=progress,
-                                    window=span)
+                                    window=span, base=base)
     say(res.notes, res.warnings)
     if out is not None:
         from ..io.console import wrote
@@ -98,6 +118,27 @@ def identify(log: Annotated[Path, typer.Argument(
 
         print(report.kinds_text(res.tuned))
         err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+
+
+def _base_and_rate(config, sets, rate: float | None):
+    """The base config of ``--config``/``--set`` (None: neither given) and the control rate:
+    ``--rate``, else ``sim.rate`` when the config or ``--set`` gives it, else None (the log's
+    own); --rate and a given sim.rate that differ are refused."""
+    from .. import config as config_mod
+    from ..errors import UserError
+
+    _check_rate(rate)
+    if not config and not sets:
+        return None, rate
+    base = load_config(config, sets)
+    if "sim.rate" in config_mod.given_keys(config or None, sets or ()):
+        if rate is not None and rate != base.sim.rate:
+            raise UserError(f"--rate {rate:g} and sim.rate = {base.sim.rate:g} disagree "
+                            "(--rate is the same as --set sim.rate=HZ: give one)")
+        rate = base.sim.rate
+    elif rate is not None:
+        base = config_mod.replace(base, sim__rate=rate)
+    return base, rate
 
 
 def _check_rate(rate: float | None) -> None:

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from .common import Group, JsonOpt, app, command
-from .identify import _check_rate
+from .identify import RATE_HELP, _check_rate
 from .replay import COLUMN_HELP, UNITS_HELP
 
 LOG_HELP = """Look at a rig's log before a command uses it.
@@ -36,8 +36,7 @@ def info(log: Annotated[Path, typer.Argument(
          units: Annotated[list[str] | None, typer.Option(
              "--units", metavar="ROLE=UNIT", help=UNITS_HELP)] = None,
          rate: Annotated[float | None, typer.Option(
-             "--rate", metavar="HZ", help="Control rate of the rig (Hz); default: the log's "
-             "own, from its time column.")] = None,
+             "--rate", metavar="HZ", help=RATE_HELP)] = None,
          json_: JsonOpt = False) -> None:
     """What milrig reads from a log: columns, roles, units, rate, rest, reversals, warnings.
 

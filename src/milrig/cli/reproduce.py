@@ -9,7 +9,8 @@ from typing import Annotated
 import typer
 
 from .common import (
-    MAX_SEEDS,
+    GRID_SEEDS,
+    STUDY_SEEDS,
     ConfigOpt,
     SetOpt,
     WorkersOpt,
@@ -18,6 +19,7 @@ from .common import (
     load_config,
     out_option,
     progress,
+    seeds_option,
 )
 
 
@@ -31,9 +33,8 @@ def reproduce(what: Annotated[str, typer.Argument(
               config: ConfigOpt = None, set_: SetOpt = None,
               out: Annotated[Path, out_option("Report folder.")] = Path("out"),
               workers: WorkersOpt = None,
-              seeds: Annotated[int | None, typer.Option(
-                  "--seeds", min=1, max=MAX_SEEDS, metavar="N", help="Seeds 0..N-1 (default: 10; robustness: "
-                                                      "2 per grid point).")] = None,
+              seeds: Annotated[int | None, seeds_option(
+                  "experiment", STUDY_SEEDS, f"; robustness: {GRID_SEEDS} per grid point")] = None,
               robustness: Annotated[Path | None, typer.Option(
                   "--robustness", metavar="FILE",
                   help="A robustness.parquet (from reproduce robustness) whose fractions the "
@@ -41,7 +42,7 @@ def reproduce(what: Annotated[str, typer.Argument(
               ) -> None:
     """The paper's experiments on the simulated rig, beside the paper's numbers.
 
-    Runs each experiment over seeds 0..N-1 in parallel and judges every claim of the paper by
+    Runs each experiment over seeds sim.seed.. (--seeds) in parallel and judges every claim of the paper by
     a fixed criterion. Writes report.md and a self-contained report.html (figures embedded),
     results.json (each row's mean, spread and every seed's value, the paper's value and the
     --set overrides that reproduce it with milrig run) and the PNG figures. Prints each

@@ -57,12 +57,13 @@ def identify_log(log: str | Path, column=None, units=None, rate: float | None = 
                  plant: bool = True, kind: str | None = None, validate: str | Path | None = None,
                  busy: Callable[[str], contextlib.AbstractContextManager] = _quiet,
                  progress: Callable[[str], contextlib.AbstractContextManager] | None = None,
-                 window: tuple[float, float] | None = None) -> Identified:
+                 window: tuple[float, float] | None = None, base=None) -> Identified:
     """``milrig identify LOG`` without the writing: ``column`` and ``units`` as the options
     ``--column`` and ``--units`` (lists of ``ROLE=VALUE`` or dicts), ``rate`` as ``--rate``,
     ``plant`` as ``--plant/--no-plant``, ``kind`` as ``--kind``, ``validate`` as
     ``--validate``, ``window`` ``(t0, t1)`` as a parsed ``--window`` (checked against the
-    log's own clock). ``busy(label)`` wraps each long step (a spinner), ``progress(label)``
+    log's own clock), ``base`` the rig's config whose keys the plant fit keeps (default:
+    milrig's defaults). ``busy(label)`` wraps each long step (a spinner), ``progress(label)``
     yields the ``update(done, total)`` of the prediction's runs."""
     from ..io import logs
     from ..io import window as window_mod
@@ -97,7 +98,7 @@ def identify_log(log: str | Path, column=None, units=None, rate: float | None = 
         from . import plant_fit
 
         with busy("fitting the simulated plant to the log"):
-            fitted = plant_fit.fit(ident)
+            fitted = plant_fit.fit(ident, base)
     with (progress or _counted)("bootstrapping the rig facts, predicting every kind on the "
                                 "fitted plant") as update:
         tuned = identify_kinds.tune(ident, fitted, kind, progress=update)

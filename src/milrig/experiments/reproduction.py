@@ -34,32 +34,38 @@ def check(what: str, seeds: int | None) -> tuple[str, ...]:
 def run(what: str, cfg, root: str | Path, out: str | Path, seeds: int | None = None,
         workers: int | None = None, robustness: dict | None = None,
         progress: Callable[[int, int], None] | None = None) -> dict:
-    """Run ``what`` on ``cfg`` over seeds 0..``seeds``-1 (default: 10; robustness: 2 per grid
-    point), writing into the folder ``root`` (a stage of the final folder ``out``); returns
-    the payload (``results.json``'s content for the paper's experiments). ``robustness``: a
-    robustness map's summary to show beside the verdicts."""
+    """Run ``what`` on ``cfg`` over seeds ``sim.seed`` .. ``sim.seed + seeds - 1`` (default:
+    10; robustness: 2 per grid point), writing into the folder ``root`` (a stage of the final
+    folder ``out``); returns the payload (``results.json``'s content for the paper's
+    experiments). ``robustness``: a robustness map's summary to show beside the verdicts."""
     from . import paper
 
     chosen = check(what, seeds)
     if what == "robustness":
         from . import robustness as rb
 
-        return rb.run(cfg, root, seeds=tuple(range(seeds or rb.GRID_SEEDS)), workers=workers,
+        return rb.run(cfg, root, seeds=_seeds(cfg, seeds or rb.GRID_SEEDS), workers=workers,
                       progress=progress, cache_dir=Path(out) / rb.CACHE)
     if what == "convergence":
         from . import convergence
 
-        return convergence.run(cfg, root, seeds=tuple(range(seeds or len(paper.SEEDS))),
+        return convergence.run(cfg, root, seeds=_seeds(cfg, seeds or len(paper.SEEDS)),
                                workers=workers, progress=progress)
     from . import report
 
     return report.reproduce(chosen, cfg, root, workers=workers, progress=progress,
-                            seeds=tuple(range(seeds or len(paper.SEEDS))),
+                            seeds=_seeds(cfg, seeds or len(paper.SEEDS)),
                             robustness=robustness, report_dir=out)
 
 
+def _seeds(cfg, n: int) -> tuple[int, ...]:
+    """``n`` seeds from the config's ``sim.seed`` on (as compare and faults take them)."""
+    return tuple(range(cfg.sim.seed, cfg.sim.seed + n))
+
+
 def closing(payload: dict) -> list[str]:
-    """The lines printed at the end: every claim's verdict (or the payload's own closing)."""
+    """The lines printed at the end: every claim's verdict, the numbers it was judged on and
+    the criterion they were judged against (or the payload's own closing)."""
     if "closing" in payload:
         return list(payload["closing"])
     lines, not_run = [], []
