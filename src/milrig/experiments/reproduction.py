@@ -75,7 +75,7 @@ def closing(payload: dict) -> list[str]:
             continue
         mark = "holds" if c["holds"] else "DOES NOT HOLD"
         dep = "" if c["independent"] else "  [not independent]"
-        lines.append(f"{mark:>14}  {c['key']}: {c['ours']}{dep}")
+        lines.append(f"{mark:>14}  {c['key']}: {c['ours']} (criterion: {c['criterion']}){dep}")
     if not_run:
         lines.append(f"{'not run':>14}  {', '.join(not_run)} (their experiments were not run)")
     return lines

@@ -294,7 +294,8 @@ def closing_note(judged, per_seed: dict, summ: dict) -> list[str]:
         seedf = "" if not rb or rb.get("seed_fraction") is None else \
             f", {100 * rb['seed_fraction']:.0f} % of {rb['runs']} point-seeds"
         dep = "" if c.independent else " [not independent]"
-        lines.append(f"{mark:>14}  {c.key}{dep}: default rig {a}/{n} seeds; grid {frac}{seedf}")
+        lines.append(f"{mark:>14}  {c.key}{dep}: default rig {a}/{n} seeds; grid {frac}{seedf} "
+                     f"(criterion: {c.criterion})")
     return lines
 
 
