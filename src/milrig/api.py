@@ -241,7 +241,9 @@ class RunResult(_Result):
         -------
         dict
             ``{"rms_e1": N, "rms_e2": N, "rms_total": N, "spike_peak": N, "reversals": count,
-            ..., "wall_s": s}`` (SI units; ``trigger_lag_ms`` in ms, None without a trigger).
+            ..., "wall_s": s}`` (SI units; ``trigger_lag_ms`` in ms, None without a trigger;
+            ``rms_e1`` None for a prescribed scenario, ``spike_peak`` None without a reversal:
+            metrics the run does not have).
 
         Examples
         --------
@@ -375,8 +377,10 @@ def run(config=None, *, set=None, **overrides) -> RunResult:
     from .sim.run import simulate
 
     cfg = load_config(config, set, overrides, "milrig.run()")
+    from .sim import metrics
+
     result = simulate(cfg)
-    return RunResult(result, {**result.metrics(), "wall_s": result.wall_s})
+    return RunResult(result, metrics.shown(cfg, {**result.metrics(), "wall_s": result.wall_s}))
 
 
 class IdentifyResult(_Result):

@@ -24,7 +24,12 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
 
     Prints RMS(e1), RMS(e2) and their total (N), the friction-spike peak (N), the true velocity
     reversals and the compensator's triggers (true, false, missed), the trigger lag (ms) and
-    the simulation's wall time (s); with --json one JSON object instead. The default rig is
+    the simulation's wall time (s); with --json one JSON object instead. A metric the run does
+    not have is left out (null in JSON): RMS(e1) of a prescribed scenario (sine, constant,
+    still), the spike peak of a run without reversals. A compensated run with --out, which
+    simulates the uncompensated run for its figures, prints each error's change against it,
+    e.g. "rms_e2: 3.100 N (-41 % against none)" (without --out no baseline is simulated:
+    milrig compare measures every compensator against none). The default rig is
     the paper's, without compensation (compensator.kind=none): a 44 s road run at 1 kHz.
 
     --out DIR writes trace.parquet (every signal, the config in its metadata), metrics.json,
@@ -58,19 +63,29 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
             result = simulate(cfg, chunk=20_000, progress=lambda k, _n: bar.update(task, completed=k))
     else:
         result = simulate(cfg)
-    m = result.metrics()
-    m["wall_s"] = result.wall_s
+    from ..sim import metrics
+
+    m = metrics.shown(cfg, {**result.metrics(), "wall_s": result.wall_s})
+    baseline = None
     if out is not None:
         from ..io import run_files
         from ..io.console import wrote as console_wrote
 
-        manifest = run_files.write(out, result, m, window=span)
+        if cfg.compensator.kind != "none":   # the figures' baseline: simulated once, shown too
+            from ..sim.run import uncompensated
+
+            baseline = uncompensated(cfg)
+        manifest = run_files.write(out, result, m, baseline=baseline, window=span)
     if json_:
         print(json.dumps(m))
     else:
         from ..io import console
-        from ..sim.metrics import UNITS
 
-        print("\n".join(console.metric_lines(m, UNITS)))
+        against = None
+        if baseline is not None:
+            b = metrics.shown(cfg, baseline.metrics())
+            against = {k: b[k] for k in metrics.AGAINST_NONE if b.get(k) is not None}
+        print("\n".join(console.metric_lines(m, metrics.UNITS, against=against,
+                                              omit=metrics.undefined(cfg, m))))
     if out is not None:
         err.print(console_wrote(out, manifest), highlight=False, markup=False, soft_wrap=True)

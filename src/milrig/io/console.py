@@ -24,9 +24,22 @@ def format_value(value, unit: str = "") -> str:
     return f"{text} {unit}" if unit else text
 
 
-def metric_lines(metrics: Mapping, units: Mapping[str, str], width: int = 16) -> list[str]:
-    """One ``name: value unit`` line per metric."""
-    return [f"{k:>{width}}: {format_value(v, units.get(k, ''))}" for k, v in metrics.items()]
+def metric_lines(metrics: Mapping, units: Mapping[str, str], width: int = 16,
+                 against: Mapping | None = None, against_name: str = "none",
+                 omit: tuple[str, ...] = ()) -> list[str]:
+    """One ``name: value unit`` line per metric, but those of ``omit`` (metrics the run does
+    not have). With ``against`` (the same metrics of a baseline run), each metric of it that
+    both have, the baseline's not 0, ends with its change: ``(-41 % against none)``."""
+    lines = []
+    for k, v in metrics.items():
+        if k in omit:
+            continue
+        line = f"{k:>{width}}: {format_value(v, units.get(k, ''))}"
+        b = None if against is None else against.get(k)
+        if isinstance(v, float) and isinstance(b, float) and b != 0.0:
+            line += f" ({100.0 * (v - b) / b:+.0f} % against {against_name})"
+        lines.append(line)
+    return lines
 
 
 def wrote(out_dir: str | Path, manifest: Mapping | None) -> str:

@@ -6,6 +6,10 @@
   t >= warmup (see :mod:`milrig.control.scoring`);
 * ``spike_peak``: median over those reversals of max |e2| within +-50 ms;
 * detection: triggers matched to the true reversals (:mod:`milrig.control.scoring`).
+
+A metric a run does not have (:func:`undefined`: ``rms_e1`` of a prescribed scenario, whose
+demand is the numerical model's own, ``spike_peak`` of a run without reversals) is ``None`` in
+what ``milrig run`` writes and prints (:func:`shown`): null in JSON, left out on the console.
 """
 
 from __future__ import annotations
@@ -40,6 +44,28 @@ def spike_peak(t: np.ndarray, e2: np.ndarray, rev_t: np.ndarray) -> float:
     centers = np.searchsorted(t, rev_t)
     peaks = [np.max(np.abs(e2[max(c - half, 0): c + half + 1])) for c in centers]
     return float(np.median(peaks))
+
+
+# the metrics against the uncompensated run that a compensated ``milrig run`` prints
+AGAINST_NONE = ("rms_e1", "rms_e2", "rms_total", "spike_peak")
+
+
+def undefined(cfg, m: dict) -> tuple[str, ...]:
+    """The metrics of ``m`` (:func:`compute` of a run of ``cfg``) that do not exist for it: e1
+    for a prescribed scenario (sine, constant, still: z = z* = scenario.force, so e1 is 0 by
+    construction, not measured), the spike peak when no reversal was counted."""
+    out = []
+    if cfg.scenario.kind != "road":
+        out.append("rms_e1")
+    if not m.get("reversals"):
+        out.append("spike_peak")
+    return tuple(out)
+
+
+def shown(cfg, m: dict) -> dict:
+    """``m`` with the metrics that do not exist for the run (:func:`undefined`) set to None."""
+    gone = undefined(cfg, m)
+    return {k: (None if k in gone else v) for k, v in m.items()}
 
 
 def compute(t: np.ndarray, trace, warmup: float) -> dict:
