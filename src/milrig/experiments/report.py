@@ -404,6 +404,23 @@ TABLE_HEAD = ["algorithm", "F_T (N)", "e2 ours", "e2 paper", "e1 ours", "e1 pape
 VERDICT = {True: "**holds**", False: "**does not hold**", None: "not run"}
 
 
+def command(what: tuple[str, ...], base, seeds) -> str:
+    """The ``milrig reproduce`` command that makes this report again: the experiment (``all``
+    for all of them), ``--seeds``, and a ``--set`` for every key of ``base`` not at its default
+    (``sim.seed`` the first seed)."""
+    import shlex
+
+    name = "all" if tuple(what) == tuple(paper.WHAT) else " ".join(what)
+    seeds = [int(s) for s in seeds]
+    words = ["milrig", "reproduce", name, "--seeds", str(len(seeds))]
+    flat, default = config_mod.to_flat(base), config_mod.to_flat(config_mod.load())
+    flat["sim.seed"] = seeds[0] if seeds else flat["sim.seed"]
+    for key, value in flat.items():
+        if value != default[key]:
+            words += ["--set", f"{key}={config_mod.format_value(value)}"]
+    return shlex.join(words)
+
+
 def _seeds_text(meta: dict) -> str:
     seeds = meta["seeds"]
     return (f"seeds {seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1))
@@ -455,7 +472,7 @@ def blocks(results: dict, judged: list, figs: list, meta: dict,
                             "them of compensated behaviour; every other observation of the paper "
                             "is a claim of the validation set, judged by a criterion written from "
                             "the paper's sentence."),
-                      ("p", f"Generated {meta['date']} by `milrig reproduce {meta['what']}` on "
+                      ("p", f"Generated {meta['date']} by `{meta['command']}` on "
                             f"{meta['machine']} ({meta['cores']} cores): {_runs_text(meta)}, "
                             f"{meta['substeps']} plant substeps per sample, in "
                             f"{meta['wall_s']:.1f} s wall. Every number is the mean over the "
@@ -856,6 +873,7 @@ def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | N
     per_seed = claims_mod.judge_seeds(results)
     calib = calibration.check(results)
     meta = {"date": _dt.date.today().isoformat(), "what": " ".join(what),
+            "command": command(what, base, seeds),
             "machine": f"{platform.machine()} {platform.python_implementation()} "
                        f"{platform.python_version()}",
             "cores": available_cores(), "runs": total, "table_runs": n_runs,

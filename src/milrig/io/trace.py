@@ -1,7 +1,10 @@
 """Run traces as Parquet files: one column per signal, the run's config in the metadata.
 
 Columns are ``t`` (s) followed by every :class:`milrig.sim.rig.Trace` column, in SI units;
-floats are float64, the flags ``window``, ``detect``, ``trigger`` and ``fault`` int8. The schema
+floats are float64, the flags ``window``, ``detect``, ``trigger`` and ``fault`` int8. Each
+column with a unit (not the flags) carries it in its field's metadata under ``unit`` (``N``,
+``m``, ``m/s``, ``m/s^2``, ``V``, ``A``, ``s``: :data:`milrig.sim.run.TRACE_UNITS`), the key
+milrig's log reader honours (:mod:`milrig.io.logs.arrow`). The schema
 metadata holds the run's config as TOML text (``milrig.config``, every key written out, so
 ``config.build(config.flatten_toml(tomllib.loads(text)))`` rebuilds it) and the milrig version
 (``milrig.version``).
@@ -30,6 +33,7 @@ REQUIRED_COLUMNS = ("t", "road", "z_star", "z", "x", "e1", "e2", "velocity", "u_
                     "trigger")
 CONFIG_KEY = b"milrig.config"
 VERSION_KEY = b"milrig.version"
+UNIT_KEY = b"unit"   # each column's SI unit, in its field's metadata (as milrig's log reader reads)
 
 
 class TraceError(UserError):
@@ -54,12 +58,16 @@ def write(path: str | Path, result) -> Path:
 
 def write_columns(path: str | Path, cols: dict, cfg) -> Path:
     """Write ``{name: array}`` columns to a Parquet file, with ``cfg`` and the version."""
+    from ..sim.run import TRACE_UNITS
+
     p = Path(path)
-    table = pa.table(
-        {name: np.asarray(values, dtype=_dtype(name)) for name, values in cols.items()},
-        metadata={CONFIG_KEY: config_mod.to_toml(cfg).encode(),
-                  VERSION_KEY: version().encode()},
-    )
+    arrays = {name: np.asarray(values, dtype=_dtype(name)) for name, values in cols.items()}
+    fields = [pa.field(name, pa.from_numpy_dtype(a.dtype),
+                       metadata=({UNIT_KEY: TRACE_UNITS[name].encode()}
+                                 if TRACE_UNITS.get(name, "-") != "-" else None))
+              for name, a in arrays.items()]
+    table = pa.table(arrays, schema=pa.schema(fields, metadata={
+        CONFIG_KEY: config_mod.to_toml(cfg).encode(), VERSION_KEY: version().encode()}))
     try:
         pq.write_table(table, p, compression="zstd")
     except OSError as exc:
