@@ -78,3 +78,23 @@ def test_compensated_run_with_out_prints_change_against_none(tmp_path):
         line = next(ln for ln in text.splitlines() if ln.strip().startswith(key + ":"))
         assert line.endswith("% against none)"), line
     assert "against none" not in _run(*sets).stdout   # no baseline simulated just to print
+
+
+def test_config_doc_to_a_file_paged_on_a_terminal(tmp_path, monkeypatch):
+    import sys
+
+    from typer.testing import CliRunner
+
+    from milrig import config
+    from milrig.cli import app, config_cmd
+
+    r = CliRunner().invoke(app, ["config", "--doc"])   # piped: unchanged
+    assert r.exit_code == 0 and r.stdout == config.markdown_table() + "\n"
+    f = tmp_path / "keys.md"
+    r = CliRunner().invoke(app, ["config", "--doc", "--out", str(f)])
+    assert r.exit_code == 0 and r.stdout == "" and f.read_text() == config.markdown_table() + "\n"
+    paged = []
+    monkeypatch.setattr(config_cmd, "_pager", lambda: paged.append)
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
+    config_cmd.config_cmd(doc=True)
+    assert paged == [config.markdown_table() + "\n"]
