@@ -15,6 +15,7 @@ from typing import Annotated
 import typer
 
 from .. import config as config_mod
+from ..control import registry as _registry
 from ..errors import UserError
 
 # Help is click's plain formatter (``rich_markup_mode=None``): it re-flows each paragraph of a
@@ -130,6 +131,10 @@ WindowOpt = Annotated[str | None, typer.Option(
     "own slice. view.html always holds the whole trace.", show_default=False)]
 
 
+# the names compensator.kind takes, as every help and error message lists them
+KIND_NAMES = ", ".join(_registry.KIND_NAMES)
+
+
 def output_path(text) -> Path:
     """The value of an ``--out`` option; an empty one is refused (it would be ``.``: the
     current folder, whose files a command's outputs replace)."""
@@ -152,6 +157,23 @@ def flag(name: str, help: str) -> typer.models.OptionInfo:
 
 MAX_SEEDS = 100_000   # --seeds: more is no study a machine finishes (and would fill its memory)
 WORKERS_PER_CORE = 4   # --workers: more local processes than this per core is no speed-up
+
+
+STUDY_SEEDS = 10   # --seeds of a table of means and spreads (compare, faults, reproduce)
+GRID_SEEDS = 2     # --seeds per point of a grid of rigs (calibrate --sensitivity, robustness)
+
+
+def seeds_option(per: str, default: int, more: str = "") -> typer.models.OptionInfo:
+    """The ``--seeds N`` option: N seeds from ``sim.seed`` on, the same on every command, with
+    the command's default stated (:data:`STUDY_SEEDS` or :data:`GRID_SEEDS`)."""
+    return typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
+                        help=f"Seeds per {per}: sim.seed, sim.seed + 1, ..., sim.seed + N - 1 "
+                        f"(default: {default}{more}).", show_default=False)
+
+
+def seed_range(cfg, n: int) -> tuple[int, ...]:
+    """The seeds of ``--seeds n``: ``sim.seed`` .. ``sim.seed + n - 1``."""
+    return tuple(range(cfg.sim.seed, cfg.sim.seed + n))
 
 
 def _workers(value: int | None) -> int | None:

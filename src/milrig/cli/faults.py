@@ -9,7 +9,8 @@ from typing import Annotated
 import typer
 
 from .common import (
-    MAX_SEEDS,
+    KIND_NAMES,
+    STUDY_SEEDS,
     ConfigOpt,
     SetOpt,
     WorkersOpt,
@@ -20,16 +21,16 @@ from .common import (
     load_config,
     out_option,
     progress,
+    seeds_option,
 )
 
 
 @command()
 def faults(config: ConfigOpt = None, set_: SetOpt = None,
            kinds: Annotated[str | None, typer.Option(
-               "--kinds", metavar="KIND,KIND,...", help="Compensators to test (default: every "
-               "kind and complete-2step).")] = None,
-           seeds: Annotated[int, typer.Option("--seeds", min=1, max=MAX_SEEDS, metavar="N",
-                                              help="Seeds per case, from sim.seed on.")] = 3,
+               "--kinds", metavar="KIND,KIND,...", help="Compensators to test: any "
+               f"compensator.kind but none ({KIND_NAMES}). Default: all of them.")] = None,
+           seeds: Annotated[int, seeds_option("case", STUDY_SEEDS)] = STUDY_SEEDS,
            start: Annotated[float, typer.Option("--start", metavar="SECONDS",
                                                 help="When the first fault begins.")] = 5.0,
            every: Annotated[float, typer.Option("--every", metavar="SECONDS",
