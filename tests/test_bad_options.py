@@ -360,18 +360,19 @@ def test_read_log_names_a_bad_rate(rate, tmp_path):
 
 # --- an output folder holding the command's own input ------------------------------------------
 
-def _previous_result(folder, *names):
-    """``folder`` as a command's earlier result holding ``names`` (its manifest lists them)."""
+def _previous_result(folder, *names, command="milrig run"):
+    """``folder`` as ``command``'s earlier result holding ``names`` (its manifest lists them;
+    the same command's, or the folder would be refused as another command's result)."""
     import json
 
     folder.mkdir(exist_ok=True)
-    (folder / "manifest.json").write_text(json.dumps({"command": "milrig run", "files": list(names)}))
+    (folder / "manifest.json").write_text(json.dumps({"command": command, "files": list(names)}))
 
 
 def test_outputs_never_remove_the_log_they_read(tmp_path):
     """replay out/trace.parquet --out out deleted the trace as a stale file of the last run."""
     folder = tmp_path / "run"
-    _previous_result(folder, "log.csv", "metrics.json")
+    _previous_result(folder, "log.csv", "metrics.json", command="milrig replay")
     log = _log(folder)
     before = log.read_bytes()
     _one_line(["replay", log, "--out", folder, "--set", "sim.warmup=0"], "log.csv", "an input")
@@ -380,7 +381,7 @@ def test_outputs_never_remove_the_log_they_read(tmp_path):
 
 def test_outputs_never_remove_the_config_they_read(tmp_path):
     folder = tmp_path / "run"
-    _previous_result(folder, "rig.toml")
+    _previous_result(folder, "rig.toml", command="milrig export c")
     (folder / "rig.toml").write_text('[compensator]\nkind = "complete"\n')
     _one_line(["export", "c", "--config", folder / "rig.toml", "--out", folder], "rig.toml",
               "an input")

@@ -45,7 +45,8 @@ def test_every_kind_has_the_interface():
 
 def test_config_kinds_are_the_registry_plus_the_references():
     kind = next(k for k in config.SCHEMA if k.path == "compensator.kind")
-    assert kind.choices == (*registry.KINDS, *references.KINDS)
+    assert kind.choices == (*registry.KIND_NAMES, *references.KINDS)
+    assert set(registry.KIND_NAMES) == {*registry.KINDS, *registry.KIND_ALIASES}
     assert not set(registry.KINDS) & set(references.KINDS)
 
 

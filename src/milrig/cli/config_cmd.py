@@ -43,7 +43,7 @@ def config_cmd(config: ConfigOpt = None, set_: SetOpt = None, doc: DocOpt = Fals
 
         outputs.write_atomic(out, text)
         err.print(f"wrote {out}", highlight=False, markup=False, soft_wrap=True)
-    elif doc and sys.stdout.isatty():   # 264 lines of Markdown: paged on a terminal
+    elif doc and sys.stdout is not None and sys.stdout.isatty():   # 264 lines: paged
         _pager()(text)
     else:
         print(text, end="")
