@@ -694,6 +694,8 @@ def read_text(path: str | Path, what: str = "config") -> str:
         if isinstance(exc, FileNotFoundError) and what == "config":
             names = sorted(presets())
             hint = f"; presets by name: {', '.join(names)}" if names else ""
+            guess = suggest(str(path), names)   # ' (did you mean 'paper'?)'
+            hint += f"; {guess.strip()[1:-1]}" if guess else ""
         raise ConfigError(f"{p}: cannot read {what} ({exc.strerror or exc}{hint})") from None
     if max(size, len(raw)) > MAX_TOML_BYTES:
         raise ConfigError(f"{p}: {max(size, len(raw)):,} bytes, too large for a {what} file "

@@ -85,7 +85,7 @@ class Group(typer.core.TyperGroup):
             raise _usage_line(exc) from None
 
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None, help=HELP,
+app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None, help=HELP,
                   context_settings={"max_content_width": 100}, cls=Group)
 
 
@@ -116,13 +116,36 @@ class _Stderr:
 
 err = _Stderr()
 
+def complete_set(incomplete: str) -> list[str]:
+    """Shell completion of ``--set``: the keys (``sim.dur`` -> ``sim.duration=``), then a
+    key's choices or default (``compensator.kind=`` -> every kind)."""
+    from .. import config as config_mod
+
+    if "=" in incomplete:
+        path, _ = incomplete.split("=", 1)
+        key = next((k for k in config_mod.SCHEMA if k.path == config_mod.canonical(path)), None)
+        if key is None:
+            return []
+        values = [str(c) for c in key.choices] or [config_mod.format_value(key.default)]
+        return [f"{path}={v}" for v in values if f"{path}={v}".startswith(incomplete)]
+    return [f"{k.path}=" for k in config_mod.SCHEMA if k.path.startswith(incomplete)]
+
+
+def complete_config(incomplete: str) -> list[str]:
+    """Shell completion of ``--config``: the presets by name (the shell adds file names)."""
+    from .. import config as config_mod
+
+    return [n for n in sorted(config_mod.presets()) if n.startswith(incomplete)]
+
+
 ConfigOpt = Annotated[list[Path] | None, typer.Option(
     "--config", "-c", metavar="FILE", help="TOML config file, or a preset by name (paper); "
     "repeatable: a later file's keys replace an earlier one's (e.g. a rig, then an identified "
-    "compensator). Default: the built-in defaults, which equal the paper's set-up.")]
+    "compensator). Default: the built-in defaults, which equal the paper's set-up.",
+    autocompletion=complete_config)]
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", metavar="KEY=VALUE", help="Override one key, e.g. compensator.kind=complete "
-    "(repeatable; milrig config --doc lists every key).")]
+    "(repeatable; milrig config --doc lists every key).", autocompletion=complete_set)]
 JsonOpt = Annotated[bool, typer.Option("--json", metavar="",
                                        help="Print one JSON object (raw numbers, SI units).")]
 WindowOpt = Annotated[str | None, typer.Option(

@@ -50,18 +50,43 @@ def e2_velocity(scatter: dict, path: str | Path, baseline: str = "none", title: 
     return Path(path)
 
 
+PALETTE = tuple(f"C{i}" for i in (0, 1, 2, 3, 4, 5, 6, 8, 9))   # matplotlib's, without grey C7
+LINE_STYLES = ("-", "--", "-.", ":")
+MARKERS = ("o", "s", "^", "D")
+
+
+def kind_styles(names, baseline: str = "none", floor: str = "floor") -> dict[str, dict]:
+    """A line style per kind that no other kind shares: the palette's colours with a solid
+    line and round markers, then again dashed with squares, and so on; ``baseline`` black
+    dashed, ``floor`` grey dotted."""
+    out, i = {}, 0
+    for name in names:
+        if name == baseline:
+            out[name] = {"color": "k", "ls": "--", "marker": "x"}
+        elif name == floor:
+            out[name] = {"color": "0.4", "ls": ":", "marker": "."}
+        else:
+            k = i // len(PALETTE) % len(LINE_STYLES)
+            out[name] = {"color": PALETTE[i % len(PALETTE)], "ls": LINE_STYLES[k],
+                         "marker": MARKERS[k]}
+            i += 1
+    return out
+
+
 def robustness(grids: list[dict], path: str | Path, baseline: str = "none",
                floor: str = "floor") -> Path:
+    """Each kind's total error (mean over seeds) against each robustness axis, one panel an
+    axis; every kind its own colour and line style, the legend under the panels."""
     n = max(1, len(grids))
-    with saving(path, nrows=1, ncols=n, squeeze=False, figsize=(WIDTH * 1.2, 4.6)) as (_fig, axes):
+    names = list(dict.fromkeys(k for g in grids for k in g["total"]))
+    styles = kind_styles(names, baseline, floor)
+    with saving(path, nrows=1, ncols=n, squeeze=False, figsize=(WIDTH * 1.2, 5.2),
+                layout="constrained") as (fig, axes):
         for ax, g in zip(axes[0], grids, strict=False):
             x = np.asarray(g["x"], float)
-            colours = iter([f"C{i}" for i in (0, 1, 2, 3, 4, 5, 6, 8, 9)] * 10)  # not grey C7
             for name, tot in g["total"].items():
                 y = np.nanmean(np.asarray(tot, float), axis=1)
-                style = {"color": "k", "ls": "--"} if name == baseline else (
-                    {"color": "0.4", "ls": ":"} if name == floor else {"color": next(colours)})
-                ax.plot(x, y, marker="o", ms=3, lw=1.2, label=name, **style)
+                ax.plot(x, y, ms=3, lw=1.2, label=name, **styles[name])
             if g.get("log"):
                 ax.set_xscale("log")
                 ax.minorticks_off()
@@ -69,7 +94,11 @@ def robustness(grids: list[dict], path: str | Path, baseline: str = "none",
             ax.set_xlabel(g["label"])
             ax.set_ylabel("total RMS e1 + RMS e2 (N)")
             ax.grid(True, lw=0.4, alpha=0.5)
-        axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+        fig.suptitle("Robustness: each compensator's total error as the rig moves from the "
+                     "default (mean over seeds)", fontsize="medium")
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 7),
+                   fontsize="small", frameon=False)
     return Path(path)
 
 
