@@ -28,6 +28,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import config as config_mod
+from . import check as check_mod
 from . import clib, cparams
 
 MAKEFILE = """\
@@ -226,25 +227,37 @@ def example_output(rep: dict) -> str:
                    for x, a, b, c, d in zip(u, *flags, strict=True))
 
 
-def replay_columns(cols: dict, cfg, source: str = "log") -> dict:
-    """``milrig replay``'s columns for ``cols`` (with detect: replay leaves it out, the example
-    prints it)."""
-    from ..control import registry, streaming
-    from ..experiments.replay import replay_log
-    from ..sim.build import start_sample
+def _five(cfg, cols: dict) -> bool:
+    return reads_xu(cfg.compensator.kind) or all(r in cols for r in ("z", "x", "u"))
 
-    rep = dict(replay_log(cols, cfg, source=source).columns)
-    if "detect" not in rep:
-        extra = {r: cols[r] for r in ("z", "x", "u") if r in cols}
-        if "u" in extra:
-            import numpy as np
 
-            extra["u"] = np.concatenate(([0.0], np.asarray(extra["u"], float)[:-1]))
-        params = registry.build(cfg.compensator, cfg.sim.rate)
-        _, rt = streaming.replay(params, cols["e2"], cols["position"],
-                                 armed_from=start_sample(cfg), **extra)
-        rep["detect"] = rt.detect
-    return rep
+def run_example(folder: Path, cfg, cols: dict, work: Path) -> dict:
+    """Compile the example of the exported ``folder`` (with the system C compiler, the
+    Makefile's flags) in ``work`` and run it over ``cols``; its u_c and flags per sample."""
+    import shutil
+    import subprocess
+
+    import numpy as np
+
+    k = cparams.ckind(cfg.compensator.kind)
+    for name in ("example.c", k.source, "milrig_config.c", "milrig_config.h", *clib.HEADERS):
+        shutil.copyfile(folder / name, work / name)
+    clib.run_compiler(["-std=c99", "-O2", "-Wall", "-Werror", "-ffp-contract=off", "-o",
+                       "example", "example.c", k.source, "milrig_config.c", "-lm"], cwd=work)
+    five = _five(cfg, cols)
+    text = example_input(cols, five)
+    proc = subprocess.run([str(work / "example")], input=text, capture_output=True, text=True)
+    if proc.returncode != 0:
+        first = (proc.stderr.strip().splitlines() or ["(no message)"])[0]
+        raise check_mod.CheckError(f"the built example failed (exit {proc.returncode}): {first}")
+    rows = [ln.split() for ln in proc.stdout.splitlines()]
+    if len(rows) != cols["e2"].size:
+        raise check_mod.CheckError(f"the built example printed {len(rows)} lines for "
+                         f"{cols['e2'].size} samples")
+    out = {"u_comp": np.array([float(r[0]) for r in rows])}
+    for i, name in enumerate(check_mod.FLAGS):
+        out[name] = np.array([int(r[1 + i]) for r in rows])
+    return out
 
 
 def sample_files(cfg) -> dict[str, str]:
@@ -261,7 +274,7 @@ def sample_files(cfg) -> dict[str, str]:
     sample = {n: cols[n] for n in (("e2", "position", "z", "x", "u") if five
                                    else ("e2", "position"))}
     return {"sample_input.txt": example_input(sample, five),
-            "sample_output.txt": example_output(replay_columns(sample, cfg, "the sample")),
+            "sample_output.txt": example_output(check_mod.replay_columns(sample, cfg, "the sample")),
             "_samples": str(len(sample["e2"])), "_duration": repr(duration)}
 
 
@@ -376,11 +389,9 @@ def export_c(cfg, out_dir: str | Path, check: tuple | None = None,
         for name, text in files.items():
             stage.write(name, text)
         if check is not None:
-            from . import check as check_mod
-
             log, samples = check
             want = check_mod.reference(samples, cfg, str(log))
             with outputs.temporary_folder("milrig-check-") as work:
-                got = check_mod.run_example(stage.root, cfg, samples, Path(work))
+                got = run_example(stage.root, cfg, samples, Path(work))
             checked = check_mod.compare(got, want, "the built example", log)
     return sorted(files), checked

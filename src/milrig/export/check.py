@@ -12,8 +12,6 @@ measured).
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -55,57 +53,31 @@ def read(log: Path, cfg, mapping: dict | None = None, units: dict | None = None)
     return out
 
 
+def replay_columns(cols: dict, cfg, source: str = "log") -> dict:
+    """``milrig replay``'s columns for ``cols`` (with detect: replay leaves it out, the example
+    prints it)."""
+    from ..control import registry, streaming
+    from ..experiments.replay import replay_log
+    from ..sim.build import start_sample
+
+    rep = dict(replay_log(cols, cfg, source=source).columns)
+    if "detect" not in rep:
+        extra = {r: cols[r] for r in ("z", "x", "u") if r in cols}
+        if "u" in extra:
+            import numpy as np
+
+            extra["u"] = np.concatenate(([0.0], np.asarray(extra["u"], float)[:-1]))
+        params = registry.build(cfg.compensator, cfg.sim.rate)
+        _, rt = streaming.replay(params, cols["e2"], cols["position"],
+                                 armed_from=start_sample(cfg), **extra)
+        rep["detect"] = rt.detect
+    return rep
+
+
 def reference(cols: dict, cfg, source: str) -> dict:
-    """``milrig replay`` of ``cols`` through ``cfg``: u_comp and the flags, per sample."""
-    from .c import replay_columns
-
+    """``milrig replay`` of ``cols`` through ``cfg``: u_comp and the flags, per sample (what
+    an artefact must reproduce)."""
     return replay_columns(cols, cfg, source)
-
-
-def _five(cfg, cols: dict) -> bool:
-    from .c import reads_xu
-
-    return reads_xu(cfg.compensator.kind) or all(r in cols for r in ("z", "x", "u"))
-
-
-def run_example(folder: Path, cfg, cols: dict, work: Path) -> dict:
-    """Compile the example of the exported ``folder`` (with the system C compiler, the
-    Makefile's flags) in ``work`` and run it over ``cols``; its u_c and flags per sample."""
-    from . import clib, cparams
-    from .c import example_input
-
-    k = cparams.ckind(cfg.compensator.kind)
-    for name in ("example.c", k.source, "milrig_config.c", "milrig_config.h", *clib.HEADERS):
-        shutil.copyfile(folder / name, work / name)
-    clib.run_compiler(["-std=c99", "-O2", "-Wall", "-Werror", "-ffp-contract=off", "-o",
-                       "example", "example.c", k.source, "milrig_config.c", "-lm"], cwd=work)
-    five = _five(cfg, cols)
-    text = example_input(cols, five)
-    proc = subprocess.run([str(work / "example")], input=text, capture_output=True, text=True)
-    if proc.returncode != 0:
-        first = (proc.stderr.strip().splitlines() or ["(no message)"])[0]
-        raise CheckError(f"the built example failed (exit {proc.returncode}): {first}")
-    rows = [ln.split() for ln in proc.stdout.splitlines()]
-    if len(rows) != cols["e2"].size:
-        raise CheckError(f"the built example printed {len(rows)} lines for "
-                         f"{cols['e2'].size} samples")
-    out = {"u_comp": np.array([float(r[0]) for r in rows])}
-    for i, name in enumerate(FLAGS):
-        out[name] = np.array([int(r[1 + i]) for r in rows])
-    return out
-
-
-def run_fmu(fmu_path: Path, cfg, cols: dict) -> dict:
-    """Simulate the FMU with FMPy over ``cols`` (its input u is the previous command, u[k-1]);
-    its u_c and flags per sample (the outputs after the step from t_k are sample k)."""
-    from .fmu import simulate_log
-
-    u = cols.get("u")
-    u_prev = None if u is None else np.concatenate(([0.0], u[:-1]))
-    got = simulate_log(fmu_path, cfg, cols["e2"], cols["position"], z=cols.get("z"),
-                       x=cols.get("x"), u=u_prev)
-    return {"u_comp": np.asarray(got["u_c"], float),
-            **{name: np.asarray(got[name]).astype(int) for name in FLAGS}}
 
 
 def compare(got: dict, want: dict, what: str, log: Path) -> dict:

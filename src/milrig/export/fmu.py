@@ -43,6 +43,7 @@ import numpy as np
 from .. import _children
 from ..errors import UserError
 from . import c as c_export
+from . import check as check_mod
 from . import clib, cparams
 
 FMI_VERSIONS = ("3.0", "2.0")
@@ -404,11 +405,9 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0",
                           if p.is_file())
         checked = None
         if check is not None:
-            from . import check as check_mod
-
             log, samples = check
             want = check_mod.reference(samples, cfg, str(log))
-            got = check_mod.run_fmu(archive, cfg, samples)
+            got = run_fmu(archive, cfg, samples)
             checked = check_mod.compare(got, want, f"the FMU (FMI {fmi_version})", log)
         outputs.write_atomic(out, archive.read_bytes())
     n_par = sum(1 for v in variables(k, values) if v.causality == "parameter")
@@ -457,3 +456,14 @@ def simulate_log(fmu_path: str | Path, cfg, e2: np.ndarray, position: np.ndarray
     if res.size != n + 1:
         raise RuntimeError(f"FMPy returned {res.size} points for {n} steps")
     return {name: np.asarray(res[name][1:]) for name in names}
+
+
+def run_fmu(fmu_path: Path, cfg, cols: dict) -> dict:
+    """Simulate the FMU with FMPy over ``cols`` (its input u is the previous command, u[k-1]);
+    its u_c and flags per sample (the outputs after the step from t_k are sample k)."""
+    u = cols.get("u")
+    u_prev = None if u is None else np.concatenate(([0.0], u[:-1]))
+    got = simulate_log(fmu_path, cfg, cols["e2"], cols["position"], z=cols.get("z"),
+                       x=cols.get("x"), u=u_prev)
+    return {"u_comp": np.asarray(got["u_c"], float),
+            **{name: np.asarray(got[name]).astype(int) for name in check_mod.FLAGS}}

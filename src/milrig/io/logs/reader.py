@@ -53,7 +53,7 @@ import numpy as np
 from ... import _inputs
 from . import plausible
 from . import units as units_mod
-from .source import Column, LogError, Source
+from .source import TIME_NAMES, Column, LogError, Source
 
 ROLES = ("time", "z", "x", "e2", "position", "u", "current")
 ROLE_MEANING = {"time": "time", "z": "demand force", "x": "load-cell force",
@@ -61,9 +61,7 @@ ROLE_MEANING = {"time": "time", "z": "demand force", "x": "load-cell force",
                 "current": "motor current"}
 DIMENSION = {"time": "time", "z": "force", "x": "force", "e2": "force", "position": "length",
              "u": "voltage", "current": "current"}
-DEFAULT_NAMES = {"time": ("t", "time", "Time", "timestamp", "tout", "Time_s", "t_s", "Zeit",
-                          "Zeit_s", "Time_ms", "t_ms", "Zeit_ms", "Time_us", "t_us", "seconds",
-                          "elapsed", "elapsed_time", "Zeitstempel"),
+DEFAULT_NAMES = {"time": TIME_NAMES,
                  "z": ("z",), "x": ("x",), "e2": ("e2",), "position": ("position",), "u": ("u",),
                  "current": ("current",)}
 # a time column of one of these names needs no note saying it was taken as time

@@ -21,6 +21,11 @@ import numpy as np
 
 from ...errors import UserError
 
+# the names a time column is found by (any format; a TDMS group's clock too)
+TIME_NAMES = ("t", "time", "Time", "timestamp", "tout", "Time_s", "t_s", "Zeit", "Zeit_s",
+              "Time_ms", "t_ms", "Zeit_ms", "Time_us", "t_us", "seconds", "elapsed",
+              "elapsed_time", "Zeitstempel")
+
 
 class LogError(UserError):
     """A log that cannot be used; the message is one line naming the file and what is wrong."""

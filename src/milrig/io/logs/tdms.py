@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .source import Column, Source, library_errors
+from .source import TIME_NAMES, Column, Source, library_errors
 
 
 def read(path: Path) -> Source:
@@ -58,9 +58,7 @@ def read(path: Path) -> Source:
 def _group_clocks(f) -> dict:
     """Group name -> its time channel, when two or more groups each have one (by the usual time
     names, in any case); else nothing (one table, its time a column as in a CSV file)."""
-    from .reader import DEFAULT_NAMES
-
-    names = {n.lower() for n in DEFAULT_NAMES["time"]}
+    names = {n.lower() for n in TIME_NAMES}
     clocks = {}
     for group in f.groups():
         for ch in group.channels():
