@@ -35,3 +35,23 @@ def test_numbers_carry_their_units():
 def test_the_closing_line_names_the_folder_and_what_is_in_it():
     text = console.wrote("out/run", {"files": ["trace.parquet", "metrics.json", "a.png", "b.png"]})
     assert text == "wrote out/run/: trace.parquet, metrics.json, 2 figures (listed in manifest.json)"
+
+
+def test_plain_progress_says_within_a_second_that_the_command_started(capsys, monkeypatch):
+    """Off a terminal: a command still compiling after FIRST_LINE_S says so, with its total;
+    one that ends sooner, or whose first run is done sooner, prints no starting line."""
+    import time
+
+    from milrig.cli import common
+
+    monkeypatch.setattr(common.sys.stderr, "isatty", lambda: False, raising=False)
+    with common.progress("reproducing all") as update:
+        update(0, 428)
+        time.sleep(common.FIRST_LINE_S + 0.5)
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["milrig: reproducing all: 0/428 runs (starting: a first use compiles "
+                   "numba's kernels, once)"]
+    with common.progress("quick") as update:
+        update(0, 3)
+    time.sleep(common.FIRST_LINE_S + 0.3)
+    assert capsys.readouterr().err == ""

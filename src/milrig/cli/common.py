@@ -7,6 +7,7 @@ import contextlib
 import functools
 import re
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -356,6 +357,7 @@ def load_config(config: list[Path] | Path | None, sets: list[str] | None):
 
 PLAIN_EVERY_S = 5.0  # without a terminal: a progress line at most this often
 STARTING = "starting"  # until the first run is done (numba compiles on a first use)
+FIRST_LINE_S = 1.0     # s: a plain progress line says the command started by then
 
 
 @contextlib.contextmanager
@@ -364,9 +366,10 @@ def progress(label: str, unit: str = "runs",
     """Progress on stderr for a long command; yields ``update(done, total)``.
 
     On a terminal a bar with ``done/total unit`` and the time left; otherwise (a log, a pipe) a
-    plain line ``milrig: label: done/total unit (p %)`` at most every few seconds, so a quick
-    command prints nothing. The total should be known from the first update on (functions
-    call ``update(0, total)`` before their first run)."""
+    plain line ``milrig: label: done/total unit (p %)`` at most every few seconds, the first
+    within :data:`FIRST_LINE_S` (a command that ends sooner prints nothing). The total should
+    be known from the first update on (functions call ``update(0, total)`` before their first
+    run)."""
     if sys.stderr.isatty():
         from rich.progress import (
             BarColumn,
@@ -392,17 +395,33 @@ def progress(label: str, unit: str = "runs",
             yield update
         return
     start = last = time.monotonic()
+    known = [total]
+
+    def first_line() -> None:   # within FIRST_LINE_S: the command has started, and its size
+        of = f"0/{known[0]} {unit}" if known[0] else "0"
+        print(f"milrig: {label}: {of} ({STARTING}: a first use compiles numba's kernels, once)",
+              file=sys.stderr, flush=True)
+
+    timer = threading.Timer(FIRST_LINE_S, first_line)
+    timer.daemon = True
 
     def update(done: int, n: int | None = None) -> None:
         nonlocal last
+        if n:
+            known[0] = n
         now = time.monotonic()
         if now - last < PLAIN_EVERY_S or not n:
             return
+        timer.cancel()
         last = now
         print(f"milrig: {label}: {done}/{n} {unit} ({100 * done / n:.0f} %, {now - start:.0f} s)",
               file=sys.stderr, flush=True)
 
-    yield update
+    timer.start()
+    try:
+        yield update
+    finally:
+        timer.cancel()
 
 
 @contextlib.contextmanager
