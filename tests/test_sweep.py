@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from hypothesis import given, settings
@@ -568,3 +569,24 @@ def test_parts_of_another_version_a_clashing_type_or_a_fifo_are_not_used(tmp_pat
     redone = sw.sweep(spec, out, workers=1, figures=False)
     assert redone.resumed == 0 and redone.stale == len(written)
     assert without_wall(redone.table) == fresh
+
+
+def test_a_heatmap_cell_with_no_value_says_so_and_a_metric_no_run_has_is_no_panel(local):
+    """The trigger lag of kind none (no trigger) was an empty column that read as a fault of
+    the figure: it is grey with n/a. A metric that no run has gets no panel at all."""
+    from milrig.io import figures
+
+    res, _ = local
+    spec = sw.parse(spec_dict())
+    table = res.table.append_column("never", pa.array([None] * res.table.num_rows, pa.float64()))
+    with figures.kept() as figs:
+        sweep_figures.draw(table, spec, "unused.png")
+    (fig,) = figs
+    titles = {ax.get_title(): ax for ax in fig.axes if ax.get_visible() and ax.get_title()}
+    assert not any(t.startswith("never") for t in titles)
+    lag = next(ax for t, ax in titles.items() if t.startswith("trigger_lag_ms"))
+    texts = [t.get_text() for t in lag.texts]
+    kinds = list(dict.fromkeys(res.table["compensator.kind"].to_pylist()))
+    n_none = len(set(res.table["friction.coulomb"].to_pylist())) if "none" in kinds else 0
+    assert texts.count(sweep_figures.NO_VALUE) == n_none > 0
+    assert all(t == sweep_figures.NO_VALUE or math.isfinite(float(t)) for t in texts)

@@ -318,8 +318,14 @@ def _titled(metric: str) -> str:
     return f"{metric} ({unit})" if unit else metric
 
 
+NO_VALUE = "n/a"            # a heatmap cell whose runs have no value of the metric
+NO_VALUE_COLOUR = "0.92"    # and its colour (not the colour map's lowest)
+
+
 def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
     """Draw ``sweep.png`` (see the module docstring); None when no metric varies."""
+    import matplotlib
+
     from .figures import saving
 
     a = analyse(table, spec.swept)
@@ -352,6 +358,7 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
             fig.suptitle(f"Metrics against {key}: mean {per} ± 1 std, runs as dots")
     elif len(a.keys) == 2:
         ky, kx = a.keys
+        ms = [m for m in ms if np.isfinite(a.y[m]).any()]   # a metric no run has: no panel
         rows, cols = _grid(len(ms), 3)
         ly, lx = a.levels[ky], a.levels[kx]
         with saving(path, nrows=rows, ncols=cols, squeeze=False,
@@ -360,7 +367,9 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
                 z = np.full((len(ly.labels), len(lx.labels)), np.nan)
                 for (i, j), s in _grouped(a, (ky, kx), m).items():
                     z[i, j] = s.mean
-                im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
+                cmap = matplotlib.colormaps["viridis"].with_extremes(bad=NO_VALUE_COLOUR)
+                im = ax.imshow(np.ma.masked_invalid(z), origin="lower", aspect="auto",
+                               cmap=cmap)
                 fig.colorbar(im, ax=ax, shrink=0.85)
                 if z.size <= 144:
                     lo, hi = np.nanmin(z), np.nanmax(z)
@@ -369,6 +378,9 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
                             dark = (v - lo) < 0.5 * (hi - lo)
                             ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7,
                                     color="w" if dark else "k")
+                        else:   # e.g. the trigger lag of a run with no trigger
+                            ax.text(j, i, NO_VALUE, ha="center", va="center", fontsize=7,
+                                    color="0.35")
                 ax.set_xticks(np.arange(len(lx.labels)), lx.labels,
                               rotation=30 if len(lx.labels) > 4 else 0, fontsize=8)
                 ax.set_yticks(np.arange(len(ly.labels)), ly.labels, fontsize=8)
