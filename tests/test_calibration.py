@@ -98,3 +98,46 @@ def test_other_road_seeds_within_25_percent(base):
     assert not bad, f"seeds outside +-25 % of the paper (seed, rms_e2, rms_e1): {bad}"
     # different seeds are different roads
     assert len({m["rms_e2"] for m in res}) == len(seeds)
+
+
+def _fake_sensitivity():
+    def row(**kw):
+        base = {"seeds": [0, 1], "still_p999": 5.0, "rms_total_none": 4.0,
+                "spike_peak_none": 18.0, "change_one": -0.3, "change_two": 0.7,
+                "change_threshold6": -0.35, "change_threshold8": float("nan"),
+                "missed_two_step": 2.0}
+        return {**base, **kw}
+    return {"noise_bandwidth": [row(change={"sensors.force_noise_bandwidth": bw})
+                                for bw in calibration.NOISE_CORNERS],
+            "current_loop_hz": [row(change={}, bandwidth_hz=bw) for bw in (1000.0, 30.0)],
+            "plant_effects": [row(change={}, effect="detent force x4", change_two=-0.25)]}
+
+
+def test_the_sensitivity_tables_hold_every_setting_and_each_number(tmp_path):
+    """calibrate --sensitivity's 600 runs were shown only nested in a JSON file: the tables
+    give each setting a row with its numbers (n/a where a mean does not exist)."""
+    text = calibration.sensitivity_markdown(_fake_sensitivity())
+    for title in calibration.SENSITIVITY_GROUPS.values():
+        assert f"## {title}" in text
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "setting" not in ln]
+    assert len(rows) == len(calibration.NOISE_CORNERS) + 2 + 1
+    assert all(ln.count("|") == len(calibration.SENSITIVITY_COLUMNS) + 2 for ln in rows)
+    assert "| 1000 | 5 | 4 | 18 | -30.0 | +70.0 | -35.0 | n/a | 2 |" in rows
+    assert rows[-1].startswith("| detent force x4 |") and "| -25.0 |" in rows[-1]
+    path = calibration.sensitivity_figure(_fake_sensitivity(), tmp_path / "s.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_calibrate_sensitivity_writes_the_table_and_figure(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from milrig import cli
+
+    monkeypatch.setattr(calibration, "standard_sweeps", lambda *a, **k: _fake_sensitivity())
+    out = tmp_path / "calib"
+    res = CliRunner().invoke(cli.app, ["calibrate", "--sensitivity", "--seeds", "2",
+                                       "--set", "sim.duration=4", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "## Current-loop bandwidth (Hz)" in res.stdout
+    assert (out / "sensitivity.png").is_file()
+    assert (out / "sensitivity.md").read_text().startswith("# milrig calibrate --sensitivity")

@@ -81,6 +81,11 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
         with outputs.staged(out, CALIBRATE_COMMAND) as stage:
             calibration.figures(sig, stage.root)
             stage.write("calibration.json", json.dumps(report, indent=2) + "\n")
+            if sensitivity:
+                stage.write("sensitivity.md", "# milrig calibrate --sensitivity\n\n"
+                            + calibration.sensitivity_markdown(report["sensitivity"]))
+                calibration.sensitivity_figure(report["sensitivity"],
+                                               stage.path("sensitivity.png"))
     if json_:
         print(json.dumps(report))
     else:
@@ -92,6 +97,8 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
             print(f"{'detected, ' + format(row['freq_hz'], 'g') + ' Hz sine':>38}: "
                   f"{100 * row['detected_fraction']:8.1f} %   of {row['reversals']} reversals, "
                   f"{row['false_triggers']} false triggers; paper: all")
+        if sensitivity:
+            print("\n" + calibration.sensitivity_markdown(report["sensitivity"]), end="")
     if out is not None:
         from ..io.console import wrote
 

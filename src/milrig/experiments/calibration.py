@@ -277,3 +277,79 @@ def standard_sweeps(cfg, seeds=(0,), workers: int | None = None,
                                 zip(rows[a:b], CURRENT_LOOPS, strict=True)],
             "plant_effects": [dict(r, effect=name) for r, name in
                               zip(rows[b:], effects, strict=True)]}
+
+
+# --- the sensitivity tables and figure (calibrate --sensitivity --out) ----------------------
+
+SENSITIVITY_GROUPS = {"noise_bandwidth": "Load-cell noise bandwidth (Hz; 0: white)",
+                      "current_loop_hz": "Current-loop bandwidth (Hz)",
+                      "plant_effects": "Plant effects beyond friction"}
+SENSITIVITY_COLUMNS = (   # (row key, header, scale, format)
+    ("still_p999", "no-motion p99.9 of e2 (N)", 1.0, ".3g"),
+    ("rms_total_none", "RMS total, none (N)", 1.0, ".4g"),
+    ("spike_peak_none", "spike peak, none (N)", 1.0, ".4g"),
+    ("change_one", "one step (%)", 100.0, "+.1f"),
+    ("change_two", "two steps (%)", 100.0, "+.1f"),
+    ("change_threshold6", "threshold-only F_T 6 N (%)", 100.0, "+.1f"),
+    ("change_threshold8", "threshold-only F_T 8 N (%)", 100.0, "+.1f"),
+    ("missed_two_step", "missed, two steps", 1.0, ".3g"),
+)
+
+
+def sensitivity_label(group: str, row: dict) -> str:
+    """The setting a row of :func:`standard_sweeps` stands for."""
+    if group == "current_loop_hz":
+        return f"{row['bandwidth_hz']:g}"
+    if group == "plant_effects":
+        return row["effect"]
+    return ", ".join(f"{v:g}" for v in row["change"].values())
+
+
+def sensitivity_markdown(sens: dict) -> str:
+    """One Markdown table per sweep of :func:`standard_sweeps`: each setting's no-motion error,
+    uncompensated total and spike, and the change of the total with each compensation (means
+    over the seeds)."""
+    lines = []
+    for group, title in SENSITIVITY_GROUPS.items():
+        rows = sens.get(group) or []
+        if not rows:
+            continue
+        seeds = rows[0]["seeds"]
+        lines += [f"## {title}", "", f"Means over seeds {', '.join(map(str, seeds))}; the "
+                  "changes are of the RMS total against no compensation.", "",
+                  "| setting | " + " | ".join(h for _, h, _, _ in SENSITIVITY_COLUMNS) + " |",
+                  "|---|" + "---|" * len(SENSITIVITY_COLUMNS)]
+        for r in rows:
+            cells = [format(scale * r[k], fmt) if r.get(k) is not None and np.isfinite(r[k])
+                     else "n/a" for k, _, scale, fmt in SENSITIVITY_COLUMNS]
+            lines.append(f"| {sensitivity_label(group, r)} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def sensitivity_figure(sens: dict, path: str | Path) -> Path:
+    """Each sweep a panel: the change of the RMS total with one step, two steps and
+    threshold-only (F_T 6 N) against no compensation, per setting."""
+    from ..io.figures import saving
+
+    groups = [g for g in SENSITIVITY_GROUPS if sens.get(g)]
+    with saving(path, nrows=1, ncols=len(groups), squeeze=False,
+                figsize=(4.4 * len(groups), 4.2), layout="constrained") as (fig, axes):
+        for ax, g in zip(axes[0], groups, strict=True):
+            rows = sens[g]
+            x = np.arange(len(rows))
+            for j, (key, label) in enumerate((("change_one", "one step"),
+                                              ("change_two", "two steps"),
+                                              ("change_threshold6", "threshold-only 6 N"))):
+                ax.bar(x + (j - 1) * 0.27, [100 * r[key] for r in rows], 0.27, label=label)
+            ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_xticks(x, [sensitivity_label(g, r) for r in rows],
+                          rotation=30 if g == "plant_effects" else 0, ha="right"
+                          if g == "plant_effects" else "center", fontsize=8)
+            ax.set_title(SENSITIVITY_GROUPS[g], fontsize=10)
+            ax.set_ylabel("change of the RMS total against none (%)")
+            ax.grid(True, axis="y", lw=0.4, alpha=0.5)
+        axes[0, 0].legend(fontsize="small")
+        fig.suptitle("Calibration sensitivities: what each lever does to compensation",
+                     fontsize="medium")
+    return Path(path)
