@@ -158,25 +158,7 @@ fmi2Status fmi2Reset(fmi2Component c)
         value[i] = (lvalue) != 0;       \
         break;
 
-/* A tunable parameter set while stepping keeps its new value only if the params still pass
- * init's checks; otherwise the old value is restored and the call fails. (Every tunable
- * parameter is a double or an int32, both exact in a double.) */
-#define SET_CASE(vr, lvalue, role)                                                    \
-    case vr:                                                                          \
-        if (!fmu_settable(&m->v, role)) {                                             \
-            return fail(m, "variable " #vr " cannot be set now");                     \
-        }                                                                             \
-        if (fmu_retuned(&m->v, role)) {                                               \
-            const double old_value = (double)(lvalue);                                \
-            (lvalue) = value[i];                                                        \
-            if (!fmu_params_ok(&m->v)) {                                              \
-                (lvalue) = old_value;                                                 \
-                return fail(m, "tunable parameter " #vr ": the value is out of range"); \
-            }                                                                         \
-        } else {                                                                      \
-            (lvalue) = value[i];                                                        \
-        }                                                                             \
-        break;
+#define SET_CASE(vr, lvalue, role) FMU_SET_CASE(vr, lvalue, role, value[i])
 
 #define SET_BOOL_CASE(vr, lvalue, role)                           \
     case vr:                                                      \

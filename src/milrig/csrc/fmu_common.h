@@ -123,4 +123,25 @@ static int fmu_do_step(fmu_values *v, double t, double h)
 #define FMU_STEP_SIZE_MESSAGE \
     "doStep: the communication step size must be a whole number of compensator periods"
 
+/* A tunable parameter set while stepping keeps its new value only if the params still pass
+ * init's checks; otherwise the old value is restored and the call fails. (Every tunable
+ * parameter is a double or an int32, both exact in a double.) The FMI 2 and 3 setters use it
+ * with their own value array; ``m`` and ``fail`` are the caller's. */
+#define FMU_SET_CASE(vr, lvalue, role, new_value)                                                    \
+    case vr:                                                                          \
+        if (!fmu_settable(&m->v, role)) {                                             \
+            return fail(m, "variable " #vr " cannot be set now");                     \
+        }                                                                             \
+        if (fmu_retuned(&m->v, role)) {                                               \
+            const double old_value = (double)(lvalue);                                \
+            (lvalue) = (new_value);                                                        \
+            if (!fmu_params_ok(&m->v)) {                                              \
+                (lvalue) = old_value;                                                 \
+                return fail(m, "tunable parameter " #vr ": the value is out of range"); \
+            }                                                                         \
+        } else {                                                                      \
+            (lvalue) = (new_value);                                                        \
+        }                                                                             \
+        break;
+
 #endif /* MILRIG_FMU_COMMON_H */
