@@ -34,16 +34,22 @@ def _end_group(proc: subprocess.Popen) -> None:
         return
 
 
-def run(cmd: Sequence[str], cwd: str | Path | None = None, log: str | Path | None = None
-        ) -> subprocess.CompletedProcess:
+def run(cmd: Sequence[str], cwd: str | Path | None = None, log: str | Path | None = None,
+        tmpdir: str | Path | None = None) -> subprocess.CompletedProcess:
     """Run ``cmd`` in its own process group to the end; its output captured as text (or, with
     ``log``, written to that file). Interrupted, the group is ended before the exception goes
-    on."""
+    on. With ``tmpdir`` (a folder inside the caller's own temporary folder, made here) the
+    group's temporary files (a compiler's ``cc*.s``, ``cc*.o``) go there, so they are removed
+    with the caller's folder even when a member had to be ended by SIGKILL."""
+    env = None
+    if tmpdir is not None:
+        Path(tmpdir).mkdir(parents=True, exist_ok=True)
+        env = {**os.environ, "TMPDIR": str(tmpdir), "TMP": str(tmpdir), "TEMP": str(tmpdir)}
     out = open(log, "wb") if log is not None else subprocess.PIPE   # noqa: SIM115
     try:
         proc = subprocess.Popen(list(cmd), cwd=cwd, stdout=out,
                                 stderr=subprocess.STDOUT if log is not None else subprocess.PIPE,
-                                start_new_session=True)
+                                start_new_session=True, env=env)
         try:
             stdout, stderr = proc.communicate()
         except BaseException:

@@ -243,7 +243,8 @@ def run_example(folder: Path, cfg, cols: dict, work: Path) -> dict:
     for name in ("example.c", k.source, "milrig_config.c", "milrig_config.h", *clib.HEADERS):
         shutil.copyfile(folder / name, work / name)
     clib.run_compiler(["-std=c99", "-O2", "-Wall", "-Werror", "-ffp-contract=off", "-o",
-                       "example", "example.c", k.source, "milrig_config.c", "-lm"], cwd=work)
+                       "example", "example.c", k.source, "milrig_config.c", "-lm"], cwd=work,
+                      tmpdir=work / ".tmp")
     five = _five(cfg, cols)
     text = example_input(cols, five)
     proc = subprocess.run([str(work / "example")], input=text, capture_output=True, text=True)

@@ -37,11 +37,14 @@ def compiler() -> str:
     return cc
 
 
-def run_compiler(args: list[str], cwd: Path | None = None) -> None:
+def run_compiler(args: list[str], cwd: Path | None = None,
+                 tmpdir: Path | None = None) -> None:
+    """Run the C compiler with ``args`` (in ``cwd``; its temporary files in ``tmpdir``, see
+    :func:`milrig._children.run`); CompilerError naming the first line of its complaint."""
     from .. import _children
 
     cmd = [compiler(), *args]
-    proc = _children.run(cmd, cwd=cwd)
+    proc = _children.run(cmd, cwd=cwd, tmpdir=tmpdir)
     if proc.returncode != 0:
         first = (proc.stderr.strip().splitlines() or ["(no message)"])[0]
         raise CompilerError(f"{' '.join(cmd)}: failed: {first}")

@@ -390,7 +390,7 @@ def build_fmu(cfg, out_path: str | Path, fmi_version: str = "3.0",
         # in a child of its own process group (with cmake, make and the compiler under it),
         # ended with milrig when the export is interrupted (milrig._children)
         done = _children.run([sys.executable, "-c", BUILD, str(root), str(build_dir),
-                              str(os.getpid())], log=log)
+                              str(os.getpid())], log=log, tmpdir=Path(tmp) / "tmp")
         if done.returncode != 0:   # CalledProcessError from cmake, or its setup
             tail = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()][-3:]
             raise FmuError(f"building the FMU binary failed (exit {done.returncode}): "

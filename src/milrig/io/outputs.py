@@ -199,11 +199,14 @@ def temporary_folder(prefix: str) -> Iterator[Path]:
             continue
         if pid != os.getpid() and not _alive(pid) and old.is_dir() and not old.is_symlink():
             shutil.rmtree(old, ignore_errors=True)
-    root = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=base))
-    try:
+    root = None
+    try:   # made with SIGINT/SIGTERM held: one arriving as it is made is handled in the try
+        with _signals_held():
+            root = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=base))
         yield root
     finally:
-        shutil.rmtree(root, ignore_errors=True)
+        if root is not None:
+            shutil.rmtree(root, ignore_errors=True)
 
 
 @contextlib.contextmanager
