@@ -585,9 +585,12 @@ class _LocalPool:
         the middle of their warm-up (which may be compiling for minutes at a high rate)."""
         if self.pool is not None:
             procs = list(getattr(self.pool, "_processes", {}).values()) if not used else []
-            self.pool.shutdown(wait=used, cancel_futures=True)
             for proc in procs:   # they hold nothing of ours
                 proc.terminate()
+            # then wait for the executor's own thread (it sees its workers gone and ends): left
+            # running, it could write to its closed wake-up pipe as the interpreter exits and
+            # print a traceback after milrig's one error line
+            self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
 
 
