@@ -573,7 +573,8 @@ def test_parts_of_another_version_a_clashing_type_or_a_fifo_are_not_used(tmp_pat
 
 def test_a_heatmap_cell_with_no_value_says_so_and_a_metric_no_run_has_is_no_panel(local):
     """The trigger lag of kind none (no trigger) was an empty column that read as a fault of
-    the figure: it is grey with n/a. A metric that no run has gets no panel at all."""
+    the figure: it is grey with n/a. A metric that no run has gets no panel at all (analyse
+    leaves it out)."""
     from milrig.io import figures
 
     res, _ = local

@@ -358,7 +358,6 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
             fig.suptitle(f"Metrics against {key}: mean {per} ± 1 std, runs as dots")
     elif len(a.keys) == 2:
         ky, kx = a.keys
-        ms = [m for m in ms if np.isfinite(a.y[m]).any()]   # a metric no run has: no panel
         rows, cols = _grid(len(ms), 3)
         ly, lx = a.levels[ky], a.levels[kx]
         with saving(path, nrows=rows, ncols=cols, squeeze=False,
