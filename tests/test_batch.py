@@ -106,3 +106,45 @@ def test_no_configs():
     calls = []
     assert run_many([], workers=2, progress=lambda d, t: calls.append((d, t))) == []
     assert calls == []
+
+
+class Boom(ValueError):
+    """A job's own exception: it reaches the caller as itself."""
+
+
+def boom_on_seed_2(cfg) -> int:
+    if cfg.sim.seed == 2:
+        raise Boom(f"seed {cfg.sim.seed}")
+    return cfg.sim.seed
+
+
+def die_on_seed_2(cfg) -> int:
+    if cfg.sim.seed == 2:
+        os._exit(3)          # the worker process dies, as on a segfault or the OOM killer
+    return cfg.sim.seed
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_job_that_raises_raises_its_own_exception(cfgs, workers):
+    with pytest.raises(Boom, match="seed 2"):
+        run_many(cfgs, fn=boom_on_seed_2, workers=workers)
+
+
+def test_a_job_that_kills_its_worker_is_named_and_the_rest_still_run(cfgs, tmp_path):
+    with pytest.raises(RuntimeError, match=r"worker lost"):
+        run_many(cfgs, fn=die_on_seed_2, workers=2)
+    # without the killer, the same pool machinery gives every result in order
+    rest = [c for c in cfgs if c.sim.seed != 2]
+    assert run_many(rest, fn=die_on_seed_2, workers=2) == [c.sim.seed for c in rest]
+
+
+@pytest.mark.parametrize("workers, scheduler, match", [
+    (2, "tcp://127.0.0.1:1", r"--workers and --scheduler: give one"),
+    (0, None, r"--workers: must be >= 1"),
+    (None, "  ", r"--scheduler: empty address"),
+])
+def test_bad_pool_options_are_named_before_any_run(cfgs, workers, scheduler, match):
+    from milrig.sim.batch import PoolError
+
+    with pytest.raises(PoolError, match=match):
+        run_many(cfgs, fn=boom_on_seed_2, workers=workers, scheduler=scheduler)

@@ -44,6 +44,24 @@ def test_an_interrupted_command_leaves_the_previous_result(tmp_path, exc):
     assert not list(tmp_path.glob(outputs.STAGE_PREFIX + "*"))
 
 
+@pytest.mark.parametrize("exc", [RuntimeError, KeyboardInterrupt])
+def test_a_failed_command_leaves_nothing_where_there_was_nothing(tmp_path, exc):
+    new = tmp_path / "a" / "b"
+    with pytest.raises(exc), outputs.staged(new, "first") as st:
+        st.write("a.txt", "half")
+        raise exc()
+    assert not new.exists()
+    # a folder that was there stays, and so does one where another writer put a file meanwhile
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(exc), outputs.staged(tmp_path / "kept", "first"):
+        raise exc()
+    assert (tmp_path / "kept").is_dir()
+    with pytest.raises(exc), outputs.staged(tmp_path / "shared", "first"):
+        (tmp_path / "shared" / "theirs.txt").write_text("x")
+        raise exc()
+    assert (tmp_path / "shared" / "theirs.txt").read_text() == "x"
+
+
 def test_stale_stage_of_a_dead_process_is_removed(tmp_path):
     stale = tmp_path / f"{outputs.STAGE_PREFIX}999999999-x"
     stale.mkdir()

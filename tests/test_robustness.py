@@ -64,6 +64,21 @@ def test_a_points_verdicts_are_the_claims_on_its_runs(built, base):
         assert (c.holds, c.margin) == (r["holds"], pytest.approx(r["margin"], rel=1e-12)), r["claim"]
 
 
+def test_a_resumed_map_counts_from_where_it_is(built, base, tmp_path):
+    """A rerun finds every grid run in its sweeps: they count as done, so the counter climbs to
+    the total (it restarted at 0 for each resumed sweep and never got there)."""
+    out, _res, rows = built
+    calls = []
+    robustness.run(base, tmp_path, seeds=SEEDS, default_seeds=(0,), grid=GRID,
+                   cache_dir=out / robustness.CACHE,
+                   progress=lambda done, total: calls.append((done, total)))
+    total = calls[0][1]
+    assert {t for _, t in calls} == {total}
+    done = [d for d, _ in calls]
+    assert done == sorted(done) and done[0] == 0 and done[-1] == total
+    assert robustness.read(tmp_path / robustness.PARQUET) == rows     # the same map again
+
+
 def test_steps_follow_the_friction_level(base):
     cfg = config.replace(base, friction__coulomb=2 * base.friction.coulomb,
                          friction__static=2 * base.friction.static)

@@ -19,6 +19,7 @@ pytest.importorskip("distributed")
 
 from milrig.experiments import sweep as sw  # noqa: E402
 from milrig.io import results  # noqa: E402
+from milrig.sim import batch  # noqa: E402
 
 BIN = Path(sys.executable).parent
 STUDY = """
@@ -106,8 +107,8 @@ def test_api_on_a_dask_cluster_resumes_a_local_sweep(cluster, spec_file, local_t
 
 
 def test_unreachable_scheduler_is_a_user_error(monkeypatch, spec_file):
-    monkeypatch.setattr(sw, "CONNECT_TIMEOUT", 0.5)
-    with pytest.raises(sw.SweepError,
+    monkeypatch.setattr(batch, "CONNECT_TIMEOUT", 0.5)
+    with pytest.raises(batch.PoolError,
                        match=r"--scheduler 'tcp://127.0.0.1:9': cannot use the Dask scheduler"):
         sw.sweep(sw.load(spec_file), scheduler="tcp://127.0.0.1:9", figures=False)
 
@@ -126,3 +127,53 @@ def test_compare_runs_on_a_dask_cluster_as_locally(cluster):
     local = strip(cmp.evaluate(base, jobs, workers=2))
     assert strip(cmp.evaluate(base, jobs, scheduler=cluster)) == local
     assert local[0] == local[2] and local[0] != local[1]
+
+
+def _strip_wall(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_run_many_on_a_dask_cluster_as_locally(cluster):
+    """The one engine (milrig.sim.batch.run_many) behind reproduce, faults and calibrate."""
+    from milrig import config
+    from milrig.experiments import paper
+
+    base = config.load(overrides=["sim.duration=2", "sim.warmup=0.5"])
+    cfgs = [config.replace(base, sim__seed=s, compensator__kind=k)
+            for s, k in ((0, "none"), (1, "complete"), (2, "none"))]
+    local = _strip_wall(batch.run_many(cfgs, fn=paper.measure, workers=2))
+    assert _strip_wall(batch.run_many(cfgs, fn=paper.measure, scheduler=cluster)) == local
+    assert local[0] != local[2]      # different seeds: the order is checked
+
+
+def _json_rows(path: Path, key: str) -> list[dict]:
+    return _strip_wall(json.loads(path.read_text())[key])
+
+
+def test_faults_and_reproduce_cli_on_a_dask_cluster_as_locally(cluster, tmp_path):
+    runs = {
+        "faults": (["faults", "--kinds", "complete", "--seeds", "1", "--set", "sim.duration=7",
+                    "--set", "sim.warmup=0.5"], "faults.json", "rows"),
+        "reproduce": (["reproduce", "twostep", "--seeds", "1", "--set", "sim.duration=6"],
+                      "results.json", "twostep"),
+    }
+    for name, (args, file, key) in runs.items():
+        got = {}
+        for where, extra in (("local", ["--workers", "2"]), ("cluster", ["--scheduler", cluster])):
+            out = tmp_path / f"{name}-{where}"
+            p = subprocess.run([str(BIN / "milrig"), *args, *extra, "--out", str(out)],
+                               capture_output=True, text=True)
+            assert p.returncode == 0, (name, where, p.stderr)
+            got[where] = _json_rows(out / file, key)
+        assert got["cluster"] == got["local"] and got["local"], name
+
+
+def test_scheduler_errors_are_one_line_on_every_command(tmp_path):
+    for args in (["reproduce", "table2"], ["faults", "--seeds", "1"], ["calibrate"],
+                 ["compare", "--seeds", "1"]):
+        p = subprocess.run([str(BIN / "milrig"), *args, "--workers", "2", "--scheduler",
+                            "tcp://127.0.0.1:9", "--out", str(tmp_path / args[0])],
+                           capture_output=True, text=True)
+        assert p.returncode == 2 and p.stderr.count("\n") == 1, (args, p.stderr)
+        assert "--workers and --scheduler: give one" in p.stderr, args
+        assert not (tmp_path / args[0]).exists(), args

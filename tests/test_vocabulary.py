@@ -59,6 +59,16 @@ def test_same_name_metavar_type_and_help(opt):
         assert p.help == first.help, (opt, name, first_name)
 
 
+def test_every_command_with_workers_takes_a_scheduler():
+    """One engine (milrig.sim.batch): where runs go to local workers, they can go to a cluster."""
+    with_workers = {n for n in COMMANDS if "--workers" in _options(n)}
+    assert {"sweep", "compare", "reproduce", "faults", "calibrate"} <= with_workers
+    for name in with_workers:
+        assert "--scheduler" in _options(name), name
+    for name in COMMANDS:
+        assert ("--scheduler" in _options(name)) <= ("--workers" in _options(name)), name
+
+
 def test_config_and_set_come_together_and_identify_has_them():
     for name in COMMANDS:
         opts = _options(name)

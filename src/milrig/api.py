@@ -1095,8 +1095,8 @@ class ReproduceResult(_Result):
 
 
 def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
-              out: str | Path | None = None, workers: int | None = None, set=None,
-              **overrides) -> ReproduceResult:
+              out: str | Path | None = None, workers: int | None = None,
+              scheduler: str | None = None, set=None, **overrides) -> ReproduceResult:
     """The paper's experiments on the simulated rig, beside the paper, as ``milrig reproduce``.
 
     Parameters
@@ -1114,6 +1114,8 @@ def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
         the command writes it; default: none (a temporary folder, removed).
     workers : int, optional
         Parallel runs (default: all cores).
+    scheduler : str, optional
+        ``tcp://host:port`` of a Dask cluster to run on instead of local processes.
 
     Returns
     -------
@@ -1133,12 +1135,17 @@ def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
         raise UserError(f"milrig.reproduce(): {what!r} is the command's (milrig reproduce {what} "
                         "--out DIR); here: all or one of the paper's experiments")
     reproduction.check(what, None)
+    from .sim.batch import check_pool
+
+    check_pool(workers, scheduler)
     cfg = load_config(config, set, overrides, "milrig.reproduce()")
     reproduction.check(what, seeds)
     if out is None:
         with outputs.temporary_folder("milrig-reproduce-") as folder:
-            payload = reproduction.run(what, cfg, folder, folder, seeds=seeds, workers=workers)
+            payload = reproduction.run(what, cfg, folder, folder, seeds=seeds, workers=workers,
+                                         scheduler=scheduler)
     else:
         with outputs.staged(out, f"milrig reproduce {what}") as stage:
-            payload = reproduction.run(what, cfg, stage.root, out, seeds=seeds, workers=workers)
+            payload = reproduction.run(what, cfg, stage.root, out, seeds=seeds, workers=workers,
+                                         scheduler=scheduler)
     return ReproduceResult(payload, what, cfg, None if out is None else Path(out))

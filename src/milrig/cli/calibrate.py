@@ -10,8 +10,10 @@ from .common import (
     GRID_SEEDS,
     ConfigOpt,
     JsonOpt,
+    SchedulerOpt,
     SetOpt,
     WorkersOpt,
+    check_pool,
     command,
     err,
     flag,
@@ -47,6 +49,7 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
               seeds: Annotated[int, seeds_option(
                   "point of --sensitivity (its means)", GRID_SEEDS)] = GRID_SEEDS,
               workers: WorkersOpt = None,
+              scheduler: SchedulerOpt = None,
               ) -> None:
     """The rig's no-compensation signatures beside the paper's.
 
@@ -66,6 +69,7 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
     from ..experiments import calibration
     from ..io import outputs
 
+    check_pool(workers, scheduler)
     cfg = load_config(config, set_)
     if out is not None:   # before the runs: a folder holding another command's result
         outputs.check_not_another_result(out, CALIBRATE_COMMAND)
@@ -76,7 +80,8 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
         with progress("sensitivity", "runs") as update:
             report["sensitivity"] = calibration.standard_sweeps(cfg, seed_range(cfg, seeds),
                                                                 workers=workers,
-                                                                progress=update)
+                                                                progress=update,
+                                                                scheduler=scheduler)
     if out is not None:
         with outputs.staged(out, CALIBRATE_COMMAND) as stage:
             calibration.figures(sig, stage.root)

@@ -221,6 +221,14 @@ SchedulerOpt = Annotated[str | None, typer.Option(
     help="Run on this Dask cluster instead of local processes.")]
 
 
+def check_pool(workers: int | None, scheduler: str | None) -> None:
+    """--workers and --scheduler as given, before any work (one engine for every command:
+    :func:`milrig.sim.batch.check_pool`)."""
+    from ..sim.batch import check_pool as check
+
+    check(workers, scheduler)
+
+
 def version() -> str:
     """The installed milrig's version (``unknown`` when run from a source tree not installed)."""
     from importlib import metadata

@@ -14,6 +14,7 @@ from .common import (
     SchedulerOpt,
     SetOpt,
     WorkersOpt,
+    check_pool,
     command,
     err,
     kind_list,
@@ -83,6 +84,7 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
     from ..experiments import compare as cmp
     from ..io import outputs
 
+    check_pool(workers, scheduler)
     cfg = load_config(config, set_)
     names = kind_list(kinds)
     if robustness:

@@ -12,9 +12,11 @@ from .common import (
     KIND_NAMES,
     STUDY_SEEDS,
     ConfigOpt,
+    SchedulerOpt,
     SetOpt,
     WorkersOpt,
     busy,
+    check_pool,
     command,
     err,
     kind_list,
@@ -41,6 +43,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
            out: Annotated[Path, out_option("Output folder.")
                           ] = Path("out/faults"),
            workers: WorkersOpt = None,
+           scheduler: SchedulerOpt = None,
            ) -> None:
     """Every compensator on a rig whose sensors and amplifier fail now and then.
 
@@ -64,6 +67,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     from ..plant import faults as fault_plant
     from ..sim.run import simulate
 
+    check_pool(workers, scheduler)
     cfg = load_config(config, set_)
     schedule = fx.Schedule(start, every, duration)
     fx.check_schedule(schedule, cfg)
@@ -79,7 +83,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     with outputs.staged(out, "milrig faults") as stage:
         with progress("injecting faults", "runs") as update:
             rows = fx.run(cfg, kind_names=names, seeds=seeds, workers=workers, progress=update,
-                          schedule=schedule)
+                          schedule=schedule, scheduler=scheduler)
         summary = fx.summarise(rows)
         table = fx.markdown(summary, seeds, cfg.sim.seed, schedule, cfg.sim.duration)
         stage.write("faults.md", "# milrig faults\n\n" + table)

@@ -12,8 +12,10 @@ from .common import (
     GRID_SEEDS,
     STUDY_SEEDS,
     ConfigOpt,
+    SchedulerOpt,
     SetOpt,
     WorkersOpt,
+    check_pool,
     command,
     err,
     load_config,
@@ -33,6 +35,7 @@ def reproduce(what: Annotated[str, typer.Argument(
               config: ConfigOpt = None, set_: SetOpt = None,
               out: Annotated[Path, out_option("Report folder.")] = Path("out"),
               workers: WorkersOpt = None,
+              scheduler: SchedulerOpt = None,
               seeds: Annotated[int | None, seeds_option(
                   "experiment", STUDY_SEEDS, f"; robustness: {GRID_SEEDS} per grid point")] = None,
               robustness: Annotated[Path | None, typer.Option(
@@ -63,6 +66,7 @@ def reproduce(what: Annotated[str, typer.Argument(
     from ..io.console import wrote
 
     reproduction.check(what, None)   # an unknown experiment before a bad config
+    check_pool(workers, scheduler)
     cfg = load_config(config, set_)
     reproduction.check(what, seeds)
     summary = None
@@ -73,7 +77,7 @@ def reproduce(what: Annotated[str, typer.Argument(
     with outputs.staged(out, f"milrig reproduce {what}") as stage, \
             progress(f"reproducing {what}", "runs") as update:
         res = reproduction.run(what, cfg, stage.root, out, seeds=seeds, workers=workers,
-                               robustness=summary, progress=update)
+                               scheduler=scheduler, robustness=summary, progress=update)
     for line in reproduction.closing(res):
         print(line)
     meta = res["meta"]

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from .common import SchedulerOpt, WorkersOpt, command, err, out_option
+from .common import SchedulerOpt, WorkersOpt, check_pool, command, err, out_option
 
 
 @command()
@@ -37,6 +37,7 @@ def sweep(spec: Annotated[Path, typer.Argument(metavar="FILE", help="Sweep spec 
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+    check_pool(workers, scheduler)
     from ..experiments import sweep as sweep_mod
 
     bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),

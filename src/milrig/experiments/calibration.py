@@ -202,13 +202,15 @@ SENSITIVITY_RUNS = {
 
 
 def sensitivity(cfg, changes: list[dict], seeds=(0,), workers: int | None = None,
-                progress: Callable[[int, int], None] | None = None) -> list[dict]:
+                progress: Callable[[int, int], None] | None = None,
+                scheduler: str | None = None) -> list[dict]:
     """The calibration's levers, one change at a time (``{"section.key": value}`` each).
 
     For each change, means over ``seeds``: no-motion p99.9 |e2|, sine detection at F_T = 2 N,
     and on the road the RMS total with no compensation and its relative change with complete
     one-step and two-step compensation and threshold-only at F_T 6 and 8 N. Used for the tables
-    of docs/calibration.md.
+    of docs/calibration.md. The runs go to ``workers`` local processes or the Dask cluster at
+    ``scheduler``.
     """
     from ..sim.batch import run_many
 
@@ -221,7 +223,8 @@ def sensitivity(cfg, changes: list[dict], seeds=(0,), workers: int | None = None
                 cfgs.append(config_mod.apply_overrides(c, (*ov, f"sim.seed={seed}")))
     if progress is not None:
         progress(0, len(cfgs))
-    res = dict(zip(keys, run_many(cfgs, fn=paper.measure, workers=workers, progress=progress),
+    res = dict(zip(keys, run_many(cfgs, fn=paper.measure, workers=workers, progress=progress,
+                                     scheduler=scheduler),
                    strict=True))
 
     def mean(n, name, key):
@@ -264,13 +267,15 @@ def plant_effects(cfg) -> dict[str, dict]:
 
 
 def standard_sweeps(cfg, seeds=(0,), workers: int | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> dict:
+                    progress: Callable[[int, int], None] | None = None,
+                    scheduler: str | None = None) -> dict:
     """The sweeps shown in docs/calibration.md: load-cell noise spectrum, current loop, and the
     plant's force-error effects beyond friction."""
     noise = [{"sensors.force_noise_bandwidth": bw} for bw in NOISE_CORNERS]
     current = [current_loop_gains(cfg, bw) for bw in CURRENT_LOOPS]
     effects = plant_effects(cfg)
-    rows = sensitivity(cfg, noise + current + list(effects.values()), seeds, workers, progress)
+    rows = sensitivity(cfg, noise + current + list(effects.values()), seeds, workers, progress,
+                       scheduler)
     a, b = len(noise), len(noise) + len(current)
     return {"noise_bandwidth": rows[:a],
             "current_loop_hz": [dict(r, bandwidth_hz=bw) for r, bw in

@@ -48,7 +48,7 @@ def compare(coarse: dict, fine: dict) -> list[dict]:
 
 def run(base, out_dir: str | Path, seeds: Sequence[int] = paper.SEEDS, workers: int | None = None,
         progress: Callable[[int, int], None] | None = None,
-        what: tuple[str, ...] = paper.WHAT) -> dict:
+        what: tuple[str, ...] = paper.WHAT, scheduler: str | None = None) -> dict:
     """Run the experiments ``what`` (default: all) at ``sim.substeps`` and at 4x; write the
     comparison."""
     t0 = time.perf_counter()
@@ -57,9 +57,9 @@ def run(base, out_dir: str | Path, seeds: Sequence[int] = paper.SEEDS, workers: 
     if progress is not None:
         progress(0, 2 * n)
     coarse = paper.run(what, base, seeds, workers,
-                       None if progress is None else (lambda k, _n: progress(k, 2 * n)))
+                       None if progress is None else (lambda k, _n: progress(k, 2 * n)), scheduler)
     fine = paper.run(what, fine_base, seeds, workers,
-                     None if progress is None else (lambda k, _n: progress(n + k, 2 * n)))
+                     None if progress is None else (lambda k, _n: progress(n + k, 2 * n)), scheduler)
     rows = compare(coarse, fine)
     worst = max(rows, key=lambda r: abs(r["change"]))
     ok = abs(worst["change"]) < TOLERANCE

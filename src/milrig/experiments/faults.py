@@ -235,8 +235,9 @@ def _job(cfgs) -> dict:
 def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str] | None = None,
         seeds: int = 3, workers: int | None = None,
         progress: Callable[[int, int], None] | None = None,
-        schedule: Schedule = SCHEDULE) -> list[dict]:
-    """One row per (fault, compensator, seed): seeds ``sim.seed`` .. ``sim.seed + seeds - 1``."""
+        schedule: Schedule = SCHEDULE, scheduler: str | None = None) -> list[dict]:
+    """One row per (fault, compensator, seed): seeds ``sim.seed`` .. ``sim.seed + seeds - 1``;
+    the runs go to ``workers`` local processes or the Dask cluster at ``scheduler``."""
     check_schedule(schedule, base)
     fault_names = list(fault_names or FAULTS)
     kind_names = list(kind_names or kinds())
@@ -253,7 +254,7 @@ def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str
                              config_mod.apply_overrides(base, ("compensator.kind=none", *sched, *seed)),
                              config_mod.apply_overrides(base, (*comp, *seed))))
                 keys.append({"fault": f, "kind": kname, "seed": base.sim.seed + s})
-    results = run_many(jobs, fn=_job, workers=workers, progress=progress)
+    results = run_many(jobs, fn=_job, workers=workers, progress=progress, scheduler=scheduler)
     return [{**k, **r} for k, r in zip(keys, results, strict=True)]
 
 

@@ -237,9 +237,11 @@ def seed_view(results: dict, index: int) -> dict:
 
 
 def run(what: tuple[str, ...], base, seeds: Sequence[int] = SEEDS, workers: int | None = None,
-        progress: Callable[[int, int], None] | None = None) -> dict[str, list[dict]]:
+        progress: Callable[[int, int], None] | None = None,
+        scheduler: str | None = None) -> dict[str, list[dict]]:
     """Run the experiments over ``seeds``; returns ``{experiment: [row, ...]}`` (see
-    :func:`aggregate`). Identical runs are made once."""
+    :func:`aggregate`). Identical runs are made once, on ``workers`` local processes or the Dask
+    cluster at ``scheduler``."""
     all_jobs = [j for w in what for j in jobs(w)]
     unique: dict[str, object] = {}
     keys: list[list[str]] = []
@@ -253,7 +255,7 @@ def run(what: tuple[str, ...], base, seeds: Sequence[int] = SEEDS, workers: int 
         keys.append(row_keys)
     order = list(unique)
     measured = dict(zip(order, run_many([unique[k] for k in order], fn=measure, workers=workers,
-                                        progress=progress), strict=True))
+                                        progress=progress, scheduler=scheduler), strict=True))
     out: dict[str, list[dict]] = {w: [] for w in what}
     for j, row_keys in zip(all_jobs, keys, strict=True):
         out[j.experiment].append(aggregate(j, [measured[k] for k in row_keys], seeds))

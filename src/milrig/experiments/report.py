@@ -830,12 +830,14 @@ def render_html(bl: list[tuple], title: str = "milrig reproduce") -> str:
 def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | None = None,
               progress: Callable[[int, int], None] | None = None,
               seeds: tuple[int, ...] = paper.SEEDS, robustness: dict | None = None,
-              report_dir: str | Path | None = None) -> dict:
+              report_dir: str | Path | None = None, scheduler: str | None = None) -> dict:
     """Run ``what`` (experiments of :data:`milrig.experiments.paper.WHAT`) over ``seeds``,
     write the report into ``out_dir``. ``robustness``: a summary of a robustness map
     (:func:`milrig.experiments.robustness.summary`) to show beside the verdicts.
     ``report_dir``: the folder the report ends up in (default ``out_dir``; a command that
     stages its outputs passes the final folder), from which its links to the docs are made.
+    The runs go to ``workers`` local processes or the Dask cluster at ``scheduler``; the figures
+    are drawn here, on local processes (they write into ``out_dir``).
 
     ``progress(done, total)`` counts runs - the tables' distinct runs, then the figures' - and
     is called with ``done = 0`` before the first; ``meta["runs"]`` is the same total."""
@@ -852,7 +854,7 @@ def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | N
     total = n_runs + n_fig
     if progress is not None:
         progress(0, total)
-    results = paper.run(what, base, seeds=seeds, workers=workers,
+    results = paper.run(what, base, seeds=seeds, workers=workers, scheduler=scheduler,
                         progress=None if progress is None else (lambda k, _n: progress(k, total)))
     drawn = run_many([(n, base, str(out)) for n in names], fn=_draw, workers=workers,
                      progress=None if progress is None else

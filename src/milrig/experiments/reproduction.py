@@ -33,11 +33,12 @@ def check(what: str, seeds: int | None) -> tuple[str, ...]:
 
 def run(what: str, cfg, root: str | Path, out: str | Path, seeds: int | None = None,
         workers: int | None = None, robustness: dict | None = None,
-        progress: Callable[[int, int], None] | None = None) -> dict:
+        progress: Callable[[int, int], None] | None = None, scheduler: str | None = None) -> dict:
     """Run ``what`` on ``cfg`` over seeds ``sim.seed`` .. ``sim.seed + seeds - 1`` (default:
     10; robustness: 2 per grid point), writing into the folder ``root`` (a stage of the final
     folder ``out``); returns the payload (``results.json``'s content for the paper's
-    experiments). ``robustness``: a robustness map's summary to show beside the verdicts."""
+    experiments). ``robustness``: a robustness map's summary to show beside the verdicts.
+    The runs go to ``workers`` local processes or the Dask cluster at ``scheduler``."""
     from . import paper
 
     chosen = check(what, seeds)
@@ -45,15 +46,16 @@ def run(what: str, cfg, root: str | Path, out: str | Path, seeds: int | None = N
         from . import robustness as rb
 
         return rb.run(cfg, root, seeds=_seeds(cfg, seeds or rb.GRID_SEEDS), workers=workers,
-                      progress=progress, cache_dir=Path(out) / rb.CACHE)
+                      progress=progress, cache_dir=Path(out) / rb.CACHE, scheduler=scheduler)
     if what == "convergence":
         from . import convergence
 
         return convergence.run(cfg, root, seeds=_seeds(cfg, seeds or len(paper.SEEDS)),
-                               workers=workers, progress=progress)
+                               workers=workers, progress=progress, scheduler=scheduler)
     from . import report
 
     return report.reproduce(chosen, cfg, root, workers=workers, progress=progress,
+                            scheduler=scheduler,
                             seeds=_seeds(cfg, seeds or len(paper.SEEDS)),
                             robustness=robustness, report_dir=out)
 

@@ -224,10 +224,12 @@ def summary(rows: list[dict]) -> dict:
 def run(base, out_dir: str | Path, seeds: Sequence[int] = tuple(range(GRID_SEEDS)),
         workers: int | None = None, progress: Callable[[int, int], None] | None = None,
         default_seeds: Sequence[int] = paper.SEEDS, grid: Grid = GRID,
-        cache_dir: str | Path | None = None) -> dict:
+        cache_dir: str | Path | None = None, scheduler: str | None = None) -> dict:
     """Build the map; write its files to ``out_dir``; returns ``{"closing": lines, "meta": ...}``.
 
-    The sweeps live in ``cache_dir`` (default ``out_dir/sweeps``), where a rerun resumes them."""
+    The sweeps live in ``cache_dir`` (default ``out_dir/sweeps``), where a rerun resumes them:
+    ``progress(done, total)`` then counts the runs found finished there as done. The runs go to
+    ``workers`` local processes or the Dask cluster at ``scheduler``."""
     from . import report
     from .sweep import sweep
     t0 = time.perf_counter()
@@ -243,13 +245,19 @@ def run(base, out_dir: str | Path, seeds: Sequence[int] = tuple(range(GRID_SEEDS
             progress(offset + k, total)
 
     tick(0, 0)
-    default = paper.run(EXPERIMENTS, base, default_seeds, workers, lambda k, _n: tick(k, 0))
+    default = paper.run(EXPERIMENTS, base, default_seeds, workers, lambda k, _n: tick(k, 0),
+                        scheduler)
     points = []
     for i, (bw, ff, overrides) in enumerate(bundles):
-        offset = default_runs + i * per_sweep
+        offset = [default_runs + i * per_sweep]
+
+        def resumed(_runs, found, o=offset):   # a resumed sweep's finished runs count as done
+            o[0] += found
+            tick(0, o[0])
+
         res = sweep(_spec(base, overrides, seeds, grid), cache / f"bw{bw:g}-friction{ff:g}",
-                    workers=workers, job=point_job, figures=False,
-                    progress=lambda k, _n, o=offset: tick(k, o))
+                    workers=workers, scheduler=scheduler, job=point_job, figures=False,
+                    on_plan=resumed, progress=lambda k, _n, o=offset: tick(k, o[0]))
         rows = res.table.to_pylist()
         bad = [r for r in rows if r.get("error")]
         if bad:

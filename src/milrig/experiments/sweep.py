@@ -46,12 +46,9 @@ import json
 import math
 import os
 import pickle
-import threading
 import time
 from array import array
-from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -59,17 +56,14 @@ from typing import Any, NamedTuple
 from .. import config as config_mod
 from ..errors import UserError
 from ..schema import suggest
+from ..sim import batch
 
 SECTIONS = ("base", "seeds", "set", "grid", "random")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "loguniform": ("low", "high"),
                  "normal": ("mean", "std"), "integers": ("low", "high"), "choice": ("values",)}
 SEED_KEY = "sim.seed"
 ID_DIGITS = 16       # hex digits of sha256 kept in a run id
-MAX_BATCH = 32       # runs per task at most (a 44 s run takes ~20-40 ms)
-INFLIGHT = 2         # tasks in flight per worker slot
 WARM_UP = ("sim.duration=0.05", "sim.warmup=0.0")   # the tiny run that loads the kernels
-CONNECT_TIMEOUT = 10.0   # s to reach a Dask scheduler
-WORKER_TIMEOUT = 30.0    # s to wait for the cluster's first worker
 
 
 MAX_RUNS = 1_000_000   # runs of one sweep or compare: each is validated (~1 ms) before any runs
@@ -488,18 +482,13 @@ def plan(spec: Spec) -> Plan:
 
 # --- workers ----------------------------------------------------------------------------------
 
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-
-
 def run_batch(base, items: list[tuple[str, dict]], job: Callable | None = None) -> list[dict]:
     """Worker side: ``[{"run_id", **job(cfg), "error"}]`` for each ``(run_id, values)``.
 
     A run that raises gives a row with its error text and no metrics; the batch goes on.
     """
     if job is None:
-        from ..sim.batch import metrics_of as job
+        job = batch.metrics_of
     flat = config_mod.to_flat(base)
     rows = []
     for n, (rid, values) in enumerate(items):
@@ -513,119 +502,16 @@ def run_batch(base, items: list[tuple[str, dict]], job: Callable | None = None) 
                 raise TypeError(f"the job returned {type(metrics).__name__}, not a dict")
             rows.append({"run_id": rid, **metrics, "error": None})
         except Exception as exc:  # noqa: BLE001 - a run's failure is recorded, the sweep goes on
-            rows.append({"run_id": rid, "error": _one_line(exc)})
+            rows.append({"run_id": rid, "error": batch.one_line(exc)})
     return rows
-
-
-def _exit_with_parent(ppid: int) -> None:
-    while True:
-        time.sleep(0.5)
-        if os.getppid() != ppid:  # the driver died (even by SIGKILL): do not linger
-            os._exit(1)
 
 
 def warm_up(base) -> None:
     """Import the simulation and load its compiled kernels with one tiny run of ``base``."""
     try:
-        from ..sim.batch import metrics_of
-
-        metrics_of(config_mod.apply_overrides(base, WARM_UP))
+        batch.metrics_of(config_mod.apply_overrides(base, WARM_UP))
     except Exception:  # noqa: BLE001 - only a head start: the first real run loads them anyway
         pass
-
-
-def _worker_init(base) -> None:
-    import signal
-
-    from .._process import limit_blas_threads
-
-    # the driver handles Ctrl-C and stops the workers; a worker dies quietly when told to
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    limit_blas_threads()
-    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
-    warm_up(base)
-
-
-class _LocalPool:
-    """Worker processes that live for the whole sweep, forked and warmed up at once.
-
-    The simulation is imported here, once, before the fork: the workers inherit it (one import's
-    CPU time instead of one per worker) and only load the compiled kernels themselves, while the
-    driver validates the runs.
-    """
-
-    def __init__(self, workers: int, base):
-        from ..sim import run  # noqa: F401
-
-        self.slots, self.base = workers, base
-        self.pool = None
-        self.executor()
-
-    def executor(self):
-        if self.pool is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-            self.pool = ProcessPoolExecutor(self.slots, mp_context=ctx, initializer=_worker_init,
-                                            initargs=(self.base,))
-            self.pool.submit(int)  # start the workers now: they warm up while the driver plans
-        return self.pool
-
-    def broken(self, exc: BaseException) -> None:
-        from concurrent.futures.process import BrokenProcessPool
-
-        if isinstance(exc, BrokenProcessPool) and self.pool is not None:
-            self.pool.shutdown(wait=False, cancel_futures=True)
-            self.pool = None  # a worker died: the next batch starts a fresh pool
-
-    def close(self, used: bool = True) -> None:
-        """Stop the workers; ``used=False``: an error, nothing to run - stop them now, even in
-        the middle of their warm-up (which may be compiling for minutes at a high rate)."""
-        if self.pool is not None:
-            procs = list(getattr(self.pool, "_processes", {}).values()) if not used else []
-            for proc in procs:   # they hold nothing of ours
-                proc.terminate()
-            # then wait for the executor's own thread (it sees its workers gone and ends): left
-            # running, it could write to its closed wake-up pipe as the interpreter exits and
-            # print a traceback after milrig's one error line
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            self.pool = None
-
-
-class _DaskPool:
-    """An existing Dask distributed cluster, through its public ``Client``."""
-
-    def __init__(self, address: str, base):
-        try:
-            from distributed import Client
-        except ImportError:
-            raise SweepError("--scheduler needs Dask: pip install 'milrig[cluster]'") from None
-        try:
-            self.client = Client(address, timeout=CONNECT_TIMEOUT)
-        except Exception as exc:  # noqa: BLE001 - any failure to connect is the address's
-            raise SweepError(f"--scheduler {address!r}: cannot use the Dask scheduler "
-                             f"({_one_line(exc)})") from None
-        try:
-            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
-        except Exception:  # noqa: BLE001
-            self.client.close()
-            raise SweepError(f"--scheduler {address!r}: the Dask cluster has no worker") from None
-        self.slots = max(1, sum(self.client.nthreads().values()))
-        self._executor = self.client.get_executor(pure=False)
-        self.client.run(warm_up, base, wait=False, on_error="ignore")  # a head start only
-
-    def executor(self):
-        return self._executor
-
-    def broken(self, exc: BaseException) -> None:
-        pass  # the scheduler moves tasks of a lost worker itself
-
-    def close(self, used: bool = True) -> None:
-        if self.client is not None:
-            self.client.close()
-            self.client = None
 
 
 # --- the driver -------------------------------------------------------------------------------
@@ -642,72 +528,14 @@ class Sweep(NamedTuple):
     stale: int = 0     # part files in the output folder not used (another milrig version, ...)
 
 
-def _batch_size(remaining: int, slots: int) -> int:
-    """Guided scheduling: big batches first (little overhead), small ones at the end (no tail)."""
-    return max(1, min(MAX_BATCH, -(-remaining // (4 * slots))))
-
-
 def _drive(base, work: Callable[[int], tuple[str, dict]], pending: list[int], pool, job,
            sink: Callable[[list[dict]], None], progress: Callable[[int, int], None] | None) -> None:
-    """Run the ``pending`` runs on ``pool``; run ``i`` is ``work(i) = (run_id, values)`` on top
-    of ``base``; each finished batch's rows go to ``sink``."""
-    queue = deque(pending)
-    # runs of a task that failed as a whole (a worker died): tried again one at a time, alone,
-    # so that a run that kills its worker is told apart from the runs it took down with it
-    retry: deque = deque()
-    in_flight: dict = {}
-    done, total = 0, len(pending)
-
-    def submit(items: list[int], second: bool) -> None:
-        batch = [work(i) for i in items]
-        try:
-            fut = pool.executor().submit(run_batch, base, batch, job)
-        except Exception as exc:  # noqa: BLE001 - the pool broke since (a worker died): anew
-            pool.broken(exc)
-            fut = pool.executor().submit(run_batch, base, batch, job)
-        in_flight[fut] = (items, second)
-
-    while queue or retry or in_flight:
-        if retry:
-            if not in_flight:
-                submit([retry.popleft()], True)
-        else:
-            while queue and len(in_flight) < INFLIGHT * pool.slots:
-                n = _batch_size(len(queue), pool.slots)
-                submit([queue.popleft() for _ in range(min(n, len(queue)))], False)
-        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-        for fut in finished:
-            items, second = in_flight.pop(fut)
-            try:
-                rows = fut.result()
-            except Exception as exc:  # noqa: BLE001 - the task, not a run, failed (worker lost)
-                pool.broken(exc)
-                if not second:
-                    retry.extend(items)
-                    continue
-                lost = type(exc).__name__ in ("BrokenProcessPool", "KilledWorker")
-                why = f"{'worker lost' if lost else 'task failed'}: {_one_line(exc)}"
-                rows = [{"run_id": work(i)[0], "error": why} for i in items]
-            sink(rows)
-            done += len(rows)
-            if progress is not None:
-                progress(done, total)
-
-
-def _check_pool(workers: int | None, scheduler: str | None) -> None:
-    if workers is not None and scheduler is not None:
-        raise SweepError("--workers and --scheduler: give one (a cluster has its own workers)")
-    if workers is not None and workers < 1:
-        raise SweepError(f"--workers: must be >= 1, got {workers}")
-
-
-def _start_pool(base, runs: int, workers: int | None, scheduler: str | None):
-    _check_pool(workers, scheduler)
-    if scheduler is not None:
-        return _DaskPool(scheduler, base)
-    from ..sim.batch import available_cores
-
-    return _LocalPool(max(1, min(workers or available_cores(), runs)), base)
+    """Run the ``pending`` runs on ``pool`` (:func:`milrig.sim.batch.drive`); run ``i`` is
+    ``work(i) = (run_id, values)`` on top of ``base``; each finished batch's rows go to
+    ``sink``; a run whose task failed twice (its worker died) is a row with that error."""
+    batch.drive(pool, pending, lambda items: (run_batch, base, [work(i) for i in items], job),
+                lambda items, why: [{"run_id": work(i)[0], "error": why} for i in items],
+                lambda _items, rows: sink(rows), progress)
 
 
 def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: int | None = None,
@@ -739,7 +567,7 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
             rows[r["run_id"]] = r
 
     if order:
-        pool = _start_pool(base, len(order), workers, scheduler)
+        pool = batch.start_pool(len(order), workers, scheduler, warm=(warm_up, (base,)))
         try:
             _drive(base, lambda i: (order[i], values[order[i]]), list(range(len(order))), pool,
                    job, sink, progress)
@@ -770,7 +598,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     t0 = time.perf_counter()
     if not isinstance(spec, Spec):
         spec = load(spec) if isinstance(spec, str | Path) else parse(spec)
-    _check_pool(workers, scheduler)
+    batch.check_pool(workers, scheduler)
     if job is not None:
         pickle.dumps(job)   # a job goes to the workers by reference: module-level functions only
     spec.config(0)                      # a typo stops here, before any process starts
@@ -783,7 +611,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
         pools = []
 
         def start():
-            pools.append(_start_pool(spec.base, spec.n_runs, workers, scheduler))
+            pools.append(batch.start_pool(spec.n_runs, workers, scheduler, warm=(warm_up, (spec.base,))))
             stack.callback(pools[0].close, used=False)
             return pools[0]
 

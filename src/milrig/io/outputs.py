@@ -291,8 +291,11 @@ def staged(out_dir: str | Path, command: str, **extra) -> Iterator[Stage]:
     ``command`` (e.g. ``"milrig run"``) and ``extra`` (JSON-able) go into the manifest. A
     folder holding the complete result of another command (its manifest names another one,
     e.g. ``milrig reproduce all`` where ``milrig reproduce table1`` goes) is refused, naming
-    it: a result is replaced only by the same command's.
+    it: a result is replaced only by the same command's. A folder made here for a result that
+    then fails is removed again (when nothing else went into it): a failed command leaves the
+    previous complete result or nothing.
     """
+    created = not os.path.isdir(out_dir)
     out = ensure_dir(out_dir)
     check_not_another_result(out, command)
     _remove_stale_stages(out)
@@ -301,6 +304,7 @@ def staged(out_dir: str | Path, command: str, **extra) -> Iterator[Stage]:
     except OSError as exc:
         raise OutputError(f"{out}: cannot write there ({_why(exc)})") from None
     stage = Stage(out, root)
+    done = False
     try:
         try:
             yield stage
@@ -312,5 +316,9 @@ def staged(out_dir: str | Path, command: str, **extra) -> Iterator[Stage]:
             stage.manifest = _commit(stage, command, extra)
         except OSError as exc:
             raise OutputError(f"{out}: cannot write the result ({_why(exc)})") from None
+        done = True
     finally:
         shutil.rmtree(root, ignore_errors=True)
+        if created and not done:
+            with contextlib.suppress(OSError):   # not empty (another writer's files): kept
+                os.rmdir(out)

@@ -1,23 +1,58 @@
-"""Many runs at once: configurations in parallel on the available cores.
+"""Many runs at once: the one engine of every command that makes more than one run.
 
-``run_many(cfgs, fn)`` applies ``fn`` (default: the run's metrics) to ``simulate(cfg)`` for each
-config, in worker processes, and returns the results in the order of ``cfgs``. A run is a pure
-function of its config, so every result is identical to its single run and independent of the
-number of workers (tested). Workers are forked, so the compiled kernels' on-disk cache is
-loaded once per worker; each worker uses one BLAS thread (:func:`milrig._process.limit_blas_threads`).
-Importing this module does not import the simulation (numba, scipy): a sweep's driver uses
-:func:`available_cores` and starts its workers before it needs them.
+``run_many(items, fn)`` is ``[fn(item) for item in items]`` (default ``fn``: a config's metrics,
+:func:`metrics_of`), computed on ``workers`` local processes (default: all cores) or on the Dask
+cluster at ``scheduler``, in the order of ``items``. A run is a pure function of its config, so
+every result is identical to its single run and independent of the number and kind of workers
+(tested). ``milrig sweep`` and ``milrig compare`` drive the same pools with batches of runs
+(:func:`drive`, :func:`start_pool`); ``reproduce``, ``faults``, ``calibrate`` and the report's
+figures go through :func:`run_many`. So ``--workers`` and ``--scheduler`` mean one thing on every
+command.
+
+The pools:
+
+* :class:`LocalPool` - worker processes that live for the whole job, forked (the simulation is
+  imported once, before the fork; each worker loads the compiled kernels' on-disk cache and uses
+  one BLAS thread, :func:`milrig._process.limit_blas_threads`). A worker ignores Ctrl-C (the
+  driver stops it), dies quietly on SIGTERM and ends itself when the driver is gone, even after
+  a SIGKILL of the driver.
+* :class:`DaskPool` - an existing Dask distributed cluster, through its public ``Client``
+  (``pip install 'milrig[cluster]'``).
+
+:func:`drive` keeps every worker slot busy with :data:`INFLIGHT` tasks and guided batch sizes
+(big first, little overhead; small at the end, no tail). A task that fails as a whole (a worker
+died) is tried again one item at a time, alone, so that an item that kills its worker is told
+apart from the items it took down with it; the second failure is that item's error.
+
+Importing this module does not import the simulation (numba, scipy): a sweep's driver starts its
+workers before it needs them.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
+import time
+from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, wait
+from typing import Any
 
 from .._jit import load_numba
 from .._process import limit_blas_threads
+from ..errors import UserError
+
+MAX_BATCH = 32           # items per task at most (a 44 s run takes ~20-40 ms)
+INFLIGHT = 2             # tasks in flight per worker slot
+CONNECT_TIMEOUT = 10.0   # s to reach a Dask scheduler
+WORKER_TIMEOUT = 30.0    # s to wait for the cluster's first worker
+
+Warm = tuple[Callable, tuple] | None   # (fn, args): what each new worker runs first, or nothing
+
+
+class PoolError(UserError):
+    """``--workers`` or ``--scheduler`` that cannot be used (one line, names the option)."""
 
 
 def available_cores() -> int:
@@ -35,29 +70,237 @@ def metrics_of(cfg) -> dict:
     return {**r.metrics(), "wall_s": r.wall_s}
 
 
-def run_many(cfgs: Sequence, fn: Callable = metrics_of, workers: int | None = None,
-             progress: Callable[[int, int], None] | None = None) -> list:
-    """``[fn(cfg) for cfg in cfgs]``, computed on ``workers`` processes (default: all cores).
+def one_line(exc: BaseException) -> str:
+    """An exception as one line: its type and its message's words."""
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
-    ``fn`` must be a module-level function (it is sent to the workers by reference).
+
+# --- the pools ----------------------------------------------------------------------------------
+
+def _exit_with_parent(ppid: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != ppid:  # the driver died (even by SIGKILL): do not linger
+            os._exit(1)
+
+
+def _worker_init(warm: Warm) -> None:
+    import signal
+
+    # the driver handles Ctrl-C and stops the workers; a worker dies quietly when told to
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    limit_blas_threads()
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+    if warm is not None:
+        warm[0](*warm[1])
+
+
+class LocalPool:
+    """Worker processes that live for the whole job, forked and warmed up at once.
+
+    The simulation is imported here, once, before the fork: the workers inherit it (one import's
+    CPU time instead of one per worker) and only load the compiled kernels themselves, while the
+    driver validates the runs.
     """
-    n = len(cfgs)
-    workers = max(1, min(workers or available_cores(), n or 1))
-    results: list = [None] * n
-    if workers == 1:
-        for i, c in enumerate(cfgs):
-            results[i] = fn(c)
+
+    def __init__(self, workers: int, warm: Warm = None):
+        from . import run  # noqa: F401
+
+        load_numba()
+        self.slots, self.warm = workers, warm
+        self.pool = None
+        self.executor()
+
+    def executor(self):
+        if self.pool is None:
+            from concurrent.futures import ProcessPoolExecutor
+
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+            self.pool = ProcessPoolExecutor(self.slots, mp_context=ctx, initializer=_worker_init,
+                                            initargs=(self.warm,))
+            self.pool.submit(int)  # start the workers now: they warm up while the driver plans
+        return self.pool
+
+    def broken(self, exc: BaseException) -> None:
+        from concurrent.futures.process import BrokenProcessPool
+
+        if isinstance(exc, BrokenProcessPool) and self.pool is not None:
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            self.pool = None  # a worker died: the next batch starts a fresh pool
+
+    def close(self, used: bool = True) -> None:
+        """Stop the workers; ``used=False``: an error, nothing to run - stop them now, even in
+        the middle of their warm-up (which may be compiling for minutes at a high rate)."""
+        if self.pool is not None:
+            procs = list(getattr(self.pool, "_processes", {}).values()) if not used else []
+            for proc in procs:   # they hold nothing of ours
+                proc.terminate()
+            # then wait for the executor's own thread (it sees its workers gone and ends): left
+            # running, it could write to its closed wake-up pipe as the interpreter exits and
+            # print a traceback after milrig's one error line
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
+
+
+class DaskPool:
+    """An existing Dask distributed cluster, through its public ``Client``."""
+
+    def __init__(self, address: str, warm: Warm = None):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise PoolError("--scheduler needs Dask: pip install 'milrig[cluster]'") from None
+        try:
+            self.client = Client(address, timeout=CONNECT_TIMEOUT)
+        except Exception as exc:  # noqa: BLE001 - any failure to connect is the address's
+            raise PoolError(f"--scheduler {address!r}: cannot use the Dask scheduler "
+                            f"({one_line(exc)})") from None
+        try:
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+        except Exception:  # noqa: BLE001
+            self.client.close()
+            raise PoolError(f"--scheduler {address!r}: the Dask cluster has no worker") from None
+        self.slots = max(1, sum(self.client.nthreads().values()))
+        self._executor = self.client.get_executor(pure=False)
+        if warm is not None:
+            self.client.run(warm[0], *warm[1], wait=False, on_error="ignore")  # a head start
+
+    def executor(self):
+        return self._executor
+
+    def broken(self, exc: BaseException) -> None:
+        pass  # the scheduler moves tasks of a lost worker itself
+
+    def close(self, used: bool = True) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+
+
+def check_pool(workers: int | None, scheduler: str | None) -> None:
+    """``--workers`` and ``--scheduler`` as given, before any process starts."""
+    if workers is not None and scheduler is not None:
+        raise PoolError("--workers and --scheduler: give one (a cluster has its own workers)")
+    if workers is not None and workers < 1:
+        raise PoolError(f"--workers: must be >= 1, got {workers}")
+    if scheduler is not None and not scheduler.strip():
+        raise PoolError("--scheduler: empty address; give tcp://HOST:PORT")
+
+
+def start_pool(items: int, workers: int | None, scheduler: str | None, warm: Warm = None):
+    """The pool for ``items`` items: the Dask cluster at ``scheduler``, or ``workers`` local
+    processes (default: all cores; never more than there are items)."""
+    check_pool(workers, scheduler)
+    if scheduler is not None:
+        return DaskPool(scheduler, warm)
+    return LocalPool(max(1, min(workers or available_cores(), items)), warm)
+
+
+# --- the driver ---------------------------------------------------------------------------------
+
+def batch_size(remaining: int, slots: int, most: int = MAX_BATCH) -> int:
+    """Guided scheduling: big batches first (little overhead), small ones at the end (no tail)."""
+    return max(1, min(most, -(-remaining // (4 * slots))))
+
+
+def drive(pool, pending: Sequence, task: Callable[[list], tuple],
+          lost: Callable[[list, str], list], sink: Callable[[list, list], None],
+          progress: Callable[[int, int], None] | None = None, most: int = MAX_BATCH) -> None:
+    """Run the ``pending`` items on ``pool``. A batch of items is the task ``task(items) =
+    (fn, *args)``, whose ``fn(*args)`` returns one row per item; ``sink(items, rows)`` takes each
+    finished batch's rows; ``lost(items, why)`` makes the rows of items whose task failed twice.
+    ``progress(done, total)`` after every finished batch."""
+    queue = deque(pending)
+    retry: deque = deque()
+    in_flight: dict = {}
+    done, total = 0, len(pending)
+
+    def submit(items: list, second: bool) -> None:
+        call = task(items)
+        try:
+            fut = pool.executor().submit(*call)
+        except Exception as exc:  # noqa: BLE001 - the pool broke since (a worker died): anew
+            pool.broken(exc)
+            fut = pool.executor().submit(*call)
+        in_flight[fut] = (items, second)
+
+    while queue or retry or in_flight:
+        if retry:
+            if not in_flight:
+                submit([retry.popleft()], True)
+        else:
+            while queue and len(in_flight) < INFLIGHT * pool.slots:
+                n = batch_size(len(queue), pool.slots, most)
+                submit([queue.popleft() for _ in range(min(n, len(queue)))], False)
+        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+        for fut in finished:
+            items, second = in_flight.pop(fut)
+            try:
+                rows = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the task, not an item, failed (worker lost)
+                pool.broken(exc)
+                if not second:
+                    retry.extend(items)
+                    continue
+                gone = type(exc).__name__ in ("BrokenProcessPool", "KilledWorker")
+                rows = lost(items, f"{'worker lost' if gone else 'task failed'}: {one_line(exc)}")
+            sink(items, rows)
+            done += len(rows)
+            if progress is not None:
+                progress(done, total)
+
+
+class _Failed:
+    """An item whose ``fn`` raised: the exception itself, or (worker lost) why."""
+
+    def __init__(self, error: BaseException):
+        self.error = error
+
+
+def apply_batch(fn: Callable, items: list) -> list:
+    """Worker side of :func:`run_many`: ``fn`` of each item; one that raises gives its error
+    and the batch goes on."""
+    out = []
+    for item in items:
+        try:
+            out.append(fn(item))
+        except Exception as exc:  # noqa: BLE001 - given back to the driver, which raises it
+            out.append(_Failed(exc))
+    return out
+
+
+def run_many(items: Sequence, fn: Callable = metrics_of, workers: int | None = None,
+             progress: Callable[[int, int], None] | None = None,
+             scheduler: str | None = None) -> list:
+    """``[fn(item) for item in items]``, on ``workers`` local processes (default: all cores) or
+    the Dask cluster at ``scheduler``. ``fn`` must be a module-level function (it is sent to
+    the workers by reference). An item whose ``fn`` raises raises that exception here, once
+    every other item is done; a worker lost twice on one item raises :class:`RuntimeError`."""
+    check_pool(workers, scheduler)
+    n = len(items)
+    results: list[Any] = [None] * n
+    if n == 0:
+        return results
+    if scheduler is None and max(1, min(workers or available_cores(), n)) == 1:
+        for i, item in enumerate(items):   # in this process: nothing to start
+            results[i] = fn(item)
             if progress is not None:
                 progress(i + 1, n)
         return results
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    if ctx is not None:
-        load_numba()  # once here, inherited by the forked workers
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                             initializer=limit_blas_threads) as pool:
-        futures = {pool.submit(fn, c): i for i, c in enumerate(cfgs)}
-        for done, fut in enumerate(as_completed(futures), start=1):
-            results[futures[fut]] = fut.result()
-            if progress is not None:
-                progress(done, n)
+
+    def sink(idx: list, rows: list) -> None:
+        for i, r in zip(idx, rows, strict=True):
+            results[i] = r
+
+    pool = start_pool(n, workers, scheduler)
+    try:
+        drive(pool, range(n), lambda idx: (apply_batch, fn, [items[i] for i in idx]),
+              lambda idx, why: [_Failed(RuntimeError(why)) for _ in idx], sink, progress, most=1)
+    finally:
+        pool.close()
+    failed = [r.error for r in results if isinstance(r, _Failed)]
+    if failed:
+        raise failed[0]
     return results
