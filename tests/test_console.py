@@ -49,9 +49,38 @@ def test_plain_progress_says_within_a_second_that_the_command_started(capsys, mo
         update(0, 428)
         time.sleep(common.FIRST_LINE_S + 0.5)
     err = capsys.readouterr().err.splitlines()
-    assert err == ["milrig: reproducing all: 0/428 runs (starting: a first use compiles "
-                   "numba's kernels, once)"]
+    assert len(err) == 1 and err[0].startswith("milrig: reproducing all: 0/428 runs, 1 s: ")
+    assert err[0].split(" s: ", 1)[1] in (common.COMPILING, common.STARTING, common.MAY_COMPILE)
     with common.progress("quick") as update:
         update(0, 3)
     time.sleep(common.FIRST_LINE_S + 0.3)
     assert capsys.readouterr().err == ""
+
+
+def test_a_cold_numba_cache_is_said_and_the_wait_counted(tmp_path):
+    """On a cold cache (an empty NUMBA_CACHE_DIR) a command says it compiles the rig's loop,
+    every few seconds with the time so far, until its first run is done; the next process
+    finds the loop cached."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    milrig = Path(sys.executable).parent / "milrig"
+    p = subprocess.run([str(milrig), "calibrate", "--set", "sim.duration=2"], env=env,
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    before = [ln for ln in p.stderr.splitlines() if " 0/4 runs, " in ln]
+    assert before and before[0].startswith("milrig: calibrating: 0/4 runs, 1 s: ")
+    assert all(ln.endswith(": " + common.COMPILING) for ln in before), before
+    if len(before) > 1:   # the compile took longer than one interval: the time goes on
+        secs = [int(ln.split(" runs, ")[1].split(" s:")[0]) for ln in before]
+        assert secs == sorted(secs) and secs[-1] > secs[0]
+    check = ("import milrig.sim.rig, milrig._jit as j; j.load_numba(); "
+             "print(j.first_use_compiles())")
+    q = subprocess.run([sys.executable, "-c", check], env=env, capture_output=True, text=True)
+    assert q.stdout.strip() == "False", q.stderr
+    empty = {**env, "NUMBA_CACHE_DIR": str(tmp_path / "other")}
+    q = subprocess.run([sys.executable, "-c", check], env=empty, capture_output=True, text=True)
+    assert q.stdout.strip() == "True", q.stderr

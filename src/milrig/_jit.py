@@ -32,6 +32,7 @@ JIT_ENABLED: bool = os.environ.get("MILRIG_JIT", "1").strip().lower() not in ("0
 _numba_loaded = False
 _namespaces: list[dict] = []               # modules with kernels, for NamedTuple registration
 _when_loaded: list[Callable[[], None]] = []
+_loops: list = []                          # the kernels a command's first use compiles (loop)
 
 
 def when_numba_loads(fn: Callable[[], None]) -> Callable[[], None]:
@@ -104,6 +105,37 @@ class Kernel:
 
     def __repr__(self) -> str:
         return f"<milrig kernel {self.__module__}.{self.__qualname__}>"
+
+
+def loop(k):
+    """Mark kernel ``k`` as a loop that commands run (the rig's per-sample loop): whether its
+    compiled code is in numba's on-disk cache says whether a first use compiles
+    (:func:`first_use_compiles`). Returns ``k``."""
+    if JIT_ENABLED:
+        _loops.append(k)
+    return k
+
+
+def first_use_compiles() -> bool | None:
+    """Whether running a loop (:func:`loop`) compiles it first: numba is loaded and numba's
+    on-disk cache holds no compiled version of a loop's current source. ``None``: cannot tell
+    (numba not loaded yet, the JIT off, no loop imported, or a numba whose cache index cannot be
+    read). ``False`` still allows a compile of a new specialisation (another compensator kind),
+    which cannot be told before the call."""
+    if not _numba_loaded or not _loops:
+        return None
+    try:
+        from numba.core.caching import FunctionCache
+
+        for k in list(_loops):
+            d = k._dispatcher
+            if d is not None and d.overloads:   # compiled or loaded in this process already
+                continue
+            if not FunctionCache(k.py_func)._cache_file._load_index():
+                return True
+        return False
+    except Exception:  # noqa: BLE001 - numba's cache layout is its own: then we cannot tell
+        return None
 
 
 def _kernel_named(module: str, qualname: str):

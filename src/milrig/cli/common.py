@@ -364,8 +364,19 @@ def load_config(config: list[Path] | Path | None, sets: list[str] | None):
 
 
 PLAIN_EVERY_S = 5.0  # without a terminal: a progress line at most this often
-STARTING = "starting"  # until the first run is done (numba compiles on a first use)
 FIRST_LINE_S = 1.0     # s: a plain progress line says the command started by then
+COMPILING = "compiling the rig's loop, once; numba keeps it for the next runs"
+STARTING = "starting"
+MAY_COMPILE = "starting: a first use compiles numba's kernels, once"
+
+
+def starting() -> str:
+    """What a command does before its first run is done: compiling the rig's loop (numba's
+    cache holds none for this source: :func:`milrig._jit.first_use_compiles`), starting (it
+    does), or, when that cannot be told yet, that a first use compiles."""
+    from .. import _jit
+
+    return {True: COMPILING, False: STARTING, None: MAY_COMPILE}[_jit.first_use_compiles()]
 
 
 @contextlib.contextmanager
@@ -374,10 +385,12 @@ def progress(label: str, unit: str = "runs",
     """Progress on stderr for a long command; yields ``update(done, total)``.
 
     On a terminal a bar with ``done/total unit`` and the time left; otherwise (a log, a pipe) a
-    plain line ``milrig: label: done/total unit (p %)`` at most every few seconds, the first
-    within :data:`FIRST_LINE_S` (a command that ends sooner prints nothing). The total should
-    be known from the first update on (functions call ``update(0, total)`` before their first
-    run)."""
+    plain line ``milrig: label: done/total unit (p %)`` at most every few seconds. Until the
+    first run is done, the line comes within :data:`FIRST_LINE_S` and then every
+    :data:`PLAIN_EVERY_S`, saying what the command is doing (:func:`starting`: compiling the
+    rig's loop on a cold numba cache) and for how long; a command that ends sooner prints
+    nothing. The total should be known from the first update on (functions call
+    ``update(0, total)`` before their first run)."""
     if sys.stderr.isatty():
         from rich.progress import (
             BarColumn,
@@ -396,40 +409,42 @@ def progress(label: str, unit: str = "runs",
             def update(done: int, n: int | None = None) -> None:
                 nonlocal task
                 if task is None:
-                    task = bar.add_task(f"{label} ({STARTING})", total=n if n else total)
+                    task = bar.add_task(f"{label} ({starting()})", total=n if n else total)
                 bar.update(task, completed=done, **({} if n is None else {"total": n}),
-                           **({"description": label} if done else {}))
+                           description=label if done else f"{label} ({starting()})")
 
             yield update
         return
     start = last = time.monotonic()
     known = [total]
+    started = threading.Event()   # the first run is done (or the command ended)
 
-    def first_line() -> None:   # within FIRST_LINE_S: the command has started, and its size
-        of = f"0/{known[0]} {unit}" if known[0] else "0"
-        print(f"milrig: {label}: {of} ({STARTING}: a first use compiles numba's kernels, once)",
-              file=sys.stderr, flush=True)
-
-    timer = threading.Timer(FIRST_LINE_S, first_line)
-    timer.daemon = True
+    def before_first_run() -> None:   # the command has started, its size, what it does
+        wait = FIRST_LINE_S
+        while not started.wait(wait):
+            of = f"0/{known[0]} {unit}" if known[0] else "0"
+            print(f"milrig: {label}: {of}, {time.monotonic() - start:.0f} s: {starting()}",
+                  file=sys.stderr, flush=True)
+            wait = PLAIN_EVERY_S
 
     def update(done: int, n: int | None = None) -> None:
         nonlocal last
         if n:
             known[0] = n
+        if done:
+            started.set()
         now = time.monotonic()
-        if now - last < PLAIN_EVERY_S or not n:
+        if now - last < PLAIN_EVERY_S or not n or not done:
             return
-        timer.cancel()
         last = now
         print(f"milrig: {label}: {done}/{n} {unit} ({100 * done / n:.0f} %, {now - start:.0f} s)",
               file=sys.stderr, flush=True)
 
-    timer.start()
+    threading.Thread(target=before_first_run, daemon=True).start()
     try:
         yield update
     finally:
-        timer.cancel()
+        started.set()
 
 
 @contextlib.contextmanager

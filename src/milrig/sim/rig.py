@@ -43,7 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, loop
 from ..control import estimation, force_controller, interface, registry  # noqa: F401 (kinds)
 from ..control.interface import Observation
 from ..models import structure, suspension
@@ -181,6 +181,7 @@ def plant_substeps(pa, pf, pm, pr, pl, substeps, h, rod_mass, s_act, s_fric, s_m
     return s_act, s_fric, s_mot, s_lc, f_load, f_f
 
 
+@loop
 @kernel
 def run_chunk(p, s, inp, tr, k0):
     """Advance the rig over ``len(inp.xg)`` samples starting at global sample ``k0``.
