@@ -20,6 +20,11 @@ settings.register_profile("ci", derandomize=True, database=None)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
+# No progress lines in the commands the tests run (each would otherwise print them whenever it
+# compiles, which on a cold numba cache is whichever test comes first); the tests of progress
+# itself (test_console.py) remove this.
+os.environ.setdefault("MILRIG_PROGRESS", "0")
+
 # 12 s covers one full 10 s road period after the 1 s warm-up and takes ~40 ms once compiled.
 SHORT_DURATION = 12.0
 

@@ -9,6 +9,7 @@ from milrig.io import console
 
 def test_progress_without_a_terminal_prints_plain_lines_with_the_total(capsys, monkeypatch):
     monkeypatch.setattr(common, "PLAIN_EVERY_S", 0.0)
+    monkeypatch.delenv(common.PROGRESS_VARIABLE, raising=False)
     with common.progress("reproducing all", "runs") as update:
         update(0, 4)
         update(2, 4)
@@ -19,7 +20,8 @@ def test_progress_without_a_terminal_prints_plain_lines_with_the_total(capsys, m
     assert not any("None" in ln or "?" in ln for ln in lines)
 
 
-def test_a_quick_command_prints_no_progress(capsys):
+def test_a_quick_command_prints_no_progress(capsys, monkeypatch):
+    monkeypatch.delenv(common.PROGRESS_VARIABLE, raising=False)
     with common.progress("comparing", "runs") as update:
         for k in range(5):
             update(k, 5)
@@ -37,20 +39,30 @@ def test_the_closing_line_names_the_folder_and_what_is_in_it():
     assert text == "wrote out/run/: trace.parquet, metrics.json, 2 figures (listed in manifest.json)"
 
 
-def test_plain_progress_says_within_a_second_that_the_command_started(capsys, monkeypatch):
-    """Off a terminal: a command still compiling after FIRST_LINE_S says so, with its total;
-    one that ends sooner, or whose first run is done sooner, prints no starting line."""
+def test_plain_progress_says_that_the_command_started(capsys, monkeypatch):
+    """Off a terminal: a command whose first run is not done after QUIET_WARM_S (FIRST_LINE_S
+    when it compiles) says so, with its total and what it does; one that ends sooner, or whose
+    first run is done sooner, prints no starting line."""
     import time
 
     from milrig.cli import common
 
     monkeypatch.setattr(common.sys.stderr, "isatty", lambda: False, raising=False)
+    monkeypatch.delenv(common.PROGRESS_VARIABLE, raising=False)
     with common.progress("reproducing all") as update:
         update(0, 428)
-        time.sleep(common.FIRST_LINE_S + 0.5)
+        time.sleep(common.QUIET_WARM_S + 0.5)
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and err[0].startswith("milrig: reproducing all: 0/428 runs, 1 s: ")
-    assert err[0].split(" s: ", 1)[1] in (common.COMPILING, common.STARTING, common.MAY_COMPILE)
+    assert len(err) == 1 and err[0].startswith("milrig: reproducing all: 0/428 runs, ")
+    secs, what = err[0].split(" runs, ", 1)[1].split(" s: ", 1)
+    assert what in (common.COMPILING, common.STARTING, common.MAY_COMPILE)
+    assert int(secs) <= common.QUIET_WARM_S
+    monkeypatch.setenv(common.PROGRESS_VARIABLE, "0")   # none at all
+    with common.progress("reproducing all") as update:
+        update(0, 428)
+        time.sleep(common.QUIET_WARM_S + 0.5)
+    assert capsys.readouterr().err == ""
+    monkeypatch.delenv(common.PROGRESS_VARIABLE)
     with common.progress("quick") as update:
         update(0, 3)
     time.sleep(common.FIRST_LINE_S + 0.3)
@@ -67,12 +79,19 @@ def test_a_cold_numba_cache_is_said_and_the_wait_counted(tmp_path):
     from pathlib import Path
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop(common.PROGRESS_VARIABLE, None)
     milrig = Path(sys.executable).parent / "milrig"
     p = subprocess.run([str(milrig), "calibrate", "--set", "sim.duration=2"], env=env,
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     before = [ln for ln in p.stderr.splitlines() if " 0/4 runs, " in ln]
     assert before and before[0].startswith("milrig: calibrating: 0/4 runs, 1 s: ")
+    # one run, cold too (its own cache): its samples count, the compile said first
+    cold = {**env, "NUMBA_CACHE_DIR": str(tmp_path / "run")}
+    r = subprocess.run([str(milrig), "run", "--set", "sim.duration=2"], env=cold,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.startswith("milrig: simulating: 0/2000 samples, 1 s: " + common.COMPILING)
     assert all(ln.endswith(": " + common.COMPILING) for ln in before), before
     if len(before) > 1:   # the compile took longer than one interval: the time goes on
         secs = [int(ln.split(" runs, ")[1].split(" s:")[0]) for ln in before]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import re
 import sys
 import threading
@@ -364,14 +365,16 @@ def load_config(config: list[Path] | Path | None, sets: list[str] | None):
 
 
 PLAIN_EVERY_S = 5.0  # without a terminal: a progress line at most this often
-FIRST_LINE_S = 1.0     # s: a plain progress line says the command started by then
-COMPILING = "compiling the rig's loop, once; numba keeps it for the next runs"
+FIRST_LINE_S = 1.0     # s: a plain progress line says a compiling command started by then
+QUIET_WARM_S = 2.0     # s: a command that compiles nothing prints no line if done by then
+PROGRESS_VARIABLE = "MILRIG_PROGRESS"   # 0: no progress at all (a script's own log)
+COMPILING = "compiling the per-sample loop, once; numba keeps it for the next runs"
 STARTING = "starting"
 MAY_COMPILE = "starting: a first use compiles numba's kernels, once"
 
 
 def starting() -> str:
-    """What a command does before its first run is done: compiling the rig's loop (numba's
+    """What a command does before its first run is done: compiling the loop (numba's
     cache holds none for this source: :func:`milrig._jit.first_use_compiles`), starting (it
     does), or, when that cannot be told yet, that a first use compiles."""
     from .. import _jit
@@ -386,11 +389,15 @@ def progress(label: str, unit: str = "runs",
 
     On a terminal a bar with ``done/total unit`` and the time left; otherwise (a log, a pipe) a
     plain line ``milrig: label: done/total unit (p %)`` at most every few seconds. Until the
-    first run is done, the line comes within :data:`FIRST_LINE_S` and then every
-    :data:`PLAIN_EVERY_S`, saying what the command is doing (:func:`starting`: compiling the
-    rig's loop on a cold numba cache) and for how long; a command that ends sooner prints
-    nothing. The total should be known from the first update on (functions call
-    ``update(0, total)`` before their first run)."""
+    first run is done, a line every :data:`PLAIN_EVERY_S` says what the command is doing
+    (:func:`starting`) and for how long: the first within :data:`FIRST_LINE_S` when it compiles
+    the per-sample loop (a cold numba cache), else after :data:`QUIET_WARM_S` - a command that
+    ends sooner prints nothing. ``MILRIG_PROGRESS=0`` in the environment: no progress. The total
+    should be known from the first update on (functions call ``update(0, total)`` before their
+    first run)."""
+    if os.environ.get(PROGRESS_VARIABLE, "1").strip().lower() in ("0", "false", "no", "off"):
+        yield lambda done, n=None: None
+        return
     if sys.stderr.isatty():
         from rich.progress import (
             BarColumn,
@@ -420,7 +427,12 @@ def progress(label: str, unit: str = "runs",
     started = threading.Event()   # the first run is done (or the command ended)
 
     def before_first_run() -> None:   # the command has started, its size, what it does
-        wait = FIRST_LINE_S
+        if started.wait(FIRST_LINE_S):
+            return
+        while time.monotonic() - start < QUIET_WARM_S and starting() != COMPILING:
+            if started.wait(0.25):
+                return
+        wait = 0.0
         while not started.wait(wait):
             of = f"0/{known[0]} {unit}" if known[0] else "0"
             print(f"milrig: {label}: {of}, {time.monotonic() - start:.0f} s: {starting()}",

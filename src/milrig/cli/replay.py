@@ -19,6 +19,7 @@ from .common import (
     err,
     load_config,
     out_option,
+    progress,
     say,
 )
 
@@ -111,7 +112,10 @@ def replay(log: Annotated[Path, typer.Argument(
                                "is off: nothing to replay (pass --set sim.warmup=0)")
     clock = data.t0 + data.t   # the log's own time
     window_mod.check_window(span, float(clock[0]), float(clock[-1]), "the log's")
-    result = replay_log(data.columns(), cfg, source=str(log))
+    with progress("replaying", "samples") as update:
+        update(0, data.t.size)
+        result = replay_log(data.columns(), cfg, source=str(log))
+        update(data.t.size, data.t.size)
     warnings = list(data.warnings) + fault_warnings(data.columns(), cfg, data.sources,
                                                     data.units)
     if cfg.compensator.kind == "none":

@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Annotated
 
-from .common import ConfigOpt, JsonOpt, SetOpt, WindowOpt, command, err, load_config, out_option
+from .common import (
+    ConfigOpt,
+    JsonOpt,
+    SetOpt,
+    WindowOpt,
+    command,
+    err,
+    load_config,
+    out_option,
+    progress,
+)
 
-# runs shorter than this many samples finish before a progress bar would be useful
-PROGRESS_MIN_SAMPLES = 200_000
+CHUNK = 20_000   # samples between progress updates (chunked runs equal whole ones, tested)
 
 OutOpt = Annotated[Path | None, out_option(
     "Write trace.parquet, metrics.json, config.toml, the figures and view.html into this "
@@ -54,27 +62,23 @@ def run(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = False,
     check_fits(cfg, write_trace=out is not None)
     n = build.n_samples(cfg)
     window_mod.check_window(span, 0.0, (n - 1) / cfg.sim.rate, "the run's")
-    if n >= PROGRESS_MIN_SAMPLES and sys.stderr.isatty():
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    # the figures' baseline (simulated once, its change shown too): no compensation
+    runs = 2 if out is not None and cfg.compensator.kind != "none" else 1
+    with progress("simulating", "samples") as update:
+        update(0, runs * n)
+        result = simulate(cfg, chunk=CHUNK, progress=lambda k, _n: update(k, runs * n))
+        baseline = None
+        if runs == 2:
+            from ..sim.run import uncompensated
 
-        with Progress(TextColumn("simulating"), BarColumn(), TimeRemainingColumn(),
-                      console=err, transient=True) as bar:
-            task = bar.add_task("run", total=n)
-            result = simulate(cfg, chunk=20_000, progress=lambda k, _n: bar.update(task, completed=k))
-    else:
-        result = simulate(cfg)
+            baseline = uncompensated(cfg, chunk=CHUNK, progress=lambda k, _n: update(n + k, 2 * n))
     from ..sim import metrics
 
     m = metrics.shown(cfg, {**result.metrics(), "wall_s": result.wall_s})
-    baseline = None
     if out is not None:
         from ..io import run_files
         from ..io.console import wrote as console_wrote
 
-        if cfg.compensator.kind != "none":   # the figures' baseline: simulated once, shown too
-            from ..sim.run import uncompensated
-
-            baseline = uncompensated(cfg)
         manifest = run_files.write(out, result, m, baseline=baseline, window=span)
     if json_:
         print(json.dumps(m))

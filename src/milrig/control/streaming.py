@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import entry_point, kernel
+from .._jit import entry_point, kernel, loop
 from . import interface, registry
 from .interface import Observation, Output
 
@@ -144,6 +144,7 @@ class ReplayTrace(NamedTuple):
     velocity: np.ndarray  # m/s
 
 
+@loop
 @kernel
 def run(p, s, z, x, e2, pos, u, armed_from, out):
     """The compensator over arrays; samples at index >= ``armed_from`` are armed."""

@@ -131,6 +131,7 @@ def simulate(cfg, chunk: int | None = None,
     return Result(cfg, t, tr, s, wall)
 
 
-def uncompensated(cfg) -> Result:
+def uncompensated(cfg, chunk: int | None = None,
+                  progress: Callable[[int, int], None] | None = None) -> Result:
     """The same run with ``compensator.kind = "none"``: the baseline of a compensated run."""
-    return simulate(with_kind(cfg, "none"))
+    return simulate(with_kind(cfg, "none"), chunk, progress)
