@@ -5,13 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from milrig import config
+from milrig.io import config_doc
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def test_config_reference_is_current():
     """docs/config.md is `milrig config --doc`: regenerate it when a key changes."""
-    assert (REPO / "docs" / "config.md").read_text() == config.markdown_table() + "\n"
+    assert (REPO / "docs" / "config.md").read_text() == config_doc.markdown_table() + "\n"
 
 
 def test_every_schema_key_is_documented_with_unit_and_default():
@@ -28,7 +29,7 @@ def test_every_schema_key_is_documented_with_unit_and_default():
 
 def test_config_reference_has_no_escaped_pipes():
     """`milrig config --doc` prints no literal \\| (|e2| is written abs(e2))."""
-    text = config.markdown_table()
+    text = config_doc.markdown_table()
     assert "\\|" not in text
     assert "abs(e2)" in text
 
@@ -91,4 +92,4 @@ def test_no_merge_conflict_markers_left_in_the_repository():
 def test_the_config_reference_is_the_schema():
     """docs/config.md is `milrig config --doc` of this milrig (regenerate it when a key changes)."""
     text = (REPO / "docs" / "config.md").read_text(encoding="utf-8")
-    assert text.strip() == config.markdown_table().strip()
+    assert text.strip() == config_doc.markdown_table().strip()

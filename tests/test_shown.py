@@ -85,16 +85,16 @@ def test_config_doc_to_a_file_paged_on_a_terminal(tmp_path, monkeypatch):
 
     from typer.testing import CliRunner
 
-    from milrig import config
     from milrig.cli import app, config_cmd
+    from milrig.io import config_doc
 
     r = CliRunner().invoke(app, ["config", "--doc"])   # piped: unchanged
-    assert r.exit_code == 0 and r.stdout == config.markdown_table() + "\n"
+    assert r.exit_code == 0 and r.stdout == config_doc.markdown_table() + "\n"
     f = tmp_path / "keys.md"
     r = CliRunner().invoke(app, ["config", "--doc", "--out", str(f)])
-    assert r.exit_code == 0 and r.stdout == "" and f.read_text() == config.markdown_table() + "\n"
+    assert r.exit_code == 0 and r.stdout == "" and f.read_text() == config_doc.markdown_table() + "\n"
     paged = []
     monkeypatch.setattr(config_cmd, "_pager", lambda: paged.append)
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
     config_cmd.config_cmd(doc=True)
-    assert paged == [config.markdown_table() + "\n"]
+    assert paged == [config_doc.markdown_table() + "\n"]

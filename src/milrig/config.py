@@ -35,7 +35,6 @@ from .control import registry as _compensators
 from .models import structure as _structure
 from .schema import (
     Key,
-    Matrix,
     SchemaError,
     attr,
     coerce,
@@ -45,7 +44,6 @@ from .schema import (
     suggest,
     table_class,
 )
-from .sim import references as _references
 
 ConfigError = SchemaError  # a user's configuration mistake; the message names the key
 
@@ -325,11 +323,12 @@ SCHEMA: tuple[Key, ...] = (
     *_CORE[:_AFTER_MODEL],
     *_structure.KEYS,   # [structure], declared by milrig.models.structure, after [model]
     *_CORE[_AFTER_MODEL:],
-    *(dataclasses.replace(k, choices=(*_KIND.choices, *_references.KINDS),
-                          doc=k.doc + "; simulation-only references: " + ", ".join(_references.KINDS))
+    *(dataclasses.replace(k, choices=(*_KIND.choices, *_compensators.SIMULATION_ONLY),
+                          doc=k.doc + "; simulation-only references: "
+                          + ", ".join(_compensators.SIMULATION_ONLY))
       if k is _KIND else k for k in _compensators.COMMON_KEYS),
     *_compensators.table_keys(),
-    *_references.KEYS,
+    *_compensators.SIMULATION_ONLY_KEYS,
 )
 
 ALIASES: dict[str, str] = {f"compensator.{n}": f"compensator.{t}.{k}"
@@ -490,22 +489,11 @@ def _check_model_stable(c) -> None:
     spring on the rigid mass grows a little: 1.0035x per second at the default 25 kg, 350 N/m,
     1 kHz; strict rho < 1 would refuse it). A mass too light, a spring too stiff or a damper
     too hard for sim.rate gave a non-finite RMS(e1). A tabulated damper counts with its
-    steepest slope."""
-    import math
-
-    import numpy as np
-
-    k = c.model.stiffness
-    dv, df = c.model.damper_velocity, c.model.damper_force
-    damping = max((abs((f1 - f0) / (v1 - v0)) for v0, v1, f0, f1
-                   in zip(dv, dv[1:], df, df[1:], strict=False)), default=0.0) if dv \
-        else c.model.damping
-    ad, gd, cm = _structure.discrete(c.structure, c.model, 1.0 / c.sim.rate)
-    with np.errstate(all="ignore"):
-        eig = np.linalg.eigvals(_structure.closed_loop(ad, gd, cm, k, damping))
-    rho = float(np.max(np.abs(eig))) if np.all(np.isfinite(eig)) else math.inf
-    per_second = math.exp(min(c.sim.rate * math.log(max(rho, 1e-300)), 700.0))
+    steepest slope. The analysis is the structure model's
+    (:func:`milrig.models.structure.growth_per_second`); the judgement and its words are here."""
+    per_second = _structure.growth_per_second(c.structure, c.model, c.sim.rate)
     if per_second > 2.0:
+        k, damping = c.model.stiffness, _structure.suspension_damping(c.model)
         what = (f"model.mass: {c.model.mass:g} kg" if c.structure.kind == "rigid" else
                 f"structure.kind: the {c.structure.kind} structure (model.mass = "
                 f"{c.model.mass:g} kg)")
@@ -780,44 +768,3 @@ def to_toml(cfg) -> str:
         lines += [f"{k.name} = {format_value(flat[k.path])}" for k in _KEYS_OF[s]]
         lines.append("")
     return "\n".join(lines)
-
-
-def _cell(text: str) -> str:
-    """A table cell without pipes: ``|e2|`` is written ``abs(e2)`` (an escaped pipe prints as
-    ``\\|`` in a terminal, and renderers other than GitHub's show it so in a table)."""
-    import re
-
-    text = re.sub(r"\|([^|\s][^|]*?)\|", r"abs(\1)", text)
-    return text.replace("|", "/")
-
-
-def markdown_table() -> str:
-    """docs/config.md: every key with unit, default, range, meaning and source."""
-    out = ["# Configuration keys", "",
-           "Generated from `milrig.config.SCHEMA` (run `milrig config --doc`). SI units. Any key "
-           "can be overridden on the command line as `--set section.key=value`. "
-           + ", ".join(f"`{a}`" for a in ALIASES) + " are short names of the "
-           "`compensator.paper` keys of the same names.", ""]
-    for s in SECTIONS:
-        out += [f"## [{s}]", "", "| key | unit | default | allowed | meaning | source |",
-                "|---|---|---|---|---|---|"]
-        for k in SCHEMA:
-            if k.section != s:
-                continue
-            if k.choices:
-                allowed = ", ".join(format_value(c) for c in k.choices)
-            elif k.type is list:
-                allowed = "" if k.hi is None else f"at most {k.hi:.0f} entries"
-            elif k.type is Matrix:
-                allowed = "rows of numbers" + ("" if k.hi is None else
-                                               f", at most {k.hi:.0f} x {k.hi:.0f}")
-            elif k.lo is not None or k.hi is not None:
-                lo = "" if k.lo is None else (("(" if k.lo_open else "[") + f"{k.lo:.12g}")
-                hi = "" if k.hi is None else f"{k.hi:.12g}]"
-                allowed = f"{lo}, {hi}"
-            else:
-                allowed = ""
-            cells = [f"`{k.path}`", k.unit, f"`{format_value(k.default)}`", allowed, k.doc, k.source]
-            out.append("| " + " | ".join(_cell(c) for c in cells) + " |")
-        out.append("")
-    return "\n".join(out)

@@ -36,7 +36,9 @@ def config_cmd(config: ConfigOpt = None, set_: SetOpt = None, doc: DocOpt = Fals
       milrig config --doc
       milrig config --doc --out keys.md
     """
-    text = (config_mod.markdown_table() + "\n" if doc
+    from ..io import config_doc
+
+    text = (config_doc.markdown_table() + "\n" if doc
             else config_mod.to_toml(load_config(config, set_)))
     if out is not None:
         from ..io import outputs

@@ -109,10 +109,19 @@ ALIASES: dict[str, tuple[str, str]] = {n: (paper.TABLE, n)
                                        for n in ("steps", "force_threshold", "horizon", "buffer")}
 
 # The kinds and [compensator] sub-tables of the simulation-only references
-# (milrig.sim.references declares their keys and kernels): they see the rig's truth, so a
+# (milrig.sim.references holds their kernels): they see the rig's truth, so a
 # config file may hold their tables (milrig writes them), and a real-time build, with nothing to
 # run them on, takes the tables and leaves them aside.
 SIMULATION_ONLY: tuple[str, ...] = ("oracle", "ideal")
+# their keys, declared here with their names so that the config's schema needs nothing of sim/
+SIMULATION_ONLY_KEYS: tuple[Key, ...] = (
+    Key("compensator.oracle", "offset", float, 0.0, "s",
+        "oracle (simulation only): trigger this long after the true reversal (negative: before)",
+        -1.0, 1.0, source="paper (Fig. 10: offsets of +-5 and +-15 ms)"),
+    Key("compensator.ideal", "gain", float, 1.0, "-",
+        "ideal canceller (simulation only): fraction of the true friction force fed forward",
+        0.0, 2.0, source="choice"),
+)
 
 COMMON_KEYS: tuple[Key, ...] = (
     Key(_C, "kind", str, "none", "-",

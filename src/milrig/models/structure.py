@@ -391,6 +391,29 @@ def closed_loop(ad: np.ndarray, gd: np.ndarray, c: np.ndarray, stiffness: float,
     return ad - np.outer(gd[:, 0], stiffness * c[0] + damping * c[1])
 
 
+def suspension_damping(model) -> float:
+    """The suspension damper's damping for the stability check (N s/m): its coefficient, or a
+    tabulated damper's steepest slope."""
+    dv, df = model.damper_velocity, model.damper_force
+    if not dv:
+        return model.damping
+    return max((abs((f1 - f0) / (v1 - v0)) for v0, v1, f0, f1
+                in zip(dv, dv[1:], df, df[1:], strict=False)), default=0.0)
+
+
+def growth_per_second(st, model, rate: float) -> float:
+    """How much the emulated structure on its spring and damper, stepped once per control sample
+    with the force held (:func:`closed_loop`), grows a disturbance per second at worst:
+    rho ** rate, rho the spectral radius of the coupled loop's discrete matrix, with the damper's
+    :func:`suspension_damping` (``inf``: a matrix that is not finite)."""
+    ad, gd, cm = discrete(st, model, 1.0 / rate)
+    with np.errstate(all="ignore"):
+        eig = np.linalg.eigvals(closed_loop(ad, gd, cm, model.stiffness,
+                                            suspension_damping(model)))
+    rho = float(np.max(np.abs(eig))) if np.all(np.isfinite(eig)) else math.inf
+    return math.exp(min(rate * math.log(max(rho, 1e-300)), 700.0))
+
+
 def params(st, model, period: float, gravity: float) -> StructureParams | LinearParams:
     """The kernel's params; the rigid mass keeps its own (bit-identical) update."""
     if st.kind == "rigid":

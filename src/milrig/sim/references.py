@@ -40,17 +40,9 @@ import numpy as np
 from .._jit import kernel
 from ..control import compensation, interface, registry, scoring
 from ..control.interface import Observation, Output
-from ..schema import Key
 
-KINDS = registry.SIMULATION_ONLY   # declared there: a table milrig writes builds outside sim/
-KEYS: tuple[Key, ...] = (
-    Key("compensator.oracle", "offset", float, 0.0, "s",
-        "oracle (simulation only): trigger this long after the true reversal (negative: before)",
-        -1.0, 1.0, source="paper (Fig. 10: offsets of +-5 and +-15 ms)"),
-    Key("compensator.ideal", "gain", float, 1.0, "-",
-        "ideal canceller (simulation only): fraction of the true friction force fed forward",
-        0.0, 2.0, source="choice"),
-)
+KINDS = registry.SIMULATION_ONLY   # declared there with their keys (SIMULATION_ONLY_KEYS): a
+                                   # table milrig writes builds outside sim/, and so does the schema
 
 
 class Truth(NamedTuple):
