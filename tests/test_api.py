@@ -100,7 +100,7 @@ def test_run_plot_draws_the_figures_of_run_out_and_save_writes_them(tmp_path):
     assert isinstance(r.plot(), Figure)
     for name in ("timeline", "motion", "error_vs_velocity", "compensation", "compensation_zoom"):
         assert isinstance(r.plot(name), Figure)
-    assert r.plot("timeline").axes[0].get_title().startswith("Force tracking")
+    assert r.plot("timeline").get_suptitle().startswith("Force tracking")
     with pytest.raises(UserError, match="no figure 'nope'"):
         r.plot("nope")
     log = r.save(tmp_path / "run")

@@ -330,7 +330,7 @@ def sensitivity_markdown(sens: dict) -> str:
 def sensitivity_figure(sens: dict, path: str | Path) -> Path:
     """Each sweep a panel: the change of the RMS total with one step, two steps and
     threshold-only (F_T 6 N) against no compensation, per setting."""
-    from ..io.figures import saving
+    from ..io.figures import legend_below, saving
 
     groups = [g for g in SENSITIVITY_GROUPS if sens.get(g)]
     with saving(path, nrows=1, ncols=len(groups), squeeze=False,
@@ -349,7 +349,7 @@ def sensitivity_figure(sens: dict, path: str | Path) -> Path:
             ax.set_title(SENSITIVITY_GROUPS[g], fontsize=10)
             ax.set_ylabel("change of the RMS total against none (%)")
             ax.grid(True, axis="y", lw=0.4, alpha=0.5)
-        axes[0, 0].legend(fontsize="small")
+        legend_below(fig, axes[0])   # one legend for the panels, not over a panel's bars
         fig.suptitle("Calibration sensitivities: what each lever does to compensation",
                      fontsize="medium")
     return Path(path)

@@ -16,13 +16,16 @@ from pathlib import Path
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from .figures import WIDTH, saving
+from .figures import WIDTH, legend_below, saving
 
 NCOLS = 4
 
 
 def e2_velocity(scatter: dict, path: str | Path, baseline: str = "none", title: str = "") -> Path:
+    """One panel per compensator, its e2 cloud in its own colour (:func:`kind_styles`, as in
+    :func:`robustness`) over the baseline's in grey; the panels past the last are hidden."""
     names = [n for n in scatter if n != baseline]
+    styles = kind_styles(names, baseline)
     rows = max(1, math.ceil(len(names) / NCOLS))
     with saving(path, nrows=rows, ncols=NCOLS, sharex=True, sharey=True, squeeze=False,
                 figsize=(WIDTH * 1.3, 2.6 * rows + 0.6)) as (fig, axes):
@@ -37,8 +40,8 @@ def e2_velocity(scatter: dict, path: str | Path, baseline: str = "none", title: 
                 ax.scatter(base["velocity"], base["e2"], s=1, color="0.75", edgecolors="none",
                            rasterized=True, label=baseline)
             c = scatter[name]
-            ax.scatter(c["velocity"], c["e2"], s=1, color="C3", alpha=0.4, edgecolors="none",
-                       rasterized=True, label=name)
+            ax.scatter(c["velocity"], c["e2"], s=1, color=styles[name]["color"], alpha=0.4,
+                       edgecolors="none", rasterized=True, label=name)
             ax.set_title(name, fontsize="small")
             ax.axhline(0.0, color="0.5", lw=0.5)
             ax.axvline(0.0, color="0.5", lw=0.5)
@@ -76,7 +79,8 @@ def kind_styles(names, baseline: str = "none", floor: str = "floor") -> dict[str
 def robustness(grids: list[dict], path: str | Path, baseline: str = "none",
                floor: str = "floor") -> Path:
     """Each kind's total error (mean over seeds) against each robustness axis, one panel an
-    axis; every kind its own colour and line style, the legend under the panels."""
+    axis; every kind its own colour and line style, the legend under the panels (no axis: one
+    panel that says so)."""
     n = max(1, len(grids))
     names = list(dict.fromkeys(k for g in grids for k in g["total"]))
     styles = kind_styles(names, baseline, floor)
@@ -94,11 +98,12 @@ def robustness(grids: list[dict], path: str | Path, baseline: str = "none",
             ax.set_xlabel(g["label"])
             ax.set_ylabel("total RMS e1 + RMS e2 (N)")
             ax.grid(True, lw=0.4, alpha=0.5)
+        if not grids:
+            axes[0, 0].text(0.5, 0.5, "n/a: no robustness axis was varied", ha="center",
+                            va="center", transform=axes[0, 0].transAxes)
         fig.suptitle("Robustness: each compensator's total error as the rig moves from the "
                      "default (mean over seeds)", fontsize="medium")
-        handles, labels = axes[0, 0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 7),
-                   fontsize="small", frameon=False)
+        legend_below(fig, axes[0], ncol_max=7)
     return Path(path)
 
 

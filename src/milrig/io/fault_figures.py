@@ -7,14 +7,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import _figure, _finish, _mark_reversals, _within
+from .compare_figures import kind_styles
+from .figures import _figure, _finish, _mark_reversals, _title, _within
 
 Cols = Mapping[str, np.ndarray]
 
 
 def around_fault(variants: Mapping[str, Cols], window: tuple[float, float], fault: str,
                  path: str | Path, before: float = 0.1, after: float = 0.3) -> Path:
-    """e2 (N) and u_c (V) of several runs with the same fault, around one fault window (shaded)."""
+    """e2 (N) and u_c (V) of several runs with the same fault, around one fault window (shaded).
+
+    ``variants`` maps a compensator kind (the first: the reference, usually ``none``) to its
+    run; every kind has its own colour and line style (:func:`.compare_figures.kind_styles`,
+    as in the other figures of kinds)."""
     a, b = window
     lo, hi = a - before, b + after
     with _figure(path, 2, 6.5) as (ax_e, ax_u):
@@ -22,18 +27,19 @@ def around_fault(variants: Mapping[str, Cols], window: tuple[float, float], faul
             ax.axvspan(a, b, color="tab:red", alpha=0.12, lw=0,
                        label=f"fault: {fault}" if ax is ax_e else None)
         first = None
-        for i, (label, cols) in enumerate(variants.items()):
+        styles = kind_styles(variants, baseline=next(iter(variants), "none"))
+        for label, cols in variants.items():
             t = cols["t"]
             k = _within(t, lo, hi)
-            style = {"color": "0.45"} if i == 0 else {"color": f"C{i - 1}"}
+            style = {"color": styles[label]["color"], "ls": styles[label]["ls"]}
             ax_e.plot(t[k], cols["e2"][k], lw=1.0, label=label, **style)
             ax_u.step(t[k], cols["u_comp"][k], where="post", lw=1.0, label=label, **style)
             first = first or cols
         if first is not None:
             _mark_reversals((ax_e, ax_u), first["t"], first["velocity_true"], lo, hi)
         ax_e.set_ylabel("force error e2 (N)")
-        ax_e.set_title(f"{fault}: {1e3 * (b - a):.0f} ms fault at {a:.2f} s (shaded); "
-                       "the compensator sees the raw samples")
+        _title(ax_e, f"{fault}: {1e3 * (b - a):.0f} ms fault at {a:.2f} s (shaded); "
+                     "the compensator sees the raw samples")
         ax_u.set_ylabel("compensation u_c (V)")
         _finish((ax_e, ax_u), lo, hi)
     return Path(path)

@@ -258,12 +258,11 @@ def error_vs_velocity(cols: Cols | None, path: str | Path, warmup: float,
             ax.set_title(name, fontsize="small")
             ax.set_xlabel("estimated stroke velocity (m/s)")
             ax.grid(True, lw=0.4, alpha=0.5)
-            legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), markerscale=5,
-                               fontsize="small", frameon=False)
+            legend = ax.legend(loc="best", markerscale=5, fontsize="small", framealpha=0.85)
             for handle in legend.legend_handles:
                 handle.set_alpha(1.0)
         axes[0, 0].set_ylabel("force error e2 (N)")
-        fig.suptitle(textwrap.fill(f"{title} (t >= {warmup:g} s)", TITLE_WIDTH), fontsize="medium")
+        fig_title(fig, f"{title} (t >= {warmup:g} s)")
     return Path(path)
 
 
@@ -338,7 +337,7 @@ def structure_response(cols_none: Cols | None, cols: Cols, path: str | Path,
     nyq = 0.5 / dt
     f_hi = min(nyq, max((*modes, 10.0)) * 2.5)
     floor = np.inf
-    with saving(path, nrows=3, ncols=1, figsize=(WIDTH, 9.0)) as (_fig, axes):
+    with saving(path, nrows=3, ncols=1, figsize=(WIDTH, 9.0)) as (fig, axes):
         ax_d, ax_a, ax_f = axes
         for name, c, colour, lw in runs:
             dev = c["x_s"] - emulated
@@ -369,8 +368,7 @@ def structure_response(cols_none: Cols | None, cols: Cols, path: str | Path,
         ax_f.set_title(f"spectrum after {warmup:g} s", fontsize="small")
         for ax in axes:
             ax.grid(True, lw=0.4, alpha=0.5)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+        legend_below(fig, axes)
     return Path(path)
 
 
@@ -505,13 +503,16 @@ def kept() -> Iterator[list[Figure]]:
 def saving(path: str | Path, **subplots) -> Iterator:
     """A figure with ``Figure.subplots(**subplots)`` (``figsize`` and ``layout`` go to the
     figure), yielded as ``(fig, axes)``; saved to ``path`` when the block ends without error
-    (inside :func:`kept`: kept instead). No pyplot: nothing to close, no global state."""
+    (inside :func:`kept`: kept instead). No pyplot: nothing to close, no global state.
+
+    The layout is the constrained one unless ``layout`` says otherwise: it keeps the figure's
+    title (suptitle) clear of the panels and a legend under them (:func:`legend_below`)
+    inside the figure, at the panels' whole width."""
     fig_kw = {k: subplots.pop(k) for k in _FIGURE_KEYS if k in subplots}
+    fig_kw.setdefault("layout", "constrained")
     fig = Figure(**fig_kw)
     axes = fig.subplots(**subplots)
     yield fig, axes
-    if "layout" not in fig_kw:
-        fig.tight_layout()
     keep = _KEPT.get()
     if keep is not None:
         keep.append(fig)
@@ -527,12 +528,54 @@ def _figure(path: str | Path, rows: int, height: float) -> Iterator:
         yield tuple(axes[:, 0])
 
 
-TITLE_WIDTH = 80  # characters: longer titles wrap
+TITLE_WIDTH = 100  # characters on a figure WIDTH wide: longer titles wrap
+LEGEND_COLUMNS = 6  # the legend under the panels has at most this many columns
+
+
+def fig_title(fig, text: str, fontsize: str = "medium") -> None:
+    """The figure's title (its suptitle), wrapped to :data:`TITLE_WIDTH` characters per
+    :data:`WIDTH` inches of the figure's width."""
+    width = max(30, int(TITLE_WIDTH * fig.get_figwidth() / WIDTH))
+    fig.suptitle(textwrap.fill(text, width), fontsize=fontsize)
 
 
 def _title(ax, text: str) -> None:
-    """An axes title, wrapped to :data:`TITLE_WIDTH` characters."""
-    ax.set_title(textwrap.fill(text, TITLE_WIDTH), fontsize="medium")
+    """The title of ``ax``'s figure (:func:`fig_title`): over all its panels."""
+    fig_title(ax.figure, text)
+
+
+def _renderer(fig):
+    """A renderer of ``fig``, to measure a legend before the figure is drawn; the figure
+    keeps its own canvas."""
+    canvas = fig.canvas
+    if hasattr(canvas, "get_renderer"):
+        return canvas.get_renderer()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.set_canvas(canvas)
+    return renderer
+
+
+def legend_below(fig, axes, ncol_max: int = LEGEND_COLUMNS, **kw) -> None:
+    """One legend for the panels ``axes``, under them: every label once (the first handle
+    drawn with it), in as many columns (up to ``ncol_max``) as fit in the figure's width.
+    The figure needs the constrained layout (:func:`saving`'s), which keeps the legend inside
+    it and the panels above it at the figure's whole width. No labels, no legend."""
+    entries: dict = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    if not entries:
+        return
+    kw = {"fontsize": "small", "frameon": False, **kw}
+    renderer = _renderer(fig)
+    for ncol in range(min(len(entries), ncol_max), 0, -1):
+        legend = fig.legend(list(entries.values()), list(entries), loc="outside lower center",
+                            ncol=ncol, **kw)
+        if ncol == 1 or legend.get_window_extent(renderer).width <= 0.98 * fig.bbox.width:
+            return
+        legend.remove()
 
 
 def _within(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -540,13 +583,13 @@ def _within(t: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def _finish(axes, lo: float, hi: float) -> None:
-    """Common axis dressing: x range and label on the bottom axis, grids, legends."""
+    """Common axis dressing: x range and label on the bottom axis, grids, and one legend of
+    all the panels under them (:func:`legend_below`)."""
     axes[-1].set_xlim(lo, hi)
     axes[-1].set_xlabel("time (s)")
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.5)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    legend_below(axes[0].figure, axes)
 
 
 def mark_reversals(axes, t: np.ndarray, velocity_true: np.ndarray, lo: float,

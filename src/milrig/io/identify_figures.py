@@ -20,6 +20,7 @@ import numpy as np
 from .figures import WIDTH, saving
 
 N_SINGLE = 40
+PLANT_FIT_TITLE = "Median friction spike: the log against the fitted plant"
 
 
 def spikes(ident, path: Path) -> Path:
@@ -44,7 +45,8 @@ def spikes(ident, path: Path) -> Path:
         ax.axvline(0.0, color="0.35", lw=0.8)
         ax.set_xlabel("time from the reversal (ms)")
         ax.set_ylabel("oriented e2 (N)")
-        ax.set_title(f"{rows.shape[0]} reversals, spike sign {ident.spike_sign:+d}")
+        ax.set_title(f"Friction spikes: e2 around {rows.shape[0]} reversals, oriented "
+                     f"(spike sign {ident.spike_sign:+d})", fontsize="medium")
         ax.legend(fontsize=8, loc="upper right")
     return path
 
@@ -65,7 +67,8 @@ def noise(ident, path: Path) -> Path:
                        label=f"F_T = {c.force_threshold:.3g} N" if sgn > 0 else None)
         ax.set_xlabel("e2 at rest (N)")
         ax.set_ylabel("samples")
-        ax.set_title(f"{n.seconds:.3g} s at rest: rms {n.rms:.3g} N, B = {n.band:.3g} N")
+        ax.set_title(f"e2 at rest ({n.seconds:.3g} s): rms {n.rms:.3g} N, B = {n.band:.3g} N",
+                     fontsize="medium")
         ax.legend(fontsize=8)
     return path
 
@@ -87,6 +90,8 @@ def force_velocity(ident, path: Path) -> Path:
                 label=f"F_c {d.coulomb:.3g} N, F_s {d.static:.3g} N, viscous {d.viscous:.3g} N s/m")
         ax.set_xlabel("stroke velocity (m/s)")
         ax.set_ylabel("friction implied by the drive fit (N)")
+        ax.set_title("Friction against velocity: implied by the drive fit, and the fitted curve",
+                     fontsize="medium")
         ax.legend(fontsize=8, markerscale=8)
     return path
 
@@ -116,7 +121,8 @@ def ripple(ident, path: Path) -> Path:
                           f"{d.ripple.detent_amplitude:.3g} N")
         ax.set_xlabel("stroke position (mm)")
         ax.set_ylabel("position-periodic force implied (N)")
-        ax.set_title("force ripple" if d.ripple is not None else "no ripple fitted")
+        ax.set_title("Force ripple: the position-periodic force implied by the drive fit"
+                     + ("" if d.ripple is not None else " (no ripple fitted)"), fontsize="medium")
         ax.legend(fontsize=8, markerscale=8)
     return path
 
@@ -135,27 +141,35 @@ def prediction(ident, path: Path, t0: float = 0.0,
     sl = (t >= start) & (t < stop)
     with saving(path, figsize=(WIDTH, 3.6)) as (_fig, ax):
         ax.plot(t[sl], ident.signals["e2"][sl], color="0.55", lw=0.8, label="log (no compensation)")
-        if ident.predicted_e2 is not None and ident.kind != "none":
+        predicted = ident.predicted_e2 is not None and ident.kind != "none"
+        if predicted:
             ax.plot(t[sl], ident.predicted_e2[sl], color="C3", lw=0.9, label="predicted, compensated")
+        if not np.any(sl):   # a window outside the log: say so, not an empty frame
+            ax.text(0.5, 0.5, f"n/a: the log has no samples in {start:g}-{stop:g} s (it spans "
+                    f"{t[0]:g}-{t[-1]:g} s)", transform=ax.transAxes, ha="center", va="center")
         for tr in rev_t[(rev_t >= start) & (rev_t < stop)]:
             ax.axvline(tr, color="0.8", lw=0.6)
         ax.set_xlim(start, stop)
-        ax.set_title(f"The log's e2 and the e2 predicted with the identified compensator, "
-                     f"{start:g}-{stop:g} s", fontsize="medium")
+        what = ("and the e2 predicted with the identified compensator" if predicted else
+                 "(the identified compensator is none: nothing to predict)")
+        ax.set_title(f"The log's e2 {what}, {start:g}-{stop:g} s", fontsize="medium")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("e2 (N)")
-        ax.legend(fontsize=8, loc="upper right")
+        if np.any(sl):
+            ax.legend(fontsize=8, loc="upper right")
     return path
 
 
 def plant_fit(lag: np.ndarray, log_spike: np.ndarray, sim_spike: np.ndarray, path: Path,
               title: str = "") -> Path:
+    """The median friction spike of the log and of the fitted plant; ``title`` (default
+    :data:`PLANT_FIT_TITLE`)."""
     with saving(path, figsize=(WIDTH * 0.7, 4.0)) as (_fig, ax):
         ax.plot(lag * 1e3, log_spike, color="C0", lw=1.6, label="log (median)")
         ax.plot(lag * 1e3, sim_spike, color="C3", lw=1.2, ls="--", label="fitted plant (median)")
         ax.axvline(0.0, color="0.35", lw=0.8)
         ax.set_xlabel("time from the reversal (ms)")
         ax.set_ylabel("oriented e2 (N)")
-        ax.set_title(title)
+        ax.set_title(title or PLANT_FIT_TITLE, fontsize="medium")
         ax.legend(fontsize=8)
     return path

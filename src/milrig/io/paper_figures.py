@@ -26,6 +26,8 @@ from .figures import (
     _mark_reversals,
     _title,
     _within,
+    fig_title,
+    legend_below,
     saving,
     shade_window,
 )
@@ -124,12 +126,13 @@ def around_reversal(variants: Mapping[str, Cols], path: str | Path, title: str, 
 
 
 def sine_detection(tests: Mapping[str, tuple[Cols, float]], path: str | Path, start: float,
-                   cycles: float = 2.0, title: str = "") -> Path:
+                   cycles: float = 2.0,
+                   title: str = "Detection on prescribed sines (paper Figs 12-13)") -> Path:
     """Figs 12-13: detection on prescribed sines, one panel per test: e2 with the Rule-1 window,
     the triggers and the true reversals over ``cycles`` cycles from ``start``. ``tests`` maps a
-    panel's title to (its columns, the sine's frequency in Hz)."""
+    panel's title to (its columns, the sine's frequency in Hz). One legend under the panels."""
     with saving(path, nrows=len(tests), ncols=1, squeeze=False,
-                figsize=(WIDTH, 3.0 * len(tests) + 0.6)) as (fig, axes):
+                figsize=(WIDTH, 3.0 * len(tests) + 1.2)) as (fig, axes):
         for ax, (label, (cols, freq)) in zip(axes[:, 0], tests.items(), strict=True):
             t = cols["t"]
             lo, hi = start, start + cycles / float(freq)
@@ -148,9 +151,8 @@ def sine_detection(tests: Mapping[str, tuple[Cols, float]], path: str | Path, st
             ax.set_xlim(lo, hi)
             ax.set_xlabel("time (s)")
             ax.grid(True, lw=0.4, alpha=0.5)
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
-        if title:
-            fig.suptitle(title, fontsize="medium")
+        legend_below(fig, axes[:, 0])
+        fig_title(fig, title)
     return Path(path)
 
 
@@ -233,16 +235,19 @@ def calibration_spikes(lag: np.ndarray, spikes: np.ndarray, path: str | Path) ->
 def no_motion(t: np.ndarray, e2: np.ndarray, path: str | Path, bound: float = 6.0) -> Path:
     """The no-motion force error over time and its histogram, with the paper's +-6 N band."""
     with saving(path, nrows=1, ncols=2, figsize=(11, 4),
-                gridspec_kw={"width_ratios": [3, 1]}) as (_fig, (a1, a2)):
+                gridspec_kw={"width_ratios": [3, 1]}) as (fig, (a1, a2)):
         a1.plot(t, e2, lw=0.5, color="C0")
         for y in (-bound, bound):
             a1.axhline(y, color="C3", ls="--", lw=1)
             a2.axhline(y, color="C3", ls="--", lw=1)
         a1.set_xlabel("time (s)")
         a1.set_ylabel("force error e2 (N)")
-        a1.set_title(f"No motion: e2 (paper: within +-{bound:g} N)")
+        a1.set_title("over time", fontsize="small")
         a2.hist(e2, bins=np.arange(-8.0, 8.01, 0.25), orientation="horizontal", color="C0")
         a2.set_xlabel("samples")
+        a2.set_title("histogram", fontsize="small")
+        fig_title(fig, f"No motion: the force error e2 held still, without compensation "
+                       f"(paper: within +-{bound:g} N, dashed)")
         for a in (a1, a2):
             a.grid(alpha=0.3)
     return Path(path)
@@ -278,6 +283,9 @@ def robustness_map(rows: list[dict], meta: dict, claim: str, path: str | Path) -
                     if np.isfinite(m[a, b]):
                         ax.text(b, a, "✓" if m[a, b] >= 0 else "✗", ha="center", va="center",
                                 fontsize=9)
+            if not np.isfinite(m).any():   # no point of the claim here: say so
+                ax.text(0.5, 0.5, "n/a: no point", transform=ax.transAxes, ha="center",
+                        va="center", fontsize="small", color="0.35")
             d = meta.get("default", {})
             if (np.isclose(ff, d.get("friction_factor", np.nan))
                     and np.isclose(det, d.get("detent_n", np.nan))):
@@ -293,8 +301,8 @@ def robustness_map(rows: list[dict], meta: dict, claim: str, path: str | Path) -
                 ax.set_ylabel(f"friction x{ff:g}\nnoise corner (Hz)", fontsize="small")
             if i == 0:
                 ax.set_title(f"detent {det:g} N", fontsize="small")
-    fig.suptitle(f"{claim}: where it holds (✓) across the unknown plant values; "
-                 "colour = margin, default rig outlined", fontsize="medium")
+    fig_title(fig, f"{claim}: where it holds (✓) across the unknown plant values; "
+                   "colour = margin, default rig outlined")
     fig.colorbar(im, ax=grid.ravel().tolist(), shrink=0.6, label="margin (clipped)")
     fig.savefig(path, dpi=DPI)
     return Path(path)

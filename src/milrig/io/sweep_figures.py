@@ -343,7 +343,7 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
                 ax.set_title(_titled(m), fontsize=10)
                 ax.set_xlabel(f"over {v.size} runs")
             _hide_unused(axes, len(ms))
-            fig.suptitle("Distribution over seeds")
+            fig.suptitle(f"Distribution of each metric over the seeds ({table.num_rows} runs)")
     elif len(a.keys) == 1:
         key = a.keys[0]
         rows, cols = _grid(len(ms))
@@ -401,6 +401,8 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
                         ax.set_title(f"effect of {k}\n(mean over the rest ± 1 std)", fontsize=9)
                     if c == 0:
                         ax.set_ylabel(_titled(m), fontsize=9)
+            fig.suptitle(f"Marginal effect of each of the {cols} swept keys on each metric "
+                         f"({table.num_rows} runs)")
     return Path(path)
 
 
