@@ -95,6 +95,27 @@ def test_dispatch_selects_the_kernel_by_params_type():
         interface.kernel_for(tuple)
 
 
+@pytest.mark.parametrize("jit", ["1", "0"])
+def test_dispatch_needs_no_registry_imported_first(jit):
+    """A kind's kernel is found from its params' type (its module's step, or STEPS): in a
+    process that has imported one compensator module and no registry, and for the references
+    (STEPS); every run steps compensators inside the loop's kernel through the same lookup
+    (numba's overload of interface.step)."""
+    check = (
+        "import sys\n"
+        "from milrig.control import interface, paper\n"
+        "assert 'milrig.control.registry' not in sys.modules\n"
+        "assert interface.kernel_for(paper.Params) is paper.step\n"
+        "from milrig.sim import references\n"
+        "assert interface.kernel_for(references.OracleParams) is references.oracle_step\n"
+        "assert interface.kernel_for(references.NoReference) is references.none_step\n"
+        "print('ok')\n")
+    env = {**__import__("os").environ, "MILRIG_JIT": jit}
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
+                         timeout=300, env=env)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]
+
+
 def test_streaming_observe_equals_step_shortcut():
     p = registry.from_table({"kind": "threshold-only", "paper": {"force_threshold": 2}}, 1000.0)
     a, b = streaming.Compensator(p), streaming.Compensator(p)

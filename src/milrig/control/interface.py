@@ -13,7 +13,9 @@ a pure kernel ``step(p, s, obs) -> (s', out)``; it builds its ``Params`` from it
 table, the common :class:`Guard` and the sample rate, and is listed by one line in
 :mod:`milrig.control.registry`. The rig loop calls :func:`step` below, which selects the
 kernel from the *type* of the params it is given (the compensator is passed as data), so numba
-compiles one specialisation of the loop per compensator.
+compiles one specialisation of the loop per compensator. The kernel is found from that type
+alone (:func:`kernel_for`): the ``step`` of the module that defines it, or, for a module that
+defines several, its ``STEPS[type]``. Nothing has to be registered or imported first.
 
 Fault rules, shared by every compensator (:func:`sane`, :func:`clamp`): a sample whose force
 error or position is not finite or beyond the :class:`Guard` bounds is a *fault*: the
@@ -24,6 +26,7 @@ sane again. Every output is finite and ``|u_c| <= limit``.
 from __future__ import annotations
 
 import math
+import sys
 from typing import NamedTuple
 
 from .._jit import kernel, when_numba_loads
@@ -93,19 +96,24 @@ def clamp(g, u):
 
 # --- dispatch on the params type -----------------------------------------------------------------
 
-_KERNELS: dict[type, object] = {}
-
-
-def register_kernel(params_type: type, step_kernel) -> None:
-    """Make :func:`step` call ``step_kernel`` for params of ``params_type``."""
-    _KERNELS[params_type] = step_kernel
+def _find(params_type: type):
+    module = sys.modules.get(getattr(params_type, "__module__", ""))
+    steps = getattr(module, "STEPS", None)
+    if isinstance(steps, dict):
+        return steps.get(params_type)
+    if getattr(module, "Params", None) is params_type:
+        return getattr(module, "step", None)
+    return None
 
 
 def kernel_for(params_type: type):
-    try:
-        return _KERNELS[params_type]
-    except KeyError:
-        raise TypeError(f"no compensator kernel registered for {params_type.__name__}") from None
+    """The step kernel for params of ``params_type``: ``STEPS[params_type]`` of the module that
+    defines the type, or that module's ``step`` when the type is its ``Params``."""
+    k = _find(params_type)
+    if k is None:
+        raise TypeError(f"no compensator kernel for {params_type.__name__}: its module defines "
+                        "neither step for its Params nor STEPS") from None
+    return k
 
 
 def step(p, s, obs):
@@ -121,7 +129,7 @@ def _register_step_overload():
     @_overload(step)
     def _step_overload(p, s, obs):
         if isinstance(p, _nbtypes.BaseNamedTuple):
-            k = _KERNELS.get(p.instance_class)
+            k = _find(p.instance_class)
             if k is not None:
                 def impl(p, s, obs):
                     return k(p, s, obs)

@@ -98,8 +98,6 @@ def resolve_kind(flat: dict[str, Any], given: Mapping[str, Any] | None = None,
 
 
 MODULES: tuple[ModuleType, ...] = tuple(dict.fromkeys(k.module for k in KINDS.values()))
-for _m in MODULES:
-    interface.register_kernel(_m.Params, _m.step)
 
 _C = "compensator"
 

@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
-from ..control import compensation, interface, registry, scoring
+from ..control import compensation, registry, scoring
 from ..control.interface import Observation, Output
 
 KINDS = registry.SIMULATION_ONLY   # declared there with their keys (SIMULATION_ONLY_KEYS): a
@@ -120,9 +120,8 @@ def ideal_step(p, s, ri):
     return s, Output(u, 0, 0, 0, 0, 0.0, 0.0, 0.0)
 
 
-interface.register_kernel(NoReference, none_step)
-interface.register_kernel(OracleParams, oracle_step)
-interface.register_kernel(IdealParams, ideal_step)
+# the kernel of each reference's params (milrig.control.interface.kernel_for finds it here)
+STEPS = {NoReference: none_step, OracleParams: oracle_step, IdealParams: ideal_step}
 
 
 def build(cfg, rate: float, force_per_volt: float):

@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel, loop
-from ..control import estimation, force_controller, interface, registry  # noqa: F401 (kinds)
+from ..control import estimation, force_controller, interface
 from ..control.interface import Observation
 from ..models import structure, suspension
 from ..plant import actuator, faults, friction, loadcell, motor, ripple, sensors
