@@ -148,6 +148,13 @@ def test_compare_writes_every_kinds_e2(tmp_path):
     text = (out / "view.html").read_text()
     for name in ("none", "complete", "floor"):
         assert f'"name":"{name}"' in text
+    import html
+
+    assert "±" not in text and "the table is seed 0's" in html.unescape(text)   # no spread of one
+    two = tmp_path / "compare2"
+    _ok(["compare", "--kinds", "none", "--seeds", "2", "--vary", "none", *SHORT, "--out", two])
+    text = (two / "view.html").read_text()
+    assert " ± " in text and "over seeds 0-1 (mean ± sd)" in html.unescape(text)
 
 
 def test_compares_kinds_are_drawn_distinct():

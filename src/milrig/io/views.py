@@ -301,23 +301,28 @@ def compare_view(payload: Mapping, rate: float, seed: int) -> View:
                 ["force error e2 (N)", "true velocity (m/s)"], series, start + rev.t,
                 rev.direction, ["" for _ in rev.t], "sign changes of the uncompensated run's "
                 "true stroke velocity", triggers=trig)
+    seeds = payload["meta"]["seeds"]
+    many = len(seeds) > 1   # one seed: its values, no spread and whole counts
+    count = "{:.1f}" if many else "{:.0f}"
     rows = []
     for r in payload["rows"]:
         share = r["share"]["mean"]
-        rows.append([r["name"], _pm(r["rms_e2"]), _pm(r["rms_total"]),
+        rows.append([r["name"], _pm(r["rms_e2"], many), _pm(r["rms_total"], many),
                      "-" if share is None else f"{100 * share:.0f} %",
-                     f"{r['triggers']:.1f}", f"{r['false_triggers']:.1f}", f"{r['missed']:.1f}"])
-    seeds = payload["meta"]["seeds"]
+                     *(count.format(r[k]) for k in ("triggers", "false_triggers", "missed"))])
     view.table = (["kind", "RMS(e2) (N)", "total (N)", "share of removable error", "triggers",
                    "false", "missed"], rows)
+    over = (f"over seeds {seeds[0]}-{seeds[-1]} (mean ± sd)" if many else
+            f"seed {seeds[0]}'s")
     view.notes.append(f"The traces are seed {seed}'s, from the end of the warm-up; the table is "
-                      f"over seeds {seeds[0]}-{seeds[-1]} (mean ± sd). Click a legend entry to hide "
-                      "a kind, double-click to show it alone.")
+                      f"{over}. Click a legend entry to hide a kind, double-click to show it "
+                      "alone.")
     return view
 
 
-def _pm(s: Mapping) -> str:
-    return f"{s['mean']:.3f} ± {s['sd']:.3f}" if s.get("sd") is not None else f"{s['mean']:.3f}"
+def _pm(s: Mapping, spread: bool = True) -> str:
+    return (f"{s['mean']:.3f} ± {s['sd']:.3f}" if spread and s.get("sd") is not None
+            else f"{s['mean']:.3f}")
 
 
 # --- decimation -------------------------------------------------------------------------------
