@@ -34,7 +34,8 @@ def _options(name):
 
 
 def _shape(p):
-    return (tuple(p.opts), p.metavar, p.type_descriptor.annotation, p.multiple, p.is_flag)
+    # the option's names, metavar, value type (click's, as typer converts it) and arity
+    return (tuple(p.opts), p.metavar, p.type.name, p.multiple, p.is_flag)
 
 
 def _uses():
@@ -85,7 +86,8 @@ def test_seeds_one_wording_one_stated_default():
     uses = [(name, p) for o, name, p in _uses() if o == "--seeds"]
     assert {n for n, _ in uses} >= {"compare", "faults", "reproduce", "calibrate"}
     for name, p in uses:
-        assert _shape(p) == (("--seeds",), "N", int, False, False), name
+        assert _shape(p)[:2] == (("--seeds",), "N") and _shape(p)[3:] == (False, False), name
+        assert p.type.name in ("integer", "int range"), name
         m = SEEDS_HELP.match(p.help)
         assert m, (name, p.help)
         stated = int(m.group(1))
