@@ -6,7 +6,7 @@ Every image loads (naturalWidth > 0), the browser logs no console error, every i
 and a screenshot of the first screen is kept: in the test's tmp folder and, for a person to
 look at, in out/test-artefacts/report-first-screen.png (git-ignored).
 
-The interactive views (view.html of run, replay and compare) likewise: the plot renders with no
+The interactive views (view.html of run, replay, compare and identify) likewise: the plot renders with no
 console error, its series have points, its reversal and trigger markers are those of the page's
 data (the trace's exact times), and clicking a reversal's link zooms the time axis to it, where
 the series are then drawn sample by sample; a screenshot of each zoomed view is kept in
@@ -140,23 +140,29 @@ def test_screenshot_of_the_first_screen(page, tmp_path):
     shutil.copyfile(shot, ARTEFACTS / shot.name)
 
 
-# --- view.html: the interactive views of run, replay and compare --------------------------------
+# --- view.html: the interactive views of run, replay, compare and identify --------------------------------
 
 VIEW_WAIT = 30   # s: plotly.js parses 4.8 MB of script first
+VIEWS = ("run", "replay", "compare", "identify")
 
 
 @pytest.fixture(scope="module")
 def view_pages(tmp_path_factory) -> dict[str, Path]:
-    """The views of a short compensated run, of its replay and of a small compare."""
+    """The views of a short compensated run, of its replay, of a small compare and of the
+    identification of an uncompensated log with a rest lead-in."""
     out = tmp_path_factory.mktemp("browser-views")
     short = ["--set", "sim.duration=6"]
     for args in (["run", "--set", "compensator.kind=complete", *short, "--out", str(out / "run")],
                  ["replay", str(out / "run" / "trace.parquet"), "--out", str(out / "replay")],
                  ["compare", "--kinds", "none,complete", "--seeds", "1", "--vary", "none", *short,
-                  "--out", str(out / "compare")]):
+                  "--out", str(out / "compare")],
+                 ["run", "--set", "scenario.rest=2", "--set", "sim.duration=14", "--out",
+                  str(out / "log")],
+                 ["identify", str(out / "log" / "trace.parquet"), "--no-plant", "--out",
+                  str(out / "identify")]):
         res = CliRunner().invoke(app, args)
         assert res.exit_code == 0, (args, res.output, res.exception)
-    return {name: out / name / "view.html" for name in ("run", "replay", "compare")}
+    return {name: out / name / "view.html" for name in VIEWS}
 
 
 def _open_view(browser, path: Path):
@@ -180,7 +186,7 @@ return {range: g._fullLayout.xaxis.range.slice(),
 """
 
 
-@pytest.mark.parametrize("name", ["run", "replay", "compare"])
+@pytest.mark.parametrize("name", VIEWS)
 def test_a_view_renders_its_trace_and_markers(browser, view_pages, name):
     from milrig.io import views
 
@@ -204,7 +210,7 @@ def test_a_view_renders_its_trace_and_markers(browser, view_pages, name):
         assert "window" in marks and len(marks["window"]["x"]) > 4 * len(data["window"]["start"])
 
 
-@pytest.mark.parametrize("name", ["run", "replay", "compare"])
+@pytest.mark.parametrize("name", VIEWS)
 def test_a_reversals_link_zooms_to_it(browser, view_pages, name):
     from milrig.io import views
 
