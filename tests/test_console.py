@@ -91,8 +91,12 @@ def test_a_cold_numba_cache_is_said_and_the_wait_counted(tmp_path):
     r = subprocess.run([str(milrig), "run", "--set", "sim.duration=2"], env=cold,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert r.stderr.startswith("milrig: simulating: 0/2000 samples, 1 s: " + common.COMPILING)
-    assert all(ln.endswith(": " + common.COMPILING) for ln in before), before
+    first = r.stderr.splitlines()[0]
+    assert first.startswith("milrig: simulating: 0/2000 samples, 1 s: ")
+    assert first.endswith((common.COMPILING, common.MAY_COMPILE)), first
+    # at 1 s numba may not be loaded yet to look in its cache: then 'a first use compiles'
+    assert before[0].endswith((": " + common.COMPILING, ": " + common.MAY_COMPILE)), before
+    assert all(ln.endswith(": " + common.COMPILING) for ln in before[1:]), before
     if len(before) > 1:   # the compile took longer than one interval: the time goes on
         secs = [int(ln.split(" runs, ")[1].split(" s:")[0]) for ln in before]
         assert secs == sorted(secs) and secs[-1] > secs[0]

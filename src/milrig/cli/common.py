@@ -366,7 +366,7 @@ def load_config(config: list[Path] | Path | None, sets: list[str] | None):
 
 PLAIN_EVERY_S = 5.0  # without a terminal: a progress line at most this often
 FIRST_LINE_S = 1.0     # s: a plain progress line says a compiling command started by then
-QUIET_WARM_S = 2.0     # s: a command that compiles nothing prints no line if done by then
+QUIET_WARM_S = 2.0     # s: a command known to compile nothing prints no line if done by then
 PROGRESS_VARIABLE = "MILRIG_PROGRESS"   # 0: no progress at all (a script's own log)
 COMPILING = "compiling the per-sample loop, once; numba keeps it for the next runs"
 STARTING = "starting"
@@ -390,9 +390,9 @@ def progress(label: str, unit: str = "runs",
     On a terminal a bar with ``done/total unit`` and the time left; otherwise (a log, a pipe) a
     plain line ``milrig: label: done/total unit (p %)`` at most every few seconds. Until the
     first run is done, a line every :data:`PLAIN_EVERY_S` says what the command is doing
-    (:func:`starting`) and for how long: the first within :data:`FIRST_LINE_S` when it compiles
-    the per-sample loop (a cold numba cache), else after :data:`QUIET_WARM_S` - a command that
-    ends sooner prints nothing. ``MILRIG_PROGRESS=0`` in the environment: no progress. The total
+    (:func:`starting`) and for how long: the first within :data:`FIRST_LINE_S`, or, when the
+    loop is known to be in numba's cache (nothing to compile), after :data:`QUIET_WARM_S` - a
+    command that ends sooner prints nothing. ``MILRIG_PROGRESS=0`` in the environment: no progress. The total
     should be known from the first update on (functions call ``update(0, total)`` before their
     first run)."""
     if os.environ.get(PROGRESS_VARIABLE, "1").strip().lower() in ("0", "false", "no", "off"):
@@ -429,7 +429,8 @@ def progress(label: str, unit: str = "runs",
     def before_first_run() -> None:   # the command has started, its size, what it does
         if started.wait(FIRST_LINE_S):
             return
-        while time.monotonic() - start < QUIET_WARM_S and starting() != COMPILING:
+        # known to compile nothing (numba's cache holds the loop): quiet until QUIET_WARM_S
+        while time.monotonic() - start < QUIET_WARM_S and starting() == STARTING:
             if started.wait(0.25):
                 return
         wait = 0.0
