@@ -107,3 +107,28 @@ def test_a_cold_numba_cache_is_said_and_the_wait_counted(tmp_path):
     empty = {**env, "NUMBA_CACHE_DIR": str(tmp_path / "other")}
     q = subprocess.run([sys.executable, "-c", check], env=empty, capture_output=True, text=True)
     assert q.stdout.strip() == "True", q.stderr
+
+
+def test_a_resumed_sweep_in_a_log_says_what_it_found(tmp_path):
+    """Off a terminal a sweep reports progress as plain lines; a resumed one first says how many
+    of its runs it found finished and how many it will make."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('seeds = 2\n[set]\n"sim.duration" = 2.0\n[grid]\n'
+                    '"friction.coulomb" = [5.0, 8.0]\n')
+    env = {k: v for k, v in os.environ.items() if k != common.PROGRESS_VARIABLE}
+    milrig = [str(Path(sys.executable).parent / "milrig"), "sweep", str(spec), "--out",
+              str(tmp_path / "o"), "--workers", "1"]
+    first = subprocess.run(milrig, env=env, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    parts = sorted((tmp_path / "o" / "parts").iterdir())
+    parts[0].unlink()
+    again = subprocess.run(milrig, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    found = [ln for ln in again.stderr.splitlines() if "found finished" in ln]
+    assert len(found) == 1 and found[0].startswith("milrig sweep: ") and " of 4 runs " in found[0]
+    assert found[0].endswith(" to run") and "(0 run now" not in again.stdout

@@ -373,6 +373,11 @@ STARTING = "starting"
 MAY_COMPILE = "starting: a first use compiles numba's kernels, once"
 
 
+def progress_enabled() -> bool:
+    """Progress is shown unless ``MILRIG_PROGRESS`` is 0 (or false, no, off)."""
+    return os.environ.get(PROGRESS_VARIABLE, "1").strip().lower() not in ("0", "false", "no", "off")
+
+
 def starting() -> str:
     """What a command does before its first run is done: compiling the loop (numba's
     cache holds none for this source: :func:`milrig._jit.first_use_compiles`), starting (it
@@ -395,7 +400,7 @@ def progress(label: str, unit: str = "runs",
     command that ends sooner prints nothing. ``MILRIG_PROGRESS=0`` in the environment: no progress. The total
     should be known from the first update on (functions call ``update(0, total)`` before their
     first run)."""
-    if os.environ.get(PROGRESS_VARIABLE, "1").strip().lower() in ("0", "false", "no", "off"):
+    if not progress_enabled():
         yield lambda done, n=None: None
         return
     if sys.stderr.isatty():

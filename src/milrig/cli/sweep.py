@@ -8,7 +8,16 @@ from typing import Annotated
 
 import typer
 
-from .common import SchedulerOpt, WorkersOpt, check_pool, command, err, out_option
+from .common import (
+    SchedulerOpt,
+    WorkersOpt,
+    check_pool,
+    command,
+    err,
+    out_option,
+    progress,
+    progress_enabled,
+)
 
 
 @command()
@@ -40,22 +49,35 @@ def sweep(spec: Annotated[Path, typer.Argument(metavar="FILE", help="Sweep spec 
     check_pool(workers, scheduler)
     from ..experiments import sweep as sweep_mod
 
-    bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
-                   TimeRemainingColumn(), TextColumn("{task.description}"), console=err,
-                   transient=True, disable=not sys.stderr.isatty())
-    task = bar.add_task("", total=None)
+    if sys.stderr.isatty():
+        bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+                       TimeRemainingColumn(), TextColumn("{task.description}"), console=err,
+                       transient=True)
+        task = bar.add_task("", total=None)
 
-    def planned(runs: int, resumed: int) -> None:
-        # started only now: the local workers are forked before the bar's thread exists
-        bar.update(task, total=runs - resumed, description=f"({resumed} resumed)" if resumed else "")
-        bar.start()
+        def planned(runs: int, resumed: int) -> None:
+            # started only now: the local workers are forked before the bar's thread exists
+            bar.update(task, total=runs - resumed,
+                       description=f"({resumed} resumed)" if resumed else "")
+            bar.start()
 
-    try:
-        res = sweep_mod.sweep(spec, out, workers=workers, scheduler=scheduler,
-                              progress=lambda k, n: bar.update(task, completed=k, total=n),
-                              on_plan=planned)
-    finally:
-        bar.stop()
+        try:
+            res = sweep_mod.sweep(spec, out, workers=workers, scheduler=scheduler,
+                                  progress=lambda k, n: bar.update(task, completed=k, total=n),
+                                  on_plan=planned)
+        finally:
+            bar.stop()
+    else:   # a log: plain lines, the runs still to make (the resumed ones said once)
+        with progress("sweeping", "runs") as update:
+            def planned(runs: int, resumed: int) -> None:
+                if resumed and progress_enabled():
+                    err.print(f"milrig sweep: {resumed} of {runs} runs found finished in "
+                              f"{out / 'parts'}; {runs - resumed} to run", highlight=False,
+                              markup=False, soft_wrap=True)
+                update(0, runs - resumed)
+
+            res = sweep_mod.sweep(spec, out, workers=workers, scheduler=scheduler,
+                                  progress=update, on_plan=planned)
     made = res.runs - res.resumed
     if res.stale:
         err.print(f"milrig sweep: {res.stale} part file{'s' if res.stale != 1 else ''} in "
