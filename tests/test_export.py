@@ -411,6 +411,13 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
                             stderr=subprocess.PIPE)
     me = psutil.Process(proc.pid)
     tree: dict[int, psutil.Process] = {}
+
+    def running(p):   # a zombie has ended (only its parent, or init, has not reaped it yet)
+        try:
+            return p.status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         try:
@@ -418,7 +425,9 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
         except psutil.NoSuchProcess:
             break
         tree.update({k.pid: k for k in kids})
-        if len(kids) >= 2:        # the build's Python and cmake (or make, cc) under it
+        # the build's Python and cmake (or make, cc) under it, still running: on a busy machine
+        # the first look can come after the build, when only their zombies are left
+        if sum(running(k) for k in kids) >= 2:
             break
         time.sleep(0.02)
     assert proc.poll() is None and len(tree) >= 2, "the build was not caught running"
@@ -427,12 +436,6 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     assert proc.returncode != 0
     # ended with milrig; after SIGKILL by the build itself, a second after it saw milrig die
     _, alive = psutil.wait_procs(list(tree.values()), timeout=5.0 if sig == "SIGKILL" else 1.0)
-
-    def running(p):   # a zombie has ended (only its parent, or init, has not reaped it yet)
-        try:
-            return p.status() != psutil.STATUS_ZOMBIE
-        except psutil.NoSuchProcess:
-            return False
 
     alive = [p for p in alive if running(p)]
     assert not alive, [p.name() for p in alive]
