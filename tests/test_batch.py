@@ -148,3 +148,42 @@ def test_bad_pool_options_are_named_before_any_run(cfgs, workers, scheduler, mat
 
     with pytest.raises(PoolError, match=match):
         run_many(cfgs, fn=boom_on_seed_2, workers=workers, scheduler=scheduler)
+
+
+def sleep_long(_item) -> int:
+    import time
+
+    time.sleep(60)
+    return 0
+
+
+def test_ctrl_c_stops_the_workers_at_once(tmp_path):
+    """Interrupted (Ctrl-C) while its workers are in the middle of long jobs, run_many stops
+    them at once instead of waiting for the jobs to end."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import psutil
+
+    here = str(Path(__file__).parent)
+    code = (f"import sys; sys.path.insert(0, {here!r})\n"
+            "from test_batch import sleep_long\n"
+            "from milrig.sim.batch import run_many\n"
+            "run_many([0, 1, 2, 3], fn=sleep_long, workers=2)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)
+    me = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 120
+    workers = []
+    while time.monotonic() < deadline and len(workers) < 2:
+        workers = [k for k in me.children() if k.status() != psutil.STATUS_ZOMBIE]
+        time.sleep(0.1)
+    assert len(workers) == 2, "the workers were not seen"
+    time.sleep(1.0)                  # in their jobs now
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=30)
+    _, alive = psutil.wait_procs(workers, timeout=5)
+    assert not alive and time.monotonic() - t0 < 20, (alive, time.monotonic() - t0)

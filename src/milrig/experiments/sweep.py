@@ -568,11 +568,13 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
 
     if order:
         pool = batch.start_pool(len(order), workers, scheduler, warm=(warm_up, (base,)))
+        done = False
         try:
             _drive(base, lambda i: (order[i], values[order[i]]), list(range(len(order))), pool,
                    job, sink, progress)
+            done = True
         finally:
-            pool.close()
+            pool.close(used=done)   # interrupted: the workers are stopped at once
     bad = [r["error"] for r in rows.values() if r.get("error")]
     if bad:
         raise RuntimeError(f"{len(bad)} of {len(order)} runs failed, e.g. {bad[0]}")

@@ -131,8 +131,9 @@ class LocalPool:
             self.pool = None  # a worker died: the next batch starts a fresh pool
 
     def close(self, used: bool = True) -> None:
-        """Stop the workers; ``used=False``: an error, nothing to run - stop them now, even in
-        the middle of their warm-up (which may be compiling for minutes at a high rate)."""
+        """Stop the workers; ``used=False``: an error or an interruption - stop them now, even
+        in the middle of their warm-up (which may be compiling for minutes at a high rate) or
+        of a run."""
         if self.pool is not None:
             procs = list(getattr(self.pool, "_processes", {}).values()) if not used else []
             for proc in procs:   # they hold nothing of ours
@@ -295,11 +296,13 @@ def run_many(items: Sequence, fn: Callable = metrics_of, workers: int | None = N
             results[i] = r
 
     pool = start_pool(n, workers, scheduler)
+    done = False
     try:
         drive(pool, range(n), lambda idx: (apply_batch, fn, [items[i] for i in idx]),
               lambda idx, why: [_Failed(RuntimeError(why)) for _ in idx], sink, progress, most=1)
+        done = True
     finally:
-        pool.close()
+        pool.close(used=done)   # interrupted (Ctrl-C, SIGTERM): the workers are stopped at once
     failed = [r.error for r in results if isinstance(r, _Failed)]
     if failed:
         raise failed[0]
