@@ -25,6 +25,7 @@ sane again. Every output is finite and ``|u_c| <= limit``.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from typing import NamedTuple
@@ -96,6 +97,7 @@ def clamp(g, u):
 
 # --- dispatch on the params type -----------------------------------------------------------------
 
+@functools.cache   # once per type: step() is called every sample (JIT off)
 def _find(params_type: type):
     module = sys.modules.get(getattr(params_type, "__module__", ""))
     steps = getattr(module, "STEPS", None)
@@ -112,7 +114,7 @@ def kernel_for(params_type: type):
     k = _find(params_type)
     if k is None:
         raise TypeError(f"no compensator kernel for {params_type.__name__}: its module defines "
-                        "neither step for its Params nor STEPS") from None
+                        "neither step for its Params nor STEPS")
     return k
 
 
