@@ -186,3 +186,56 @@ def test_friction_models_jit_equal_nojit(friction_nojit, case):
     for name, arr in cols.items():
         assert_same(f"{case}:{name}", arr, friction_nojit[f"{case}:{name}"])
     assert np.ptp(cols["friction"]) > 10.0   # the friction reversed
+
+
+# --- inlined == not inlined, bit for bit (milrig._jit.INLINE_THRESHOLD) ---------------------------
+
+INLINE_CHILD = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from milrig import _jit, config
+    from milrig.sim.run import simulate
+    from test_jit import replay_case
+
+    out_dir, sim_overrides, cases = sys.argv[1], sys.argv[2].split(";"), sys.argv[3].split(";")
+    out = {"threshold": np.array(_jit.INLINE_THRESHOLD)}
+    out.update({"sim:" + c: a for c, a in simulate(config.load(overrides=sim_overrides)).columns().items()})
+    inp = np.load(out_dir + "/inputs.npz")
+    for case in cases:
+        kind, steps = case.split(",")
+        out.update({case + ":" + n: a for n, a in replay_case(kind, steps, inp).items()})
+    np.savez(out_dir + "/inline.npz", **out)
+""")
+INLINE_CASES = ("complete,2", "shaped,1", "predictive,1")
+
+
+@pytest.fixture(scope="module")
+def not_inlined(tmp_path_factory, short_run):
+    if not _jit.JIT_ENABLED or not _jit.INLINE_THRESHOLD:
+        pytest.skip("this process does not inline (MILRIG_JIT=0 or MILRIG_INLINE=0)")
+    out = tmp_path_factory.mktemp("not_inlined")
+    inputs = replay_inputs(short_run)
+    np.savez(out / "inputs.npz", **inputs)
+    # a fresh cache: numba's cache does not key on the inliner setting
+    env = dict(os.environ, MILRIG_INLINE="0", NUMBA_CACHE_DIR=str(out / "numba_cache"))
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(__file__), env.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-P", "-c", INLINE_CHILD, str(out),
+                           ";".join(SIM_OVERRIDES), ";".join(INLINE_CASES)],
+                          env=env, cwd=out, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return inputs, dict(np.load(out / "inline.npz"))
+
+
+def test_inlining_changes_no_bit(not_inlined):
+    """The rig's trace and the compensators' replays compiled with LLVM's default inliner (a
+    child, its own cache) and here, inlined: equal as bytes (so -0.0 and NaN count)."""
+    inputs, child = not_inlined
+    assert int(child.pop("threshold")) == 0 and _jit.INLINE_THRESHOLD > 0
+    got = {"sim:" + c: a for c, a in simulate(config.load(overrides=SIM_OVERRIDES)).columns().items()}
+    for case in INLINE_CASES:
+        kind, steps = case.split(",")
+        got.update({case + ":" + n: a for n, a in replay_case(kind, steps, inputs).items()})
+    assert set(got) == set(child)
+    for name, arr in got.items():
+        assert arr.dtype == child[name].dtype and arr.tobytes() == child[name].tobytes(), name
+    assert np.count_nonzero(got["sim:trigger"]) >= 2

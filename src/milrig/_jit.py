@@ -8,6 +8,22 @@ asserts they agree.
 
 The switch is read once, at import, so a process is either compiled or not throughout.
 
+How it is compiled, and why (docs/performance.md has the measurements):
+
+* **Inlined.** Kernels call kernels (the rig's loop calls the plant's substep, the motor and
+  the friction every substep, the compensator every sample), and each call passes its nested
+  NamedTuples as dozens of scalars through the stack. LLVM's default inliner threshold, which
+  numba keeps, inlines none of these calls; milrig raises it (:data:`INLINE_THRESHOLD`) when it
+  loads numba, so they are inlined into the loops. Inlining does not change a floating-point
+  operation or its order (no fastmath), so results are bit-identical (tests/test_jit.py runs a
+  child at LLVM's default and compares the traces byte for byte). The option is LLVM's, so it
+  holds for anything numba compiles in the process after milrig loaded it; numba's on-disk
+  cache does not key on it (code cached under another setting is as exact, only slower).
+* **IEEE division** (``error_model="numpy"``): a compiled division by zero gives +-inf or NaN,
+  as the C twins' does, instead of numba testing every divisor to raise ZeroDivisionError.
+  Kernels guard their divisors (the compensators' guards and clamps turn any non-finite value
+  into a held or zero output); on the readable path the same division would raise, at its line.
+
 numba is imported when a kernel is first used (:class:`Kernel`), not when milrig is: commands
 that compute nothing (``milrig --help``, ``milrig config``) do not pay its ~0.2 s of CPU.
 
@@ -28,6 +44,11 @@ import os
 from collections.abc import Callable
 
 JIT_ENABLED: bool = os.environ.get("MILRIG_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
+
+# LLVM's inliner threshold while milrig's kernels compile (0: LLVM's default, which numba keeps);
+# MILRIG_INLINE=0 in the environment restores the default, for comparisons (tests/test_jit.py).
+INLINE_THRESHOLD: int = (0 if os.environ.get("MILRIG_INLINE", "1").strip().lower()
+                         in ("0", "false", "no", "off") else 3000)
 
 _numba_loaded = False
 _namespaces: list[dict] = []               # modules with kernels, for NamedTuple registration
@@ -57,6 +78,10 @@ def load_numba() -> None:
     from numba.extending import typeof_impl as _typeof_impl
 
     _typeof_tuple = _typeof_impl.dispatch(tuple)
+    if INLINE_THRESHOLD:
+        import llvmlite.binding as _llvm
+
+        _llvm.set_option("", f"-inline-threshold={INLINE_THRESHOLD}")
     _typeof_impl.register(Kernel)(lambda val, c: _typeof_impl(val.dispatcher, c))
     _numba_loaded = True
     for namespace in _namespaces:
@@ -89,7 +114,8 @@ class Kernel:
         d = self._dispatcher
         if d is None:
             load_numba()
-            d = self._dispatcher = _njit(cache=True, fastmath=False, nogil=True)(self.py_func)
+            d = self._dispatcher = _njit(cache=True, fastmath=False, nogil=True,
+                                               error_model="numpy")(self.py_func)
         return d
 
     def __call__(self, *args):
