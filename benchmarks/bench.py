@@ -16,6 +16,14 @@ Figures
   replay_msps               ``milrig.control.streaming.replay`` over a 10-minute recorded trace, million
                             samples per second
   batch_efficiency          throughput of ``run_many`` on 2 workers over twice that on 1
+  worst_kind_over_c         the largest numba / C ratio of any compensator kind at 1, 2, 4 or
+                            10 kHz, each the median of per-round ratios (bench_kinds.py; every
+                            kind, rate and round in details.kinds_vs_c)
+  cold_start_over_import_numba  ``milrig run --json`` over ``python -c "import numba"``, fresh
+                            processes taking turns, median of the per-round ratios
+
+The rig's loop against a hand-written C loop of it is measured outside the project (the
+yardstick is not milrig code); docs/performance.md gives the command and the numbers.
 """
 
 from __future__ import annotations
@@ -59,11 +67,31 @@ def sim_ms() -> dict:
 
 
 def cold_start_s() -> dict:
+    """``milrig run --json`` and ``python -c "import numba"`` as fresh processes, taking turns;
+    the ratio per round (target <= 1.5)."""
     exe = Path(sys.executable).with_name("milrig")
     cmd = [str(exe), "run", "--json"]
+    floor = [sys.executable, "-c", "import numba"]
     subprocess.run(cmd, check=True, capture_output=True)  # warm the cache
-    med, times = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True))
-    return {"cold_start_s": med, "cold_start_runs": times}
+    runs, floors = [], []
+    for _ in range(max(REPEATS, 9)):
+        for c, into in ((cmd, runs), (floor, floors)):
+            t0 = time.perf_counter()
+            subprocess.run(c, check=True, capture_output=True)
+            into.append(time.perf_counter() - t0)
+    ratios = [a / b for a, b in zip(runs, floors, strict=True)]
+    return {"cold_start_s": statistics.median(runs), "cold_start_runs": runs,
+            "import_numba_s": statistics.median(floors),
+            "cold_start_over_import_numba": statistics.median(ratios),
+            "cold_start_ratio_rounds": ratios}
+
+
+def kinds_vs_c() -> dict:
+    """Every compensator kind against its C twin at 1, 2, 4 and 10 kHz (bench_kinds.py)."""
+    import bench_kinds
+
+    res = bench_kinds.measure()
+    return {"worst_kind_over_c": res["worst_numba_over_c"], "kinds_vs_c": res}
 
 
 NOJIT_SCRIPT = """
@@ -154,7 +182,8 @@ def main() -> None:
              ("speedup_vs_nojit", speedup_vs_nojit),
              ("speedup_vs_python_control", speedup_vs_python_control),
              ("compensator_step_us", lambda: compensator_step_us(e2, pos)),
-             ("replay_msps", lambda: replay_msps(e2, pos)), ("batch_efficiency", batch_efficiency))
+             ("replay_msps", lambda: replay_msps(e2, pos)), ("batch_efficiency", batch_efficiency),
+             ("worst_kind_over_c", kinds_vs_c))
     for name, part in parts:
         t0 = time.perf_counter()
         out.update(part())
@@ -163,7 +192,8 @@ def main() -> None:
                       "python": platform.python_version(), "platform": platform.platform(),
                       "repeats": REPEATS}
     headline = ("sim_ms", "cold_start_s", "speedup_vs_nojit", "speedup_vs_python_control",
-                "compensator_step_us", "replay_msps", "batch_efficiency")
+                "compensator_step_us", "replay_msps", "batch_efficiency", "worst_kind_over_c",
+                "cold_start_over_import_numba")
     print(json.dumps({**{k: out[k] for k in headline}, "details": {k: v for k, v in out.items()
                                                                    if k not in headline}}))
 

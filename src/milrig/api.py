@@ -400,7 +400,8 @@ class IdentifyResult(_Result):
         What the command prints as warnings.
     """
 
-    units = {"log duration": "s", "log RMS(e2)": "N", "drive gain": "N/V", "drive delay": "samples",
+    units = {"log duration": "s", "log RMS(e2)": "N", "drive gain": "N/V",
+             "drive delay": "samples (computation delay + hold)",
              "Coulomb friction": "N", "static friction": "N", "Stribeck velocity": "m/s",
              "predicted RMS(e2)": "N"}
     FIGURES = ("spikes", "noise", "force_velocity", "ripple", "prediction")

@@ -228,7 +228,7 @@ def _ripple_row(ident: Identification) -> str:
 
 FACT_ROWS = (("drive gain K", "force_per_volt", 1.0, "N/V", "{:.4g}"),
              ("drive bandwidth f_c", "bandwidth", 1.0, "Hz", "{:.4g}"),
-             ("drive delay D", "delay", 1.0, "samples", "{:.3g}"),
+             ("computation delay d (drive delay - 1: the hold)", "delay", 1.0, "samples", "{:.3g}"),
              ("Coulomb friction F_c", "coulomb", 1.0, "N", "{:.4g}"),
              ("static friction F_s", "static", 1.0, "N", "{:.4g}"),
              ("Stribeck velocity v_s", "stribeck_velocity", 1e3, "mm/s", "{:.3g}"),

@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
-from ..control import interface, registry  # noqa: F401  (registry registers the kernels)
+from ..control import interface, registry
 from ..control.interface import Observation
 
 
