@@ -24,11 +24,24 @@ closed loop, what compensation will do on their rig before running it there:
   model); delta = delay + 2 zeta / w_a sets the servo bandwidth at the config's damping and
   delay. k and c are reported as a check against the user's suspension model.
 
-The plant runs over the log by :func:`replay_plant`: the stroke prescribed from the log (the
-actuator imposes the motion), the demand z from the log, the force controller, current loop,
-friction and load cell of milrig's own kernels, with noise of the fitted spectrum. The fit
-quality - RMS(e2) without compensation and the median spike, fitted plant against log - is
-reported, and the identified compensator is run on the fitted plant as a second prediction.
+The plant runs over the log by :func:`replay_plant`, which is the rig's own loop
+(:func:`milrig.sim.rig.run_chunk`, no copy of it) on params from :func:`replay_params`:
+
+* the actuator is the log's motion prescribed (:class:`milrig.plant.actuator.PrescribedParams`:
+  the smoothed stroke and its velocity of :func:`.identify.motion`, per substep v linear over
+  the sample at the substep's end, y linear at mid-substep, the acceleration held over the
+  sample); the actuator imposes the motion, so the force does not disturb it;
+* the demand z is the log's, sample by sample (the ``REPLAY`` scenario, ``Inputs.z_pre``);
+* the stroke observed is the logged one as it is (no second position sensor: its noise and
+  resolution are off), the load cell is the config's sensor (resolution) with noise of the
+  fitted spectrum (``seed``), no fault is injected, the compensator is armed after the log's
+  warm-up and no simulation-only reference runs;
+* everything else is the rig's as configured: the force controller, the drive's delay line,
+  current loop, friction, ripple and load-cell model, the real-time computer's input checks.
+
+The fit quality - RMS(e2) without compensation and the median spike, fitted plant against
+log - is reported, and the identified compensator is run on the fitted plant as a second
+prediction.
 """
 
 from __future__ import annotations
@@ -40,10 +53,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage, optimize
 
-from .._jit import kernel
-from ..control import force_controller, interface, registry
-from ..control.interface import Observation
-from ..plant import friction, motor, ripple, sensors
+from ..control import registry
 from . import identify as idf
 
 SIGMA0_BOUNDS = (1e3, 1e8)   # N/m, search range of the bristle stiffness
@@ -55,62 +65,44 @@ LAG_GRID = np.arange(0.0, 0.05, 0.0005)  # s, the actuator lag searched
 NOISE_SEED = 12345
 
 
-@kernel
-def _run(pm, pf, pr, ps, pc, cp, cs, s_mot, s_fric, s_ctrl, z, y, v, noise, substeps, h,
-         rod_mass, delay, armed_from, out_e2, out_uc):
+def replay_params(cfg, ident: idf.Identification, table: dict | None = None):
+    """The rig's params, initial state and inputs that replay the log of ``ident`` on the plant
+    of ``cfg`` (module docstring): ``(RigParams, RigState, Inputs)``, for
+    :func:`milrig.sim.rig.run_chunk`; the compensator of ``table`` (a ``[compensator]``
+    mapping) or none. The load-cell noise is set apart (:func:`replay_plant`)."""
+    from ..plant import actuator
+    from ..sim import build, references, rig
+
+    p = build.rig_params(cfg)
+    m = ident.motion
+    z = np.ascontiguousarray(ident.signals["z"], dtype=np.float64)
     n = z.size
-    line = np.zeros(delay + 1)
-    f_load = 0.0
-    u_prev = 0.0
-    rate = 1.0 / (h * substeps)
-    for k in range(n):
-        x_meas = sensors.load_cell(ps, f_load, noise[k])
-        obs = Observation(z[k], x_meas, z[k] - x_meas, y[k], u_prev, 1 if k >= armed_from else 0)
-        cs, o = interface.step(cp, cs, obs)
-        s_ctrl, u, e2 = force_controller.step(pc, s_ctrl, z[k], x_meas, o.u_c)
-        out_e2[k] = e2
-        out_uc[k] = o.u_c
-        u_prev = u
-        for j in range(delay, 0, -1):
-            line[j] = line[j - 1]
-        line[0] = u
-        u_app = line[delay]
-        v0 = v[k]
-        v1 = v[k + 1] if k + 1 < n else v[k]
-        y0 = y[k]
-        y1 = y[k + 1] if k + 1 < n else y[k]
-        acc = (v1 - v0) * rate
-        for m in range(substeps):
-            vel = v0 + (v1 - v0) * (m + 1) / substeps
-            pos = y0 + (y1 - y0) * (m + 0.5) / substeps
-            s_fric, f_f = friction.step_at(pf, s_fric, vel, h, pos)
-            s_mot, f_m = motor.step(pm, s_mot, u_app, vel)
-            f_load = f_m + ripple.force(pr, pos, f_m) - f_f - rod_mass * acc
-    return cs
+    comp = registry.from_table(table or {"kind": "none"}, cfg.sim.rate, origin="plant fit")
+    motion = actuator.prescribed(m.p, m.v, cfg.sim.rate)
+    p = p._replace(scenario=rig.REPLAY, act=motion, act_delay=0, comp=comp,
+                   ref=references.NoReference(), k_start=int(round(ident.warmup * cfg.sim.rate)),
+                   # the logged stroke is a measurement already: observed as it is
+                   sens=p.sens._replace(position_resolution=0.0))
+    s0 = build.initial_state(p)._replace(act=actuator.prescribed_state(motion))
+    zeros = np.zeros(n)
+    inp = rig.Inputs(xg=zeros, vg=zeros, r_pre=zeros, n_force=zeros, n_pos=zeros,
+                     oracle=np.zeros(n, np.int64), fault=np.zeros(n, np.int8), z_pre=z)
+    return p, s0, inp
 
 
 def replay_plant(cfg, ident: idf.Identification, table: dict | None = None,
                  seed: int = NOISE_SEED) -> np.ndarray:
-    """e2 of the plant of ``cfg`` over the log's motion and demand; with the compensator of
-    ``table`` (a ``[compensator]`` mapping) or none."""
-    from ..sim import build, inputs
+    """e2 of the plant of ``cfg`` over the log's motion and demand, run by the rig's own loop
+    (:func:`replay_params`); with the compensator of ``table`` (a ``[compensator]`` mapping)
+    or none, and load-cell noise of ``cfg``'s spectrum from ``seed``."""
+    from ..sim import inputs, run
 
-    p = build.rig_params(cfg)
-    rate = cfg.sim.rate
-    m = ident.motion
-    z = ident.signals["z"]
-    n = z.size
+    p, s0, inp = replay_params(cfg, ident, table)
     se = cfg.sensors
-    noise = inputs.load_cell_noise(np.random.default_rng(seed), n, se.force_noise,
-                                   se.force_noise_bandwidth, rate)
-    comp = registry.from_table(table or {"kind": "none"}, rate, origin="plant fit")
-    e2, uc = np.empty(n), np.empty(n)
-    _run(p.motor, p.fric, p.ripple, p.sens, p.ctrl, comp, registry.initial_state(comp),
-         motor.initial_state(), friction.initial_state(p.fric), force_controller.initial_state(),
-         np.ascontiguousarray(z), np.ascontiguousarray(m.p), np.ascontiguousarray(m.v), noise,
-         int(p.substeps), float(p.h), float(p.rod_mass), int(p.ctrl_delay),
-         int(round(ident.warmup * rate)), e2, uc)
-    return e2
+    noise = inputs.load_cell_noise(np.random.default_rng(seed), inp.z_pre.size, se.force_noise,
+                                   se.force_noise_bandwidth, cfg.sim.rate)
+    _, tr = run.run_chunks(p, s0, inp._replace(n_force=noise))
+    return tr.e2
 
 
 def noise_at_rest(ident: idf.Identification) -> tuple[float, float]:

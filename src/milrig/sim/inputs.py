@@ -172,5 +172,6 @@ def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
     n_force = load_cell_noise(np.random.default_rng(ss_force), n_all, se.force_noise,
                               se.force_noise_bandwidth, rate)
     n_pos = np.random.default_rng(ss_pos).standard_normal(n_all) * se.position_noise
-    inp = rig.Inputs(xg, vg, r_pre, n_force, n_pos, np.zeros(n_all, np.int64), injected)
+    inp = rig.Inputs(xg, vg, r_pre, n_force, n_pos, np.zeros(n_all, np.int64), injected,
+                     np.zeros(n_all))
     return inp, ic

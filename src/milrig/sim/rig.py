@@ -11,7 +11,9 @@ Per control sample k (t_k = k T), in this order:
                             x_s[k+1] <- structure(x[k]),  x*_s[k+1] <- structure(z*[k])
                                  (the rigid mass, or a modal / state-space flexible body:
                                  :mod:`milrig.models.structure`; x_s is its suspension point)
-                        prescribed scenarios: z[k] = z*[k] = scenario.force, r[k] given
+                        prescribed scenarios: z[k] = z*[k] = scenario.force, r[k] given;
+                        the REPLAY scenario (a log's, not a config's): z[k] = z*[k] given
+                        per sample (Inputs.z_pre)
                         e1[k] = z*[k] - z[k]
                         at rest before the scenario (k < k_rest, ``scenario.rest``) the
                         structure models are held: with the road held too, z, z* and r stay
@@ -26,6 +28,11 @@ Per control sample k (t_k = k T), in this order:
                         current loop, force ripple at that position, load cell and rod
                         (exact oscillator, or rigid):
                         F_load = F_m + F_ripple - F_f - m_rod a   (rigid load cell)
+                        The actuator is the servo (:class:`~milrig.plant.actuator.
+                        ActuatorParams`: the rod's velocity the mean over the substep, its
+                        position at mid-substep) or a prescribed motion (``PrescribedParams``:
+                        a log's stroke and velocity, the demand r unused), chosen by the
+                        params' type (:func:`milrig.plant.actuator.substep`).
 
 State lives entirely in :class:`RigState`, an immutable value (the transfer delay lines are
 tuples, newest first); :func:`run_chunk` maps (params, state, inputs) to (state, trace).
@@ -35,6 +42,11 @@ compensator of :mod:`milrig.control.registry`, and :func:`milrig.control.interfa
 selects its kernel from their type, so numba compiles one specialisation of the loop per
 compensator. ``RigParams.ref`` is the slot of a simulation-only reference
 (:mod:`milrig.sim.references`), which sees the plant's truth.
+
+The same loop replays a recorded log for the identification's plant fit
+(:func:`milrig.experiments.plant_fit.replay_plant`): the REPLAY scenario with the log's demand,
+the prescribed-motion actuator with the log's stroke. Its params types make their own compiled
+specialisation, so the rig's own runs' code is not changed by it.
 """
 
 from __future__ import annotations
@@ -55,6 +67,7 @@ SINE = 1
 CONSTANT = 2
 STILL = 3
 SCENARIO_CODES = {"road": ROAD, "sine": SINE, "constant": CONSTANT, "still": STILL}
+REPLAY = 4   # the demand given per sample (Inputs.z_pre): a log's replay, not a config's kind
 
 COMMAND = 0
 MEASURED = 1
@@ -79,7 +92,7 @@ class RigParams(NamedTuple):
     motor_faulty: motor.MotorParams   # the amplifier during an amplifier-saturation fault
     faults: faults.FaultParams
     fric: friction.FrictionParams
-    act: actuator.ActuatorParams
+    act: tuple      # actuator.ActuatorParams (the servo) or actuator.PrescribedParams
     ripple: ripple.RippleParams
     lc: loadcell.LoadCellParams
     sens: sensors.SensorParams
@@ -94,7 +107,7 @@ class RigState(NamedTuple):
     emu: tuple      # the same type: the emulated system uses the same structure model
     motor: motor.MotorState
     fric: friction.FrictionState
-    act: actuator.ActuatorState
+    act: tuple      # actuator.ActuatorState, or PrescribedState with PrescribedParams
     lc: loadcell.LoadCellState
     est: estimation.EstimatorState
     ctrl: force_controller.ForceControllerState
@@ -120,6 +133,7 @@ class Inputs(NamedTuple):
     n_pos: np.ndarray     # position-sensor noise (m)
     oracle: np.ndarray    # oracle trigger: new friction direction (-1/0/+1), int64
     fault: np.ndarray     # injected fault code per sample (milrig.plant.faults), int8
+    z_pre: np.ndarray     # prescribed force demand (N), the REPLAY scenario (unread otherwise)
 
 
 class Trace(NamedTuple):
@@ -170,10 +184,10 @@ def plant_substeps(pa, pf, pm, pr, pl, substeps, h, rod_mass, s_act, s_fric, s_m
     f_f = 0.0
     inv_h = 1.0 / h
     for n in range(substeps):
-        y0 = s_act.y
-        s_act, acc = actuator.step(pa, s_act, r_app, r_prev, (n + 1) / substeps, h)
-        vel = (s_act.y - y0) * inv_h + s_lc.qd   # rod velocity: actuator + load-cell deflection rate
-        pos = 0.5 * (y0 + s_act.y) + s_lc.q    # rod position at mid-substep
+        # the actuator's velocity over the substep, its position at mid-substep, its acceleration
+        s_act, vel_a, pos_a, acc = actuator.substep(pa, s_act, r_app, r_prev, n, substeps, h, inv_h)
+        vel = vel_a + s_lc.qd   # rod velocity: actuator + load-cell deflection rate
+        pos = pos_a + s_lc.q    # rod position at mid-substep
         s_fric, f_f = friction.step_at(pf, s_fric, vel, h, pos)
         s_mot, f_m = motor.step(pm, s_mot, u_app, vel)
         f_rod = f_m + ripple.force(pr, pos, f_m) - f_f
@@ -225,7 +239,7 @@ def run_chunk(p, s, inp, tr, k0):
                 st_struct = structure.step(p.struct, st_struct, faults.valid(x_meas, z))
                 st_emu = structure.step(p.struct, st_emu, z_star)
         else:
-            z = p.z_const
+            z = inp.z_pre[j] if p.scenario == REPLAY else p.z_const
             z_star = z
             r = inp.r_pre[j]
             tr.x_s[j] = 0.0
