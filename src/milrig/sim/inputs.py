@@ -172,6 +172,7 @@ def make(cfg) -> tuple[rig.Inputs, InitialCondition]:
     n_force = load_cell_noise(np.random.default_rng(ss_force), n_all, se.force_noise,
                               se.force_noise_bandwidth, rate)
     n_pos = np.random.default_rng(ss_pos).standard_normal(n_all) * se.position_noise
+    # z_pre: a config's scenarios do not read it (only a log's replay gives one)
     inp = rig.Inputs(xg, vg, r_pre, n_force, n_pos, np.zeros(n_all, np.int64), injected,
-                     np.zeros(n_all))
+                     np.empty(0))
     return inp, ic

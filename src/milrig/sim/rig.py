@@ -125,7 +125,7 @@ class RigState(NamedTuple):
 
 
 class Inputs(NamedTuple):
-    """Per-sample exogenous signals (all length n)."""
+    """Per-sample exogenous signals (all length n; ``z_pre`` empty outside REPLAY)."""
     xg: np.ndarray        # road displacement (m)
     vg: np.ndarray        # road velocity (m/s)
     r_pre: np.ndarray     # prescribed stroke demand (m), non-road scenarios
@@ -133,7 +133,7 @@ class Inputs(NamedTuple):
     n_pos: np.ndarray     # position-sensor noise (m)
     oracle: np.ndarray    # oracle trigger: new friction direction (-1/0/+1), int64
     fault: np.ndarray     # injected fault code per sample (milrig.plant.faults), int8
-    z_pre: np.ndarray     # prescribed force demand (N), the REPLAY scenario (unread otherwise)
+    z_pre: np.ndarray     # prescribed force demand (N) of the REPLAY scenario; unread otherwise
 
 
 class Trace(NamedTuple):
