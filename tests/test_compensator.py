@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import config
-from milrig.control import detector, paper, registry, streaming
+from milrig.control import detector, paper, registry, ring, streaming
 from milrig.control.interface import Output
 from milrig.control.streaming import Compensator
 
@@ -53,7 +53,7 @@ def assert_state_equal(a, b):
 
 
 def deep_copy(s):
-    return s  # states are immutable values (tuples all the way down)
+    return ring.copied(s)  # kernels write a state's arrays (its windows) in place
 
 
 @pytest.fixture(scope="module")
@@ -123,12 +123,12 @@ def test_fault_holds_output_freezes_state_and_recovers(where, bad, length):
             s = comp.state
             assert dg.fault == 1
             assert (dg.window, dg.detect) == (0, 0)
-            np.testing.assert_array_equal(s.det.hist, before.det.hist)
+            np.testing.assert_array_equal(ring.values(s.det.hist), ring.values(before.det.hist))
             if where == "pos":   # no stroke reading: nothing advances, the estimator re-primes
                 assert dg.trigger == 0
                 assert s.comp == before.comp                            # no age / phase advance
                 assert s.est._replace(primed=0) == before.est._replace(primed=0, buf=s.est.buf)
-                np.testing.assert_array_equal(s.est.buf, before.est.buf)
+                np.testing.assert_array_equal(ring.values(s.est.buf), ring.values(before.est.buf))
                 assert (s.v, s.a_pred, s.a_lpf) == (before.v, before.a_pred, before.a_lpf)
             else:                # a load-cell fault: the motion estimate goes on
                 assert abs(dg.velocity - V0) <= 1e-3 * V0
@@ -269,7 +269,7 @@ def test_output_always_finite_and_bounded(samples, kind, steps, limit, enabled_f
     assert np.all(np.isin(w, (-1, 0, 1))) and np.all(np.isin(t, (-1, 0, 1)))
     assert np.all(t[:enabled_from] == 0)
     assert math.isfinite(s.v) and math.isfinite(s.a_pred) and math.isfinite(s.a_lpf)
-    assert np.all(np.isfinite(s.est.buf)) and np.all(np.isfinite(s.det.hist))
+    assert np.all(np.isfinite(s.est.buf.buf)) and np.all(np.isfinite(s.det.hist.buf))
 
 
 def test_kind_none_outputs_zero_but_computes_window(recorded):

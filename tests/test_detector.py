@@ -58,7 +58,7 @@ def test_config_defaults_build_a_detector():
     assert p.mode == detector.COMPLETE
     assert p.spike_sign == -1.0
     assert len(p.envelope) >= 1
-    assert len(detector.initial_state(p).hist) == len(p.envelope) + 1
+    assert len(detector.initial_state(p).hist.buf) == len(p.envelope) + 1
 
 
 # --- complete mode ------------------------------------------------------------------------------
@@ -301,7 +301,7 @@ def test_stride_compares_errors_one_step_apart_not_one_sample():
     d2, d1 = run(p2, fe), run(p1, fe)
     assert first(d2) is not None and fe[first(d2)] <= -F_T
     assert first(d1) is None                      # sample-to-sample the envelope fails
-    assert len(detector.initial_state(p2).hist) == len(env) * 2 + 1
+    assert len(detector.initial_state(p2).hist.buf) == len(env) * 2 + 1
 
 
 def _rule2_reference(fe, env, stride, threshold, spike_sign):

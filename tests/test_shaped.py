@@ -74,10 +74,10 @@ def test_profile_learns_in_the_direction_of_the_error_and_by_at_most_the_gain(lo
         before = comp.state
         comp.step(log["e2"][k], log["pos"][k], z=log["z"][k], x=log["x"][k], u=log["u"][k])
         after = comp.state
-        if after.prof != before.prof:
+        if not np.array_equal(after.prof, before.prof):
             learnt += 1
             assert before.m == n_p + h - 1 and after.direction * (after.direction - after.start) > 1
-            errs = np.array(after.errs)[::-1]            # errors for r[0..n_p-1]
+            errs = np.array(after.errs)                  # errors for r[0..n_p-1]
             learn = p.learn * harm.trust(p.harm, before.harm)
             step = learn * errs / (before.th1 * (after.direction - after.start))
             raw = np.clip(np.array(before.prof) + np.clip(step, -learn, learn),

@@ -20,7 +20,9 @@ Modes (Table 1):
     PROFILE_ONLY    no window: d = sgn(s FE(i)); threshold and envelope as above
     THRESHOLD_ONLY  no window, no envelope: d = sgn(s FE(i)) whenever |FE(i)| >= F_T
 
-The last N D + 1 errors are a tuple, newest first; ``filled`` counts valid entries so that no
+The envelope is a float64 array and the last N D + 1 errors a ring of float64, newest first
+(:mod:`.ring`: arrays, so that no control rate needs a kernel of its own; ``step`` writes into
+the ring in place, consuming the state it is given); ``filled`` counts valid entries so that no
 envelope is judged on history that does not exist (start-up, after a fault).
 """
 
@@ -28,7 +30,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
 from .._jit import kernel
+from . import ring
 
 COMPLETE = 0
 PROFILE_ONLY = 1
@@ -38,18 +43,18 @@ THRESHOLD_ONLY = 2
 class DetectorParams(NamedTuple):
     mode: int
     threshold: float
-    envelope: tuple  # G_T(1..N), N per envelope step
+    envelope: np.ndarray  # G_T(1..N), N per envelope step
     spike_sign: float
     stride: int = 1  # control samples per envelope step
 
 
 class DetectorState(NamedTuple):
-    hist: tuple  # FE(i), FE(i-1), ..., FE(i-N): newest first
+    hist: ring.Ring  # FE(i), FE(i-1), ..., FE(i-N D): newest first
     filled: int
 
 
 def initial_state(p: DetectorParams) -> DetectorState:
-    return DetectorState((0.0,) * (len(p.envelope) * p.stride + 1), 0)
+    return DetectorState(ring.ring(len(p.envelope) * p.stride + 1), 0)
 
 
 @kernel
@@ -61,7 +66,8 @@ def reset(s):
 @kernel
 def _envelope_holds(p, hist, d):
     for n in range(1, len(p.envelope) + 1):
-        if d * p.spike_sign * (hist[(n - 1) * p.stride] - hist[n * p.stride]) < p.envelope[n - 1]:
+        rise = ring.at(hist, (n - 1) * p.stride) - ring.at(hist, n * p.stride)
+        if d * p.spike_sign * rise < p.envelope[n - 1]:
             return False
     return True
 
@@ -69,8 +75,8 @@ def _envelope_holds(p, hist, d):
 @kernel
 def step(p, s, fe, window):
     """Push FE(i); returns ``(state, d)`` with d the detected crossing direction or 0."""
-    hist = (fe,) + s.hist[:-1]
-    m = len(hist)
+    hist = ring.push(s.hist, fe)
+    m = hist.buf.size
     filled = s.filled + 1 if s.filled < m else m
     st = DetectorState(hist, filled)
     if p.mode == COMPLETE:

@@ -18,8 +18,10 @@ transform with pre-warping, in closed form), run here as a direct-form-II-transp
 with explicit state. The weights w_j are the
 least-squares fit of a polynomial of order q to the last M velocity samples, differentiated
 and evaluated ``ahead`` samples in the future (computed once by :func:`prediction_weights`).
-The last M velocities are a tuple, newest first: state stays an immutable value, and the
-compiler keeps it in registers.
+The weights are a float64 array and the last M velocities a ring of M float64, newest first
+(:mod:`.ring`: arrays, so that no control rate needs a kernel of its own); ``step`` writes the
+new velocity into the ring in place (the state given to it is consumed: copy it with
+:func:`.ring.copied` to keep it).
 The first sample (and the first after a fault) only primes the derivative: v_raw holds the last
 velocity estimate instead (0 at start-up), so there is no kick.
 """
@@ -31,6 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
+from . import ring
 
 
 class Biquad(NamedTuple):
@@ -85,21 +88,21 @@ def biquad_filter(c, x):
     return y
 
 
-def prediction_weights(window: int, order: int, ahead: float, period: float) -> tuple:
+def prediction_weights(window: int, order: int, ahead: float, period: float) -> np.ndarray:
     """FIR weights w_j (j = 0 newest) giving d/dt of the LS polynomial fit at t = +ahead*T."""
     t = -np.arange(window) * period
     vander = np.vander(t, order + 1, increasing=True)          # columns t^0 .. t^q
     pinv = np.linalg.pinv(vander)                               # coefficients = pinv @ v
     te = ahead * period
     dbasis = np.array([n * te ** (n - 1) if n > 0 else 0.0 for n in range(order + 1)])
-    return tuple(float(w) for w in dbasis @ pinv)
+    return ring.weights(dbasis @ pinv)
 
 
 class EstimatorParams(NamedTuple):
     period: float
     vel: Biquad
     acc: Biquad
-    weights: tuple  # w_0 (newest) .. w_{M-1}
+    weights: np.ndarray  # w_0 (newest) .. w_{M-1}
 
 
 class EstimatorState(NamedTuple):
@@ -110,7 +113,7 @@ class EstimatorState(NamedTuple):
     vz2: float
     az1: float
     az2: float
-    buf: tuple  # the last M velocity estimates, newest first
+    buf: ring.Ring  # the last M velocity estimates, newest first
 
 
 def estimator_params(cut_v: float, cut_a: float, window_n: int, order: int, ahead: float,
@@ -122,7 +125,7 @@ def estimator_params(cut_v: float, cut_a: float, window_n: int, order: int, ahea
 
 
 def initial_state(p: EstimatorParams) -> EstimatorState:
-    return EstimatorState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * len(p.weights))
+    return EstimatorState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ring.ring(len(p.weights)))
 
 
 @kernel
@@ -135,10 +138,8 @@ def step(p, s, pos):
     v, vz1, vz2 = biquad_step(p.vel, s.vz1, s.vz2, v_raw)
     a_raw = (v - s.v_prev) / p.period
     a_lpf, az1, az2 = biquad_step(p.acc, s.az1, s.az2, a_raw)
-    buf = (v,) + s.buf[:-1]
-    a_pred = 0.0
-    for j in range(len(buf)):
-        a_pred += p.weights[j] * buf[j]
+    buf = ring.push(s.buf, v)
+    a_pred = ring.dot(p.weights, buf)
     return EstimatorState(1, pos, v, vz1, vz2, az1, az2, buf), v, a_pred, a_lpf
 
 

@@ -54,9 +54,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import compensation, detector, estimation, facts, window
+from . import compensation, detector, estimation, facts, ring, window
 from .facts import Facts
 from .interface import Guard, Output, position_sane, sane
 
@@ -173,10 +175,10 @@ def predict_samples(window: float, order: int, rate: float) -> int:
     return max(order + 1, samples(window, rate))
 
 
-def envelope_per_step(envelope: tuple, duration: float, rate: float) -> tuple:
-    """G_T(1..N) in N per envelope step from minimum rise rates in N/s."""
+def envelope_per_step(envelope: tuple, duration: float, rate: float) -> np.ndarray:
+    """G_T(1..N) in N per envelope step from minimum rise rates in N/s (a float64 array)."""
     stride = envelope_stride(len(envelope), duration, rate)
-    return tuple(float(g) * stride / rate for g in envelope)
+    return ring.weights(float(g) * stride / rate for g in envelope)
 
 
 def coulomb_step(t, f: Facts) -> float:

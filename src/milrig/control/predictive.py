@@ -80,10 +80,11 @@ import numpy as np
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import drive, harm
+from . import drive, harm, ring
 from .facts import Facts
 from .interface import Guard, Output, clamp, sane
-from .tuples import dot, fill, mapper, pick, select
+from .ring import Ring
+from .tuples import mapper, pick, select
 
 TABLE = "predictive"
 NEEDS = ("x", "e2", "position", "u")
@@ -117,7 +118,7 @@ SWITCH_MARGIN = 0.02   # a model replaces the chosen one when its residual is 2 
 
 class Fit(NamedTuple):
     """One polynomial fit: FIR weights over its own window, newest first."""
-    wp: tuple        # position at t_{k+H}
+    wp: np.ndarray   # position at t_{k+H}
 
 
 class FitState(NamedTuple):
@@ -142,8 +143,8 @@ class ModelState(NamedTuple):
 class Params(NamedTuple):
     drv: drive.DriveParams
     fits: tuple      # Fit per fit window (of different lengths)
-    wv: tuple        # velocity at t_k from the first (shortest) window: a diagnostic
-    wa: tuple        # acceleration at t_k, likewise
+    wv: np.ndarray   # velocity at t_k from the first (shortest) window: a diagnostic
+    wa: np.ndarray   # acceleration at t_k, likewise
     models: tuple    # Model per (fit window, transition length)
     first: int       # the model chosen at start-up
     fc0: float       # initial Coulomb level (N)
@@ -157,7 +158,7 @@ class Params(NamedTuple):
 
 
 class State(NamedTuple):
-    buf: tuple       # last M positions (M of the longest window), newest first
+    buf: Ring        # last M positions (M of the longest window), newest first
     primed: int      # 0: refill the history from the next sane sample
     fits: tuple      # FitState per fit
     bank: tuple      # ModelState per model
@@ -174,7 +175,7 @@ class State(NamedTuple):
     harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
 
 
-def fit_weights(n: int, order: int, at: float, deriv: int, period: float) -> tuple:
+def fit_weights(n: int, order: int, at: float, deriv: int, period: float) -> np.ndarray:
     """FIR weights (newest first) of the ``deriv``-th derivative at t_k + at*T of the
     least-squares polynomial of ``order`` through the last ``n`` samples."""
     t = -np.arange(n) * period
@@ -183,7 +184,7 @@ def fit_weights(n: int, order: int, at: float, deriv: int, period: float) -> tup
     basis = np.zeros(order + 1)
     for m in range(deriv, order + 1):
         basis[m] = math.factorial(m) / math.factorial(m - deriv) * te ** (m - deriv)
-    return tuple(float(w) for w in basis @ pinv)
+    return ring.weights(basis @ pinv)
 
 
 def fit_samples(window: float, order: int, rate: float) -> int:
@@ -226,7 +227,7 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
     return Params(
         drv=drv, fits=fits,
         wv=fit_weights(m0, q, 0, 1, T),
-        wa=fit_weights(m0, q, 0, 2, T) if q >= 2 else (0.0,) * m0,
+        wa=fit_weights(m0, q, 0, 2, T) if q >= 2 else np.zeros(m0),
         models=models, first=len(lams) // 2,
         fc0=f.friction.coulomb,
         mu=math.exp(-T / t.adapt_time) if t.adapt_time > 0 else 1.0,
@@ -240,7 +241,7 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
 def initial_state(p: Params) -> State:
     m0 = ModelState(0.0, (0.0,) * drive.horizon(p.drv), 0.0, p.fc0, drive.RLS_PRIOR[0], 0.0)
     n = max(len(f.wp) for f in p.fits)
-    return State(buf=(0.0,) * n, primed=0, fits=(FitState(0.0, 0.0),) * len(p.fits),
+    return State(buf=ring.ring(n), primed=0, fits=(FitState(0.0, 0.0),) * len(p.fits),
                  bank=(m0,) * len(p.models), y=0.0, yh=0.0, best=p.first, g=0.0, fm=0.0,
                  line=(0.0,) * (p.drv.delay + 1), direction=0, u=0.0, v=0.0, a=0.0,
                  harm=harm.initial_state(drive.horizon(p.drv)))
@@ -266,7 +267,7 @@ def dahl(phi, dp, lam):
 def _fit_step(f, fs, arg):
     """A fit's new predicted position and its increment; ``arg`` = (positions, primed)."""
     buf, primed = arg
-    pi = dot(f.wp, buf)
+    pi = ring.dot(f.wp, buf)
     if primed == 0:  # (re)start: no increment
         return FitState(pi, 0.0)
     return FitState(pi, pi - fs.pi)
@@ -309,9 +310,9 @@ def step(p, s, obs):
         return st, Output(s.u, 0, 1, s.direction, 0, s.v, s.a, cur.th1)
     # 1. motion: each polynomial fit, H samples ahead
     if s.primed == 0:
-        buf = fill(s.buf, obs.position)
+        buf = ring.fill(s.buf, obs.position)
     else:
-        buf = (obs.position,) + s.buf[:-1]
+        buf = ring.push(s.buf, obs.position)
     fits = _fits_map(p.fits, s.fits, (buf, s.primed))
     # 2. + 3. the bank: each model's Dahl state, Coulomb level and residual; the best one
     y, yh = s.y, s.yh
@@ -323,8 +324,8 @@ def step(p, s, obs):
     best = select(_res_map(p.models, bank, 0), s.best, SWITCH_MARGIN)
     cur = pick(bank, best)
     phi = cur.ph
-    v = dot(p.wv, buf)
-    a = dot(p.wa, buf)
+    v = ring.dot(p.wv, buf)
+    a = ring.dot(p.wa, buf)
     # direction diagnostic
     direction = s.direction
     if phi > p.hyst:

@@ -75,12 +75,14 @@ import dataclasses
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import compensation, detector, drive, estimation, harm, paper, predictive, window
+from . import compensation, detector, drive, estimation, harm, paper, predictive, ring, window
 from .facts import Facts
 from .interface import Guard, Output, clamp, position_sane, sane
-from .tuples import dot, fill
+from .ring import Ring
 
 TABLE = "shaped"
 NEEDS = ("x", "e2", "position", "u")
@@ -123,9 +125,9 @@ class Params(NamedTuple):
     win: window.WindowParams
     det: detector.DetectorParams
     buffer: int
-    prof0: tuple     # initial profile: a step
+    prof0: np.ndarray  # initial profile: a step
     drv: drive.DriveParams
-    wc: tuple        # centred velocity from the last M positions (newest first)
+    wc: np.ndarray   # centred velocity from the last M positions (newest first)
     fc0: float
     mu: float
     adapt: int
@@ -147,9 +149,9 @@ class State(NamedTuple):
     det: detector.DetectorState
     direction: int
     age: int
-    buf: tuple       # last M positions, newest first
+    buf: Ring        # last M positions, newest first
     primed: int
-    ys: tuple        # force observer y of the last c + 1 samples, newest first
+    ys: Ring         # force observer y of the last c + 1 samples, newest first
     fm: float
     line: tuple
     th1: float       # Coulomb level (N)
@@ -158,8 +160,8 @@ class State(NamedTuple):
     p10: float
     p00: float
     g: float
-    prof: tuple      # learnt profile r[0..N_p-1]: fraction of the Coulomb change at m samples
-    errs: tuple      # this event's errors e2[k_t + m + H], newest first
+    prof: np.ndarray  # learnt profile r[0..N_p-1]: fraction of the Coulomb change at m samples
+    errs: np.ndarray  # this event's errors: errs[m - H] = e2[k_t + m], m = H .. N_p + H - 1
     m: int           # samples since the last trigger (saturates at N_p + H)
     start: float     # normalised level (target / F_c_hat) when the last trigger came
     lvl: float       # normalised level now (of the target for t_{k+H})
@@ -221,7 +223,7 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
         win=det.win,
         det=det.det,
         buffer=det.comp.buffer,
-        prof0=(1.0,) * profile_samples(t, f, rate),
+        prof0=np.ones(profile_samples(t, f, rate)),
         drv=drive.drive_params(k, f.drive.bandwidth, f.drive.delay, rate),
         wc=predictive.fit_weights(n, 2, -(n // 2), 1, T),
         fc0=f.friction.coulomb,
@@ -238,10 +240,10 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
 def initial_state(p: Params) -> State:
     n = len(p.wc)
     return State(estimation.initial_state(p.est), window.initial_state(),
-                 detector.initial_state(p.det), 0, p.buffer, (0.0,) * n, 0,
-                 (0.0,) * (n // 2 + 1), 0.0, (0.0,) * (p.drv.delay + 1), p.fc0, 0.0,
-                 drive.RLS_PRIOR[0], 0.0, drive.RLS_PRIOR[1], 0.0, p.prof0,
-                 (0.0,) * len(p.prof0), len(p.prof0) + drive.horizon(p.drv), 0.0, 0.0, 0.0, 0.0,
+                 detector.initial_state(p.det), 0, p.buffer, ring.ring(n), 0,
+                 ring.ring(n // 2 + 1), 0.0, (0.0,) * (p.drv.delay + 1), p.fc0, 0.0,
+                 drive.RLS_PRIOR[0], 0.0, drive.RLS_PRIOR[1], 0.0, p.prof0.copy(),
+                 np.zeros(len(p.prof0)), len(p.prof0) + drive.horizon(p.drv), 0.0, 0.0, 0.0, 0.0,
                  0.0, 0.0, -1, 0, harm.initial_state(drive.horizon(p.drv)))
 
 
@@ -257,14 +259,14 @@ def _reset(p, v):
 @kernel
 def _smooth(prof):
     """The profile through the zero-phase filter (r[m-1] + 2 r[m] + r[m+1]) / 4, its end values
-    repeated beyond its ends."""
+    repeated beyond its ends (in place: ``lo`` keeps r[m-1] from before its update)."""
     n = len(prof)
-    old = prof
+    lo = prof[0]
     for j in range(n):
-        lo = old[j - 1] if j > 0 else old[0]
-        hi = old[j + 1] if j < n - 1 else old[n - 1]
-        prof = prof[1:] + (0.25 * lo + 0.5 * old[j] + 0.25 * hi,)
-    return prof
+        r = prof[j]
+        hi = prof[j + 1] if j < n - 1 else r
+        prof[j] = 0.25 * lo + 0.5 * r + 0.25 * hi
+        lo = r
 
 
 @kernel
@@ -322,24 +324,24 @@ def step(p, s, obs):
     # the learnt profile: record this event's error, learn from it when it is complete
     if m < n_p + h:
         if m >= h:
-            errs = (fe,) + errs[:-1]
+            errs[m - h] = fe
         learn = p.learn * harm.trust(p.harm, s.harm)   # the guard slows a faded compensator
         if (m == n_p + h - 1 and direction * (direction - start) > 1.0 and learn > 0.0
                 and th_ok(s.th1)):
             gain = learn / (s.th1 * (direction - start))
-            for j in range(n_p):   # rotate: element 0 is r[j], its error errs[n_p - 1 - j]
-                dr = gain * errs[n_p - 1 - j]
+            for j in range(n_p):   # r[j] learns from its error errs[j], in place
+                dr = gain * errs[j]
                 if dr > learn:
                     dr = learn
                 elif dr < -learn:
                     dr = -learn
-                r = prof[0] + dr
+                r = prof[j] + dr
                 if r > PROFILE_MAX:
                     r = PROFILE_MAX
                 elif r < -PROFILE_MAX:
                     r = -PROFILE_MAX
-                prof = prof[1:] + (r,)
-            prof = _smooth(prof)   # the Q-filter: no learning beyond the band it can see
+                prof[j] = r
+            _smooth(prof)   # the Q-filter: no learning beyond the band it can see
         m += 1
     # this sample's normalised level (for t_{k+H}): the profile, then back to the direction
     if m - 1 < n_p:
@@ -348,15 +350,15 @@ def step(p, s, obs):
         lvl = direction + (lvl - direction) * p.rho
     # the Coulomb level: y (delayed to the fit's centre) against the centred velocity's sign
     if s.primed == 0:
-        buf = fill(s.buf, obs.position)
+        buf = ring.fill(s.buf, obs.position)
     else:
-        buf = (obs.position,) + s.buf[:-1]
+        buf = ring.push(s.buf, obs.position)
     y = fm - obs.x if math.isfinite(obs.x) else math.nan
-    ys = (y,) + s.ys[:-1]
+    ys = ring.push(s.ys, y)
     th1, th0, p11, p10, p00 = s.th1, s.th0, s.p11, s.p10, s.p00
     if p.adapt != 0 and s.primed != 0:
-        vc = dot(p.wc, buf)
-        yc = ys[-1]
+        vc = ring.dot(p.wc, buf)
+        yc = ring.oldest(ys)
         if abs(vc) >= p.speed and math.isfinite(yc):
             th1, th0, p11, p10, p00, _err = drive.rls_step(
                 th1, th0, p11, p10, p00, 1.0 if vc > 0.0 else -1.0, yc, p.mu, p.fc_max)

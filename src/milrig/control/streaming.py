@@ -6,6 +6,11 @@
 * :func:`replay` - the same kernel over recorded arrays (a log), in one call or in chunks
   (state in, state out: chunked replays equal whole ones).
 
+A compensator's state holds arrays (its windows and histories, :mod:`.ring`) that its kernel
+writes in place. The shell owns its state: :attr:`Compensator.state` reads and sets a copy, and
+a copied or pickled shell has its own. The replay loop copies the state it is given once, where
+it starts, so that state is not changed.
+
 Both work for any kind in :mod:`milrig.control.registry` and need nothing outside
 ``milrig.control``. Build one from a ``[compensator]`` table (a mapping as parsed from TOML)::
 
@@ -25,6 +30,7 @@ import numpy as np
 from .._jit import entry_point, kernel, loop
 from . import interface, registry
 from .interface import Observation, Output
+from .ring import copied
 
 
 class Compensator:
@@ -40,7 +46,7 @@ class Compensator:
         self._module = registry._module_of(type(params))
         self.reset()
         example = Observation(0.0, 0.0, 0.0, 0.0, 0.0, 1)
-        self._step = entry_point(self._module.step, params, self.state, example)
+        self._step = entry_point(self._module.step, params, self._state, example)
 
     @classmethod
     def from_table(cls, table: Mapping[str, Any], rate: float, armed: bool = True) -> Compensator:
@@ -57,13 +63,22 @@ class Compensator:
         self.__init__(saved["params"], saved["armed"])
         self.state, self.diagnostics = saved["state"], saved["diagnostics"]
 
+    @property
+    def state(self):
+        """The compensator's state, a copy (the kernel writes the shell's own arrays in place)."""
+        return copied(self._state)
+
+    @state.setter
+    def state(self, value) -> None:
+        self._state = copied(value)
+
     def reset(self) -> None:
-        self.state = self._module.initial_state(self.params)
+        self._state = self._module.initial_state(self.params)
         self.diagnostics = Output(0.0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
 
     def observe(self, obs: Observation) -> Output:
         """One control sample with a full :class:`Observation`; returns the :class:`Output`."""
-        self.state, self.diagnostics = self._step(self.params, self.state, obs)
+        self._state, self.diagnostics = self._step(self.params, self._state, obs)
         return self.diagnostics
 
     def step(self, e2: float, position: float, *, z: float | None = None, x: float | None = None,
@@ -147,7 +162,9 @@ class ReplayTrace(NamedTuple):
 @loop
 @kernel
 def run(p, s, z, x, e2, pos, u, armed_from, out):
-    """The compensator over arrays; samples at index >= ``armed_from`` are armed."""
+    """The compensator over arrays; samples at index >= ``armed_from`` are armed. The state
+    given is not changed (its arrays are copied once, here)."""
+    s = copied(s)
     for k in range(e2.size):
         obs = Observation(z[k], x[k], e2[k], pos[k], u[k], 1 if k >= armed_from else 0)
         s, o = interface.step(p, s, obs)

@@ -7,22 +7,18 @@ Python functions; compiled, each is replaced (a numba ``overload``) by source ge
 tuple's length, with static indices only - unrolled, nothing copied:
 
     mapper(f)(ps, ss, arg) = (f(ps[0], ss[0], arg), ..., f(ps[n-1], ss[n-1], arg))
-    dot(w, b)              = w[0] b[0] + ... + w[n-1] b[n-1]          (n = len(w))
-    fill(t, x)             = (x, ..., x)                               (len(t) entries)
     pick(t, i)             = t[i]                  (a binary search of static indices)
     select(v, start, m)    = the running choice: from b = start, entry i replaces b when
                              v[i] < (1 - m) v[b]   (entries in order)
 
-(``ps`` a bank's params, ``ss`` their states, ``arg`` what they share this sample). Tuples
-longer than :data:`UNROLL_MAX` use the plain loop (a longer generated sum costs more to compile
-than it saves). With the JIT off the plain Python runs.
+(``ps`` a bank's params, ``ss`` their states, ``arg`` what they share this sample). A bank's
+length is set by its config (models, fit windows), never by the control rate; windows and
+histories of rate-sized length are arrays (:mod:`.ring`). With the JIT off the plain Python runs.
 """
 
 from __future__ import annotations
 
 from .._jit import when_numba_loads
-
-UNROLL_MAX = 512
 
 
 def _generated(cache: dict, key, source: str, env: dict | None = None):
@@ -60,19 +56,6 @@ def mapper(f):
     return tmap
 
 
-def dot(w, buf):
-    """sum_j w[j] buf[j] over the length of ``w``."""
-    acc = 0.0
-    for j in range(len(w)):
-        acc += w[j] * buf[j]
-    return acc
-
-
-def fill(t, x):
-    """A tuple as long as ``t`` with every entry ``x``."""
-    return (x,) * len(t)
-
-
 def pick(t, i):
     """``t[i]``."""
     return t[i]
@@ -88,20 +71,6 @@ def select(values, start, margin):
         if values[i] < (1.0 - margin) * vb:
             best, vb = i, values[i]
     return best
-
-
-def _dot_loop(w, buf):
-    acc = 0.0
-    for j in range(len(w)):
-        acc += w[j] * buf[j]
-    return acc
-
-
-def _fill_loop(t, x):
-    out = t
-    for _ in range(len(t)):
-        out = (x,) + out[:-1]
-    return out
 
 
 def _chain(n: int, leaf) -> str:
@@ -120,29 +89,8 @@ def _register():
     from numba.core import types
     from numba.extending import overload
 
-    dots: dict = {}
-    fills: dict = {}
     picks: dict = {}
     selects: dict = {}
-
-    @overload(dot)
-    def _dot_overload(w, buf):
-        if not isinstance(w, types.BaseTuple):
-            return None
-        n = len(w)
-        if n > UNROLL_MAX:
-            return _dot_loop
-        body = " + ".join(f"w[{j}] * buf[{j}]" for j in range(n)) or "0.0"
-        return _generated(dots, n, f"def impl(w, buf):\n    return 0.0 + {body}\n")
-
-    @overload(fill)
-    def _fill_overload(t, x):
-        if not isinstance(t, types.BaseTuple):
-            return None
-        n = len(t)
-        if n > UNROLL_MAX:
-            return _fill_loop
-        return _generated(fills, n, f"def impl(t, x):\n    return ({'x, ' * n})\n")
 
     @overload(pick)
     def _pick_overload(t, i):

@@ -27,8 +27,10 @@ Per control sample k (t_k = k T), in this order:
                         (exact oscillator, or rigid):
                         F_load = F_m + F_ripple - F_f - m_rod a   (rigid load cell)
 
-State lives entirely in :class:`RigState`, an immutable value (the transfer delay lines are
-tuples, newest first); :func:`run_chunk` maps (params, state, inputs) to (state, trace).
+State lives entirely in :class:`RigState` (the transfer delay lines are rings of arrays);
+:func:`run_chunk` maps (params, state, inputs) to (state, trace). Arrays in the state (the delay
+lines, the compensators' windows: :mod:`milrig.control.ring`) are written in place, so
+:func:`run_chunk` copies them once where it starts: the state it is given is not changed.
 
 The compensator is given to the loop as data: ``RigParams.comp`` holds the params of any
 compensator of :mod:`milrig.control.registry`, and :func:`milrig.control.interface.step`
@@ -46,6 +48,7 @@ import numpy as np
 from .._jit import kernel, loop
 from ..control import estimation, force_controller, interface
 from ..control.interface import Observation
+from ..control.ring import copied
 from ..models import structure, suspension
 from ..plant import actuator, faults, friction, loadcell, motor, ripple, sensors
 from .references import RefInput, Truth
@@ -192,7 +195,7 @@ def run_chunk(p, s, inp, tr, k0):
     u_line, r_line = s.u_line.copy(), s.r_line.copy()   # the state given is not changed
     nu, nr = u_line.size, r_line.size
     st_struct, st_emu, st_mot, st_fric, st_act, st_lc = s.struct, s.emu, s.motor, s.fric, s.act, s.lc
-    st_est, st_ctrl, st_comp, st_ref = s.est, s.ctrl, s.comp, s.ref
+    st_est, st_ctrl, st_comp, st_ref = copied(s.est), s.ctrl, copied(s.comp), copied(s.ref)
     r_prev, f_load, f_fric, p_last = s.r_prev, s.f_load, s.f_fric, s.p_last
     x_last, x_same, p_same = s.x_last, s.x_same, s.p_same
     for j in range(n):

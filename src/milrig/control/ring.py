@@ -1,0 +1,142 @@
+"""Rate-sized windows and histories: float64 arrays, rings with a head index.
+
+A compensator's window of the last n samples (n set by the control rate: 10 velocities at
+1 kHz, 40 at 4 kHz) is a :class:`Ring`: an array ``buf`` of n float64 and the index ``head``
+of the newest entry, as the C twins hold them (csrc/milrig_parts.h ``milrig__push``, ...).
+Entry j (0 = newest) is
+
+    at(r, j) = buf[(head + j) mod n]
+
+and a new sample x goes in before the newest (``push``: head <- (head - 1) mod n, buf[head] = x),
+so the oldest entry is overwritten. Fixed weights over a window (FIR weights, an envelope) are
+float64 arrays too. numba types an array by its dtype, dimensions and layout, not by its length
+(a tuple's type is its length), so one compiled kernel serves every rate, and a loop over a
+window costs the same per entry however long it is:
+
+    dot(w, r) = w[0] at(r, 0) + w[1] at(r, 1) + ... + w[m-1] at(r, m-1)   (m = len(w) <= n)
+
+summed from 0.0 in this order, newest first (as the C twins' ``milrig__dot``).
+
+Ownership. Kernels write a ring's samples in place (``push``, ``fill``) and return the Ring with
+its new head: a state given to a ``step`` is consumed by it, and the state returned shares its
+arrays. Whoever must keep a state unchanged copies it once, where its loop starts:
+:func:`copied` (compiled too) copies every array in a nested state. The rig's loop
+(:func:`milrig.sim.rig.run_chunk`) and the replay loop (:func:`milrig.control.streaming.run`)
+do, so a chunked run equals a whole one and the state they are given stays as it was; a test or
+a script that steps one state twice copies it first.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import kernel, when_numba_loads
+
+
+class Ring(NamedTuple):
+    buf: np.ndarray   # float64, the window's n samples
+    head: int         # index of the newest
+
+
+def ring(n: int, x: float = 0.0) -> Ring:
+    """A ring of ``n`` samples, each ``x``."""
+    return Ring(np.full(n, float(x)), 0)
+
+
+def values(r: Ring) -> np.ndarray:
+    """The ring's entries newest first, a new array (for tests and diagnostics)."""
+    return np.roll(r.buf, -r.head)
+
+
+def weights(values) -> np.ndarray:
+    """Fixed weights (or any params' window) as a float64 array."""
+    return np.array([float(v) for v in values], dtype=np.float64)
+
+
+@kernel
+def push(r, x):
+    """The ring with ``x`` as its newest entry (its oldest overwritten, in place)."""
+    head = (r.head if r.head > 0 else r.buf.size) - 1
+    r.buf[head] = x
+    return Ring(r.buf, head)
+
+
+@kernel
+def at(r, j):
+    """Entry ``j`` of the ring, 0 the newest, j < n."""
+    i = r.head + j
+    n = r.buf.size
+    return r.buf[i if i < n else i - n]
+
+
+@kernel
+def oldest(r):
+    """The oldest entry (n - 1)."""
+    return at(r, r.buf.size - 1)
+
+
+@kernel
+def fill(r, x):
+    """Every entry ``x`` (in place)."""
+    for i in range(r.buf.size):
+        r.buf[i] = x
+    return Ring(r.buf, 0)
+
+
+@kernel
+def dot(w, r):
+    """sum_j w[j] at(r, j) over j < len(w), from 0.0, newest first."""
+    acc = 0.0
+    m = len(w)
+    first = r.buf.size - r.head
+    if first > m:
+        first = m
+    for j in range(first):
+        acc += w[j] * r.buf[r.head + j]
+    for j in range(first, m):
+        acc += w[j] * r.buf[j - first]
+    return acc
+
+
+def copied(s):
+    """``s`` (a state: NamedTuples, tuples, arrays and numbers) with every array copied."""
+    if isinstance(s, np.ndarray):
+        return s.copy()
+    if isinstance(s, tuple):
+        items = [copied(x) for x in s]
+        return type(s)(*items) if hasattr(s, "_fields") else tuple(items)
+    return s
+
+
+@when_numba_loads
+def _register():
+    from numba.core import types
+    from numba.extending import overload
+
+    impls: dict = {}
+
+    def has_array(t) -> bool:
+        if isinstance(t, types.Array):
+            return True
+        return isinstance(t, types.BaseTuple) and any(has_array(x) for x in t.types)
+
+    @overload(copied)
+    def _copied_overload(s):
+        if isinstance(s, types.Array):
+            return lambda s: s.copy()
+        if not has_array(s):
+            return lambda s: s
+        if s not in impls:   # a tuple with arrays: its entries copied, the tuple rebuilt
+            items = "".join(f"COPY(s[{i}]), " for i in range(len(s.types)))
+            env = {"COPY": copied}
+            if isinstance(s, types.BaseNamedTuple):
+                env["C"] = s.instance_class
+                body = f"C({items})"
+            else:
+                body = f"({items})"
+            ns: dict = dict(env)
+            exec(f"def impl(s):\n    return {body}\n", ns)  # noqa: S102 - indices only
+            impls[s] = ns["impl"]
+        return impls[s]
