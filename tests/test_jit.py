@@ -7,6 +7,7 @@ and float columns agree to 1e-9 relative.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -239,3 +240,41 @@ def test_inlining_changes_no_bit(not_inlined):
     for name, arr in got.items():
         assert arr.dtype == child[name].dtype and arr.tobytes() == child[name].tobytes(), name
     assert np.count_nonzero(got["sim:trigger"]) >= 2
+
+
+RATES_CHILD = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from milrig import config
+    from milrig.control import registry, streaming
+    from milrig.sim import rig
+    from milrig.sim.run import simulate
+
+    counts = []
+    for rate in (1000.0, 2500.0, 4000.0):
+        simulate(config.load(overrides=["sim.duration=0.3", "sim.warmup=0.1", f"sim.rate={rate}",
+                                        "compensator.kind=complete", "compensator.steps=2"]))
+        t = np.arange(int(0.2 * rate)) / rate
+        pos, e2 = 0.01 * np.sin(2 * np.pi * 5 * t), np.zeros(t.size)
+        for kind in registry.KINDS:
+            streaming.replay(registry.from_table({"kind": kind}, rate), e2, pos, armed_from=10)
+        counts.append([len(rig.run_chunk.overloads), len(streaming.run.overloads)])
+    json.dump(counts, open(sys.argv[1], "w"))
+""")
+
+
+@pytest.mark.slow
+def test_no_rate_compiles_anew(tmp_path):
+    """Windows and histories are arrays (milrig.control.ring), typed by numba without their
+    length: a child with an empty cache runs the rig's loop (``complete``) and replays every
+    kind at 1 kHz, then at 2.5 and 4 kHz (windows 2.5 and 4 times as long) - the rig's loop
+    and the replay loop gain no specialisation after the first rate."""
+    if not _jit.JIT_ENABLED:
+        pytest.skip("MILRIG_JIT=0: nothing is compiled")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache"))
+    proc = subprocess.run([sys.executable, "-P", "-c", RATES_CHILD, str(tmp_path / "counts.json")],
+                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    counts = json.loads((tmp_path / "counts.json").read_text())
+    assert counts[0] == [1, len(registry.MODULES)]   # one replay loop per params type
+    assert counts[1] == counts[0] and counts[2] == counts[0]
