@@ -457,7 +457,7 @@ def test_rate_independent_paper_parameters_in_samples():
         assert len(p.det.envelope) == len(t.envelope)
         assert [g * rate / p.det.stride for g in p.det.envelope] == pytest.approx(list(t.envelope))
     p1 = registry.build(config.load().compensator, 1000.0)
-    assert p1.det.envelope == (0.0, 0.2, 0.2, 0.2, 0.2) and p1.det.stride == 1  # the paper's G_T
+    assert tuple(p1.det.envelope) == (0.0, 0.2, 0.2, 0.2, 0.2) and p1.det.stride == 1  # the paper's G_T
     assert (p1.win.extension, len(p1.est.weights), p1.comp.buffer) == (5, 10, 40)
 
 

@@ -539,6 +539,8 @@ def test_output_always_finite_and_bounded(samples, kind, limit, armed_from):
 def _leaves(s):
     if isinstance(s, tuple):
         return [y for x in s for y in _leaves(x)]
+    if isinstance(s, np.ndarray):   # a window (milrig.control.ring): every entry
+        return [float(x) for x in s]
     return [float(s)]
 
 

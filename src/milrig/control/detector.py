@@ -46,6 +46,7 @@ class DetectorParams(NamedTuple):
     envelope: np.ndarray  # G_T(1..N), N per envelope step
     spike_sign: float
     stride: int = 1  # control samples per envelope step
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 class DetectorState(NamedTuple):

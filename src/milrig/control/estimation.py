@@ -103,6 +103,7 @@ class EstimatorParams(NamedTuple):
     vel: Biquad
     acc: Biquad
     weights: np.ndarray  # w_0 (newest) .. w_{M-1}
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 class EstimatorState(NamedTuple):

@@ -119,6 +119,7 @@ SWITCH_MARGIN = 0.02   # a model replaces the chosen one when its residual is 2 
 class Fit(NamedTuple):
     """One polynomial fit: FIR weights over its own window, newest first."""
     wp: np.ndarray   # position at t_{k+H}
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 class FitState(NamedTuple):
@@ -155,6 +156,7 @@ class Params(NamedTuple):
     hyst: float
     guard: Guard
     harm: harm.HarmParams = harm.params(1000.0)   # the harm guard (:mod:`.harm`)
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 class State(NamedTuple):

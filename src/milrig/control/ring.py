@@ -24,6 +24,10 @@ arrays. Whoever must keep a state unchanged copies it once, where its loop start
 (:func:`milrig.sim.rig.run_chunk`) and the replay loop (:func:`milrig.control.streaming.run`)
 do, so a chunked run equals a whole one and the state they are given stays as it was; a test or
 a script that steps one state twice copies it first.
+
+Params and states holding arrays compare by value: their NamedTuples take :func:`eq` and
+:func:`ne` as ``__eq__`` and ``__ne__`` (``==`` of plain tuples would compare the arrays element
+by element and fail).
 """
 
 from __future__ import annotations
@@ -35,9 +39,31 @@ import numpy as np
 from .._jit import kernel, when_numba_loads
 
 
+def equal(a, b) -> bool:
+    """Deep equality of params or states that hold arrays: tuples entry by entry (as ``==`` of
+    tuples), arrays by shape and values."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(equal(x, y) for x, y in zip(a, b, strict=True))
+    return a is b or bool(a == b)
+
+
+def eq(self, other):
+    """``__eq__`` of a NamedTuple with array entries (``==`` of tuples would compare the arrays
+    element-wise and fail): :func:`equal`."""
+    return equal(self, other) if isinstance(other, tuple) else NotImplemented
+
+
+def ne(self, other):
+    """``__ne__`` to :func:`eq`."""
+    return not equal(self, other) if isinstance(other, tuple) else NotImplemented
+
+
 class Ring(NamedTuple):
     buf: np.ndarray   # float64, the window's n samples
     head: int         # index of the newest
+    __eq__, __ne__, __hash__ = eq, ne, None   # compare by value
 
 
 def ring(n: int, x: float = 0.0) -> Ring:

@@ -141,6 +141,7 @@ class Params(NamedTuple):
     resync_window: int = 0
     always: int = 0
     harm: harm.HarmParams = harm.params(1000.0)   # the harm guard (:mod:`.harm`)
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 class State(NamedTuple):
@@ -172,6 +173,7 @@ class State(NamedTuple):
     after_fault: int = -1  # samples sane since a fault (the resync check runs), -1: not running
     contradicted: int = 0  # samples the clear velocity estimate has contradicted the direction
     harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 def fit_samples(window_s: float, rate: float) -> int:
