@@ -14,11 +14,14 @@ How it is compiled, and why (docs/performance.md has the measurements):
   the friction every substep, the compensator every sample), and each call passes its nested
   NamedTuples as dozens of scalars through the stack. LLVM's default inliner threshold, which
   numba keeps, inlines none of these calls; milrig raises it (:data:`INLINE_THRESHOLD`) when it
-  loads numba, so they are inlined into the loops. Inlining does not change a floating-point
-  operation or its order (no fastmath), so results are bit-identical (tests/test_jit.py runs a
-  child at LLVM's default and compares the traces byte for byte). The option is LLVM's, so it
-  holds for anything numba compiles in the process after milrig loaded it; numba's on-disk
-  cache does not key on it (code cached under another setting is as exact, only slower).
+  loads numba, so they are inlined into the loops. A compensator's step with its windows as
+  arrays (:mod:`milrig.control.ring`) costs LLVM more than 3000 to inline (the paper's step is
+  then called, not inlined, and 8 times slower); 20000 inlines every kind's (the first compile
+  takes ~20 % longer). Inlining does not change a floating-point operation or its order (no
+  fastmath), so results are bit-identical (tests/test_jit.py runs a child at LLVM's default
+  and compares the traces byte for byte). The option is LLVM's, so it holds for anything numba
+  compiles in the process after milrig loaded it; numba's on-disk cache does not key on it
+  (code cached under another setting is as exact, only slower).
 * **IEEE division** (``error_model="numpy"``): a compiled division by zero gives +-inf or NaN,
   as the C twins' does, instead of numba testing every divisor to raise ZeroDivisionError.
   Kernels guard their divisors (the compensators' guards and clamps turn any non-finite value
@@ -48,7 +51,7 @@ JIT_ENABLED: bool = os.environ.get("MILRIG_JIT", "1").strip().lower() not in ("0
 # LLVM's inliner threshold while milrig's kernels compile (0: LLVM's default, which numba keeps);
 # MILRIG_INLINE=0 in the environment restores the default, for comparisons (tests/test_jit.py).
 INLINE_THRESHOLD: int = (0 if os.environ.get("MILRIG_INLINE", "1").strip().lower()
-                         in ("0", "false", "no", "off") else 3000)
+                         in ("0", "false", "no", "off") else 20000)
 
 _numba_loaded = False
 _namespaces: list[dict] = []               # modules with kernels, for NamedTuple registration

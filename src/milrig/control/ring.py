@@ -136,17 +136,60 @@ def copied(s):
     return s
 
 
+def borrowed(s):
+    """``s`` for a compiled loop, its arrays views that numba does not reference-count (the
+    same memory; ``s`` itself, uncompiled). A state or params carried from sample to sample
+    with arrays in it would otherwise take an atomic reference-count update per array and
+    sample (it made the paper's compensator 10 times slower). Only for a value whose owner
+    outlives the loop, and never returned: :func:`rejoin` gives the loop's result its arrays
+    back."""
+    return s
+
+
+def rejoin(s, own):
+    """``s`` (a state the loop advanced from ``borrowed(own)``) with its arrays those of
+    ``own``: kernels write a state's arrays in place, never replace them, so they hold the
+    loop's result (``s`` itself, uncompiled)."""
+    return s
+
+
 @when_numba_loads
 def _register():
     from numba.core import types
-    from numba.extending import overload
-
-    impls: dict = {}
+    from numba.extending import intrinsic, overload
+    from numba.np.arrayobj import make_array
 
     def has_array(t) -> bool:
         if isinstance(t, types.Array):
             return True
         return isinstance(t, types.BaseTuple) and any(has_array(x) for x in t.types)
+
+    def rebuilt(cache: dict, t, item: str, env: dict, args: str = "s"):
+        """A function of ``args`` that rebuilds the tuple type ``t`` from ``item`` of each
+        index (``{i}``)."""
+        if t not in cache:
+            items = "".join(item.format(i=i) + ", " for i in range(len(t.types)))
+            ns: dict = dict(env)
+            if isinstance(t, types.BaseNamedTuple):
+                ns["C"] = t.instance_class
+                body = f"C({items})"
+            else:
+                body = f"({items})"
+            exec(f"def impl({args}):\n    return {body}\n", ns)  # noqa: S102 - indices only
+            cache[t] = ns["impl"]
+        return cache[t]
+
+    @intrinsic
+    def _borrow(typingctx, arr):
+        def codegen(context, builder, sig, args):
+            a = make_array(sig.args[0])(context, builder, args[0])
+            a.meminfo = context.get_constant_null(types.MemInfoPointer(types.voidptr))
+            return a._getvalue()
+        return arr(arr), codegen
+
+    copies: dict = {}
+    borrows: dict = {}
+    rejoins: dict = {}
 
     @overload(copied)
     def _copied_overload(s):
@@ -154,15 +197,20 @@ def _register():
             return lambda s: s.copy()
         if not has_array(s):
             return lambda s: s
-        if s not in impls:   # a tuple with arrays: its entries copied, the tuple rebuilt
-            items = "".join(f"COPY(s[{i}]), " for i in range(len(s.types)))
-            env = {"COPY": copied}
-            if isinstance(s, types.BaseNamedTuple):
-                env["C"] = s.instance_class
-                body = f"C({items})"
-            else:
-                body = f"({items})"
-            ns: dict = dict(env)
-            exec(f"def impl(s):\n    return {body}\n", ns)  # noqa: S102 - indices only
-            impls[s] = ns["impl"]
-        return impls[s]
+        return rebuilt(copies, s, "COPY(s[{i}])", {"COPY": copied})
+
+    @overload(borrowed)
+    def _borrowed_overload(s):
+        if isinstance(s, types.Array):
+            return lambda s: _borrow(s)
+        if not has_array(s):
+            return lambda s: s
+        return rebuilt(borrows, s, "BORROW(s[{i}])", {"BORROW": borrowed})
+
+    @overload(rejoin)
+    def _rejoin_overload(s, own):
+        if isinstance(s, types.Array):
+            return lambda s, own: own
+        if not has_array(s):
+            return lambda s, own: s
+        return rebuilt(rejoins, s, "REJOIN(s[{i}], own[{i}])", {"REJOIN": rejoin}, "s, own")

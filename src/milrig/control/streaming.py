@@ -30,7 +30,7 @@ import numpy as np
 from .._jit import entry_point, kernel, loop
 from . import interface, registry
 from .interface import Observation, Output
-from .ring import copied
+from .ring import borrowed, copied, rejoin
 
 
 class Compensator:
@@ -163,18 +163,20 @@ class ReplayTrace(NamedTuple):
 @kernel
 def run(p, s, z, x, e2, pos, u, armed_from, out):
     """The compensator over arrays; samples at index >= ``armed_from`` are armed. The state
-    given is not changed (its arrays are copied once, here)."""
-    s = copied(s)
+    given is not changed (its arrays are copied once, here; the loop works on borrowed views
+    of the copy and of the params, :func:`.ring.borrowed`)."""
+    own = copied(s)
+    s, pb = borrowed(own), borrowed(p)
     for k in range(e2.size):
         obs = Observation(z[k], x[k], e2[k], pos[k], u[k], 1 if k >= armed_from else 0)
-        s, o = interface.step(p, s, obs)
+        s, o = interface.step(pb, s, obs)
         out.u_c[k] = o.u_c
         out.window[k] = o.window
         out.detect[k] = o.detect
         out.trigger[k] = o.trigger
         out.fault[k] = o.fault
         out.velocity[k] = o.velocity
-    return s
+    return rejoin(s, own)
 
 
 def replay(params, e2, position, z=None, x=None, u=None, armed_from: int = 0, state=None):

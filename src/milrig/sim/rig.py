@@ -30,7 +30,8 @@ Per control sample k (t_k = k T), in this order:
 State lives entirely in :class:`RigState` (the transfer delay lines are rings of arrays);
 :func:`run_chunk` maps (params, state, inputs) to (state, trace). Arrays in the state (the delay
 lines, the compensators' windows: :mod:`milrig.control.ring`) are written in place, so
-:func:`run_chunk` copies them once where it starts: the state it is given is not changed.
+:func:`run_chunk` copies them once where it starts: the state it is given is not changed (the
+loop works on borrowed views of the copies and the params, :func:`~milrig.control.ring.borrowed`).
 
 The compensator is given to the loop as data: ``RigParams.comp`` holds the params of any
 compensator of :mod:`milrig.control.registry`, and :func:`milrig.control.interface.step`
@@ -48,7 +49,7 @@ import numpy as np
 from .._jit import kernel, loop
 from ..control import estimation, force_controller, interface
 from ..control.interface import Observation
-from ..control.ring import copied
+from ..control.ring import borrowed, copied, rejoin
 from ..models import structure, suspension
 from ..plant import actuator, faults, friction, loadcell, motor, ripple, sensors
 from .references import RefInput, Truth
@@ -195,7 +196,8 @@ def run_chunk(p, s, inp, tr, k0):
     u_line, r_line = s.u_line.copy(), s.r_line.copy()   # the state given is not changed
     nu, nr = u_line.size, r_line.size
     st_struct, st_emu, st_mot, st_fric, st_act, st_lc = s.struct, s.emu, s.motor, s.fric, s.act, s.lc
-    st_est, st_ctrl, st_comp, st_ref = copied(s.est), s.ctrl, copied(s.comp), copied(s.ref)
+    own = copied((s.est, s.comp, s.ref))   # the compensators' windows, borrowed in the loop
+    (st_est, st_comp, st_ref), st_ctrl, p = borrowed(own), s.ctrl, borrowed(p)
     r_prev, f_load, f_fric, p_last = s.r_prev, s.f_load, s.f_fric, s.p_last
     x_last, x_same, p_same = s.x_last, s.x_same, s.p_same
     for j in range(n):
@@ -274,5 +276,6 @@ def run_chunk(p, s, inp, tr, k0):
             p.act, p.fric, pm, p.ripple, p.lc, p.substeps, p.h, p.rod_mass, st_act, st_fric,
             st_mot, st_lc, u_app, r_app, r_prev)
         r_prev = r_app
+    st_est, st_comp, st_ref = rejoin((st_est, st_comp, st_ref), own)
     return RigState(st_struct, st_emu, st_mot, st_fric, st_act, st_lc, st_est, st_ctrl, st_comp,
                     st_ref, u_line, r_line, r_prev, f_load, f_fric, p_last, x_last, x_same, p_same)
