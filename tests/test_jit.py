@@ -74,9 +74,11 @@ FRICTION_CHILD = textwrap.dedent("""
 
 
 def flat_state(s):
-    """A state (nested NamedTuples of numbers) as one float array."""
+    """A state (nested NamedTuples of numbers and arrays) as one float array."""
     if isinstance(s, tuple):
         return np.concatenate([flat_state(x) for x in s]) if s else np.empty(0)
+    if isinstance(s, np.ndarray):   # a window (milrig.control.ring): every entry
+        return s.astype(np.float64).ravel()
     return np.array([float(s)])
 
 
