@@ -5,7 +5,11 @@ Prints one JSON object; every figure is measured in this one run, side by side. 
 the stream is the 44 s default road run compensated by that kind (44 000 samples; the paper's
 ``complete`` with two steps), each figure the median of >= 5 repeats.
 
-    .venv/bin/python benchmarks/bench_ctarget.py
+    .venv/bin/python benchmarks/bench_ctarget.py [--rate HZ] [--duration S] [--kinds-only]
+
+``--rate`` runs the streams at another control rate (``sim.rate``; the windows grow with it),
+``--duration`` shortens them (``sim.duration``: e.g. 11 s at 4 kHz keeps 44 000 samples),
+``--kinds-only`` measures the per-kind table alone (no Python shell, no FMU).
 
 Figures (top level: the paper's kind; ``kinds``: every kind, measured in three rounds that take
 turns, c_step_ns and numba_replay_ns the medians over all rounds, ``*_min_ns`` the minima,
@@ -27,6 +31,7 @@ numba_over_c the ratio of the medians)
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -135,8 +140,8 @@ def median_time(fn, repeats=REPEATS):
     return statistics.median(times), times
 
 
-def stream(overrides=OVERRIDES):
-    cfg = config.load(overrides=overrides)
+def stream(overrides=OVERRIDES, extra=()):
+    cfg = config.load(overrides=[*overrides, *extra])
     tr = simulate(cfg).trace
     armed = (np.arange(tr.e2.size) >= int(round(cfg.sim.warmup * cfg.sim.rate))).astype(np.int32)
     u_prev = np.concatenate(([0.0], np.asarray(tr.u)[:-1]))  # the loop's observation: u[k-1]
@@ -238,20 +243,28 @@ def fmu_bench(cfg, obs, work: Path) -> dict:
 
 
 def main() -> None:
-    cfg, _tr, obs = stream()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rate", type=float, help="control rate sim.rate (Hz)")
+    ap.add_argument("--duration", type=float, help="stream length sim.duration (s)")
+    ap.add_argument("--kinds-only", action="store_true", help="the per-kind table only")
+    args = ap.parse_args()
+    extra = [*([f"sim.rate={args.rate}"] if args.rate else []),
+             *([f"sim.duration={args.duration}"] if args.duration else [])]
+    cfg, _tr, obs = stream(extra=extra)
     res = {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
            "python": sys.version.split()[0], "cc": clib.compiler(), "cflags": " ".join(clib.CFLAGS),
-           "repeats": REPEATS, "stream_samples": int(obs.size)}
+           "repeats": REPEATS, "rate": cfg.sim.rate, "stream_samples": int(obs.size)}
     with tempfile.TemporaryDirectory(prefix="milrig-bench-") as tmp:
         work = Path(tmp)
-        res.update(c_bench(cfg, obs, work / "complete"))
-        res.update(numba_bench(cfg, obs))
-        res["numba_over_c"] = res["numba_replay_ns"] / res["c_step_ns"]
+        if not args.kinds_only:
+            res.update(c_bench(cfg, obs, work / "complete"))
+            res.update(numba_bench(cfg, obs))
+            res["numba_over_c"] = res["numba_replay_ns"] / res["c_step_ns"]
         # every kind, in rounds that take turns (the machine's load drifts): the median and the
         # minimum over all passes and replays of all rounds
         setups = {}
         for kind, overrides in KINDS.items():
-            kcfg, _, kobs = (cfg, None, obs) if kind == "complete" else stream(overrides)
+            kcfg, _, kobs = (cfg, None, obs) if kind == "complete" else stream(overrides, extra)
             setups[kind] = (kcfg, kobs, c_harness(kcfg, kobs, work / kind))
             numba_bench(kcfg, kobs, shell_too=False)  # compile / load the cache
         c_ns = {k: [] for k in KINDS}
@@ -271,12 +284,14 @@ def main() -> None:
                            "numba_replay_ns": nb_med, "numba_replay_min_ns": min(nb_ns[kind]),
                            "numba_over_c": nb_med / c_med}
         res["kinds"] = kinds
-        try:
-            res.update(fmu_bench(cfg, obs, work))
-        except ImportError:
-            res["fmu"] = "FMPy not installed (pip install 'milrig[fmu]')"
-    res["c_step_target_ns"] = 100.0
-    res["c_step_within_target"] = res["c_step_ns"] <= 100.0
+        if not args.kinds_only:
+            try:
+                res.update(fmu_bench(cfg, obs, work))
+            except ImportError:
+                res["fmu"] = "FMPy not installed (pip install 'milrig[fmu]')"
+    if not args.kinds_only:
+        res["c_step_target_ns"] = 100.0
+        res["c_step_within_target"] = res["c_step_ns"] <= 100.0
     print(json.dumps(res, indent=2))
 
 
