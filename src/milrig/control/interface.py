@@ -11,9 +11,12 @@ controller's command (paper Fig. 6: the compensation signal enters beside the PI
 A compensator is a module with ``Params`` and ``State`` (NamedTuples), ``initial_state(p)`` and
 a pure kernel ``step(p, s, obs) -> (s', out)``; it builds its ``Params`` from its own config
 table, the common :class:`Guard` and the sample rate, and is listed by one line in
-:mod:`milrig.control.registry`. The rig loop calls :func:`step` below, which selects the
-kernel from the *type* of the params it is given (the compensator is passed as data), so numba
-compiles one specialisation of the loop per compensator. The kernel is found from that type
+:mod:`milrig.control.registry`. Windows and histories whose length the rate sets are float64
+arrays (:mod:`.ring`), which ``step`` writes in place: ``s'`` shares them with ``s``, so ``s``
+is consumed; a loop copies the state it starts from once (:func:`.ring.copied`). The rig loop
+calls :func:`step` below, which selects the kernel from the *type* of the params it is given
+(the compensator is passed as data), so numba compiles one specialisation of the loop per
+compensator. The kernel is found from that type
 alone (:func:`kernel_for`): the ``step`` of the module that defines it, or, for a module that
 defines several, its ``STEPS[type]``. Nothing has to be registered or imported first.
 
