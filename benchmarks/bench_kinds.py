@@ -33,8 +33,9 @@ import tempfile
 import time
 
 import numpy as np
+from bench_split import compiled_timer, replay_out
 
-from milrig import _jit, config
+from milrig import config
 from milrig.control import registry, streaming
 from milrig.export import clib, cparams
 from milrig.export.cparams import ExportError
@@ -61,20 +62,9 @@ def recorded(rate: int) -> dict:
 
 def numba_pass(params, log):
     """A callable timing one compiled replay pass (s)."""
-    n = log["e2"].size
-    out = streaming.ReplayTrace(np.empty(n), np.empty(n, np.int8), np.empty(n, np.int8),
-                                np.empty(n, np.int8), np.empty(n, np.int8), np.empty(n))
-    s0 = registry.initial_state(params)
-    args = (params, s0, log["z"], log["x"], log["e2"], log["position"], log["u"],
-            log["armed_from"], out)
-    run = _jit.entry_point(streaming.run, *args)
-    run(*args)   # compile or load, and warm the caches
-
-    def once() -> float:
-        t0 = time.perf_counter()
-        run(*args)
-        return time.perf_counter() - t0
-    return once
+    return compiled_timer(streaming.run, params, registry.initial_state(params), log["z"],
+                          log["x"], log["e2"], log["position"], log["u"], log["armed_from"],
+                          replay_out(log["e2"].size))
 
 
 def c_pass(lib: clib.Library, params, log):

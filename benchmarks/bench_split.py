@@ -40,6 +40,25 @@ CASES = {"none": ["compensator.kind=none"],
 CHOSEN = tuple(os.environ.get("CASES", "none,complete2").split(","))
 
 
+def compiled_timer(kernel, *args):
+    """A callable timing one call of ``kernel``'s compiled entry point on ``args`` (s), after
+    one call that compiles or loads it."""
+    run = _jit.entry_point(kernel, *args)
+    run(*args)
+
+    def once() -> float:
+        t0 = time.perf_counter()
+        run(*args)
+        return time.perf_counter() - t0
+    return once
+
+
+def replay_out(n: int) -> streaming.ReplayTrace:
+    """Output arrays for a replay of ``n`` samples."""
+    return streaming.ReplayTrace(np.empty(n), np.empty(n, np.int8), np.empty(n, np.int8),
+                                 np.empty(n, np.int8), np.empty(n, np.int8), np.empty(n))
+
+
 def loop_timer(overrides: list[str]):
     """A callable timing one compiled pass of the rig's loop over the whole run (s), and n."""
     cfg = config.load(overrides=overrides)
@@ -48,15 +67,7 @@ def loop_timer(overrides: list[str]):
     s0 = build.initial_state(p, ic.x_s, ic.v_s, ic.r, ic.v_r, ic.q)
     n = inp.xg.size
     tr = rig.empty_trace(n)
-    args = (p, s0, inp, tr, 0)
-    run = _jit.entry_point(rig.run_chunk, *args)
-    run(*args)
-
-    def once() -> float:
-        t0 = time.perf_counter()
-        run(*args)
-        return time.perf_counter() - t0
-    return once, n, tr
+    return compiled_timer(rig.run_chunk, p, s0, inp, tr, 0), n, tr
 
 
 def replay_timer(overrides: list[str], tr):
@@ -65,19 +76,10 @@ def replay_timer(overrides: list[str], tr):
     params = registry.build(cfg.compensator, cfg.sim.rate)
     n = tr.e2.size
     u = np.concatenate(([0.0], np.asarray(tr.u)[:-1]))
-    out = streaming.ReplayTrace(np.empty(n), np.empty(n, np.int8), np.empty(n, np.int8),
-                                np.empty(n, np.int8), np.empty(n, np.int8), np.empty(n))
-    args = (params, registry.initial_state(params), np.ascontiguousarray(tr.z),
-            np.ascontiguousarray(tr.x), np.ascontiguousarray(tr.e2),
-            np.ascontiguousarray(tr.position), u, start_sample(cfg), out)
-    run = _jit.entry_point(streaming.run, *args)
-    run(*args)
-
-    def once() -> float:
-        t0 = time.perf_counter()
-        run(*args)
-        return time.perf_counter() - t0
-    return once
+    return compiled_timer(streaming.run, params, registry.initial_state(params),
+                          np.ascontiguousarray(tr.z), np.ascontiguousarray(tr.x),
+                          np.ascontiguousarray(tr.e2), np.ascontiguousarray(tr.position), u,
+                          start_sample(cfg), replay_out(n))
 
 
 def split(case: str) -> dict:
