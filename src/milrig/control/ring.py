@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel, when_numba_loads
+from .tuples import generated
 
 
 def equal(a, b) -> bool:
@@ -167,17 +168,14 @@ def _register():
     def rebuilt(cache: dict, t, item: str, env: dict, args: str = "s"):
         """A function of ``args`` that rebuilds the tuple type ``t`` from ``item`` of each
         index (``{i}``)."""
-        if t not in cache:
-            items = "".join(item.format(i=i) + ", " for i in range(len(t.types)))
-            ns: dict = dict(env)
-            if isinstance(t, types.BaseNamedTuple):
-                ns["C"] = t.instance_class
-                body = f"C({items})"
-            else:
-                body = f"({items})"
-            exec(f"def impl({args}):\n    return {body}\n", ns)  # noqa: S102 - indices only
-            cache[t] = ns["impl"]
-        return cache[t]
+        items = "".join(item.format(i=i) + ", " for i in range(len(t.types)))
+        ns: dict = dict(env)
+        if isinstance(t, types.BaseNamedTuple):
+            ns["C"] = t.instance_class
+            body = f"C({items})"
+        else:
+            body = f"({items})"
+        return generated(cache, t, f"def impl({args}):\n    return {body}\n", ns)
 
     @intrinsic
     def _borrow(typingctx, arr):

@@ -21,8 +21,9 @@ from __future__ import annotations
 from .._jit import when_numba_loads
 
 
-def _generated(cache: dict, key, source: str, env: dict | None = None):
-    """The function ``impl`` defined by ``source`` (compiled once per ``key``)."""
+def generated(cache: dict, key, source: str, env: dict | None = None):
+    """The function ``impl`` defined by ``source`` (compiled once per ``key``): the generated
+    numba implementations of this module and of :mod:`.ring`."""
     if key not in cache:
         ns: dict = dict(env or {})
         exec(source, ns)  # noqa: S102 - generated from integers only
@@ -50,7 +51,7 @@ def mapper(f):
                 return None
             n = len(ss)
             body = "".join(f"F(ps[{i}], ss[{i}], arg), " for i in range(n))
-            return _generated(impls, n, f"def impl(ps, ss, arg):\n    return ({body})\n",
+            return generated(impls, n, f"def impl(ps, ss, arg):\n    return ({body})\n",
                               {"F": f})
 
     return tmap
@@ -97,7 +98,7 @@ def _register():
         if not isinstance(t, types.BaseTuple) or len(t) == 0:
             return None
         n = len(t)
-        return _generated(picks, n, "def impl(t, i):\n" + _chain(n, lambda j: f"t[{j}]"))
+        return generated(picks, n, "def impl(t, i):\n" + _chain(n, lambda j: f"t[{j}]"))
 
     @overload(select)
     def _select_overload(values, start, margin):
@@ -110,4 +111,4 @@ def _register():
             lines += [f"    if values[{j}] < f * vb:", f"        best = {j}",
                       f"        vb = values[{j}]"]
         lines.append("    return best")
-        return _generated(selects, n, "\n".join(lines) + "\n", {"PICK": pick})
+        return generated(selects, n, "\n".join(lines) + "\n", {"PICK": pick})
