@@ -91,15 +91,14 @@ def test_learns_the_coulomb_level_from_the_force_it_observes():
     lg, _, _ = synthetic_log(fc=22.5)       # twice the paper's calibration, the starting value
     p, s, _ = run_log(lg)
     assert p.fc0 == pytest.approx(11.25)
-    chosen = s.bank[s.best]
-    assert chosen.th1 == pytest.approx(22.5, rel=0.1)
+    assert s.th1[s.best] == pytest.approx(22.5, rel=0.1)
 
 
 @pytest.mark.parametrize("lam_true", [1.5e-5, 1.2e-4])
 def test_chooses_a_transition_length_near_the_true_one(lam_true):
     lg, _, _ = synthetic_log(lam=lam_true)
     p, s, _ = run_log(lg)
-    chosen = p.models[s.best].lam
+    chosen = p.lam[s.best]
     assert abs(math.log(chosen / lam_true)) <= math.log(2.0) * 1.01   # within one bank step
 
 
@@ -141,7 +140,7 @@ def test_fades_out_when_the_position_sensor_cannot_predict_the_friction():
     noisy, _, _ = synthetic_log(pos_noise=1e-3)
     _, s_clean, rt_clean = run_log(clean)
     _, s_noisy, rt_noisy = run_log(noisy)
-    assert s_noisy.bank[s_noisy.best].th1 < 0.3 * s_clean.bank[s_clean.best].th1
+    assert s_noisy.th1[s_noisy.best] < 0.3 * s_clean.th1[s_clean.best]
     assert np.mean(np.abs(rt_noisy.u_c[4000:])) < 0.3 * np.mean(np.abs(rt_clean.u_c[4000:]))
 
 

@@ -84,7 +84,6 @@ from . import drive, harm, ring
 from .facts import Facts
 from .interface import Guard, Output, clamp, sane
 from .ring import Ring
-from .tuples import mapper, pick, select
 
 TABLE = "predictive"
 NEEDS = ("x", "e2", "position", "u")
@@ -122,31 +121,13 @@ class Fit(NamedTuple):
     __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
-class FitState(NamedTuple):
-    pi: float        # predicted position p_hat(t_{k+H}) of the last sample
-    dpi: float       # its last increment
-
-
-class Model(NamedTuple):
-    lam: float       # transition length (m)
-    fit: int         # index of its fit
-
-
-class ModelState(NamedTuple):
-    ph: float        # Dahl state predicted for t_{k+H}
-    hist: tuple      # the predictions of the last H samples, newest first (hist[-1]: for t_k)
-    hp: float        # high-passed Dahl state at t_k
-    th1: float       # RLS: Coulomb level (N)
-    p11: float       # RLS variance
-    res: float       # exponentially weighted squared a-priori error (N^2)
-
-
 class Params(NamedTuple):
     drv: drive.DriveParams
     fits: tuple      # Fit per fit window (of different lengths)
     wv: np.ndarray   # velocity at t_k from the first (shortest) window: a diagnostic
     wa: np.ndarray   # acceleration at t_k, likewise
-    models: tuple    # Model per (fit window, transition length)
+    lam: np.ndarray  # the bank: transition length (m) of each model, per (fit window, length)
+    model_fit: np.ndarray  # the index of each model's fit (int64)
     first: int       # the model chosen at start-up
     fc0: float       # initial Coulomb level (N)
     mu: float        # RLS and residual forgetting factor per sample (1: no forgetting)
@@ -160,10 +141,21 @@ class Params(NamedTuple):
 
 
 class State(NamedTuple):
+    """The bank's states are arrays over the models (index m, as ``Params.lam``), as in the C
+    twin, written in place by :func:`step`; ``hist`` holds each model's predictions of the last
+    H samples, model m in ``hist[m H : (m + 1) H]``, all H-rings sharing the head ``hist_head``
+    (the newest)."""
     buf: Ring        # last M positions (M of the longest window), newest first
     primed: int      # 0: refill the history from the next sane sample
-    fits: tuple      # FitState per fit
-    bank: tuple      # ModelState per model
+    fit_pi: np.ndarray   # per fit: predicted position p_hat(t_{k+H}) of the last sample
+    fit_dpi: np.ndarray  # per fit: its last increment
+    ph: np.ndarray   # per model: Dahl state predicted for t_{k+H}
+    hist_head: int
+    hist: np.ndarray  # per model: its predictions of the last H samples (the oldest: for t_k)
+    hp: np.ndarray   # per model: high-passed Dahl state at t_k
+    th1: np.ndarray  # per model: RLS Coulomb level (N)
+    p11: np.ndarray  # per model: RLS variance
+    res: np.ndarray  # per model: exponentially weighted squared a-priori error (N^2)
     y: float         # force observer y = F_m_hat - x of the last sample (N)
     yh: float        # y high-passed (N)
     best: int        # the chosen model
@@ -175,6 +167,7 @@ class State(NamedTuple):
     v: float
     a: float
     harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
 def fit_weights(n: int, order: int, at: float, deriv: int, period: float) -> np.ndarray:
@@ -225,12 +218,13 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
     fits = tuple(Fit(fit_weights(m, q, h, 0, T)) for m in ns)
     m0 = ns[0]
     lams = bank(f.friction.presliding, t.transition_span, t.models)
-    models = tuple(Model(lam, w) for w in range(len(fits)) for lam in lams)
     return Params(
         drv=drv, fits=fits,
         wv=fit_weights(m0, q, 0, 1, T),
         wa=fit_weights(m0, q, 0, 2, T) if q >= 2 else np.zeros(m0),
-        models=models, first=len(lams) // 2,
+        lam=ring.weights([lam for _ in fits for lam in lams]),
+        model_fit=np.array([w for w in range(len(fits)) for _ in lams], dtype=np.int64),
+        first=len(lams) // 2,
         fc0=f.friction.coulomb,
         mu=math.exp(-T / t.adapt_time) if t.adapt_time > 0 else 1.0,
         alpha=math.exp(-2.0 * math.pi * t.highpass * T),
@@ -241,12 +235,14 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
 
 
 def initial_state(p: Params) -> State:
-    m0 = ModelState(0.0, (0.0,) * drive.horizon(p.drv), 0.0, p.fc0, drive.RLS_PRIOR[0], 0.0)
     n = max(len(f.wp) for f in p.fits)
-    return State(buf=ring.ring(n), primed=0, fits=(FitState(0.0, 0.0),) * len(p.fits),
-                 bank=(m0,) * len(p.models), y=0.0, yh=0.0, best=p.first, g=0.0, fm=0.0,
-                 line=(0.0,) * (p.drv.delay + 1), direction=0, u=0.0, v=0.0, a=0.0,
-                 harm=harm.initial_state(drive.horizon(p.drv)))
+    m, h = p.lam.size, drive.horizon(p.drv)
+    return State(buf=ring.ring(n), primed=0, fit_pi=np.zeros(len(p.fits)),
+                 fit_dpi=np.zeros(len(p.fits)), ph=np.zeros(m), hist_head=0,
+                 hist=np.zeros(m * h), hp=np.zeros(m), th1=np.full(m, float(p.fc0)),
+                 p11=np.full(m, drive.RLS_PRIOR[0]), res=np.zeros(m), y=0.0, yh=0.0,
+                 best=p.first, g=0.0, fm=0.0, line=(0.0,) * (p.drv.delay + 1), direction=0,
+                 u=0.0, v=0.0, a=0.0, harm=harm.initial_state(h))
 
 
 @kernel
@@ -266,38 +262,50 @@ def dahl(phi, dp, lam):
 
 
 @kernel
-def _fit_step(f, fs, arg):
-    """A fit's new predicted position and its increment; ``arg`` = (positions, primed)."""
-    buf, primed = arg
-    pi = ring.dot(f.wp, buf)
-    if primed == 0:  # (re)start: no increment
-        return FitState(pi, 0.0)
-    return FitState(pi, pi - fs.pi)
+def _fits_step(p, s, buf):
+    """Each fit's predicted position and its increment, in place (no increment on a
+    (re)start)."""
+    for i in range(len(p.fits)):
+        pi = ring.dot(p.fits[i].wp, buf)
+        s.fit_dpi[i] = pi - s.fit_pi[i] if s.primed != 0 else 0.0
+        s.fit_pi[i] = pi
 
 
 @kernel
-def _model_step(m, ms, arg):
-    """A model's Dahl state, its Coulomb level and residual; ``arg`` = (fit states, y_h, learn,
-    mu, fc_max, alpha)."""
-    fits, yh, learn, mu, fc_max, alpha = arg
-    f = pick(fits, m.fit)
-    ph = dahl(ms.ph, f.dpi, m.lam)
-    hist = (ms.ph,) + ms.hist[:-1]
-    hp = alpha * (ms.hp + hist[-1] - ms.hist[-1])
-    if not learn:
-        return ModelState(ph, hist, hp, ms.th1, ms.p11, ms.res)
-    th1, p11, err = drive.rls1_step(ms.th1, ms.p11, hp, yh, mu, fc_max)
-    return ModelState(ph, hist, hp, th1, p11, mu * ms.res + (1.0 - mu) * err * err)
+def _bank_step(p, s, yh, learn):
+    """Each model's Dahl state, its Coulomb level and residual, in place; returns the new
+    ``hist_head``."""
+    h = p.drv.delay + 1
+    old = s.hist_head    # the rings' slot of the oldest prediction, overwritten by the newest
+    head = (old if old > 0 else h) - 1
+    new_oldest = head + h - 1 if head + h - 1 < h else head - 1
+    for m in range(p.lam.size):
+        base = m * h
+        ph = dahl(s.ph[m], s.fit_dpi[p.model_fit[m]], p.lam[m])
+        was_oldest = s.hist[base + head]
+        s.hist[base + head] = s.ph[m]
+        hp = p.alpha * (s.hp[m] + s.hist[base + new_oldest] - was_oldest)
+        s.ph[m] = ph
+        s.hp[m] = hp
+        if learn:
+            th1, p11, err = drive.rls1_step(s.th1[m], s.p11[m], hp, yh, p.mu, p.fc_max)
+            s.th1[m] = th1
+            s.p11[m] = p11
+            s.res[m] = p.mu * s.res[m] + (1.0 - p.mu) * err * err
+    return head
 
 
 @kernel
-def _residual(m, ms, arg):
-    return ms.res
-
-
-_fits_map = mapper(_fit_step)
-_res_map = mapper(_residual)
-_bank_map = mapper(_model_step)
+def _select(res, start):
+    """The chosen model: a running minimum of the residuals from ``start``; a model replaces
+    the choice b when its residual is below (1 - SWITCH_MARGIN) res[b] (models in order)."""
+    best = start
+    vb = res[start]
+    for m in range(res.size):
+        if res[m] < (1.0 - SWITCH_MARGIN) * vb:
+            best = m
+            vb = res[m]
+    return best
 
 
 @kernel
@@ -306,26 +314,26 @@ def step(p, s, obs):
     # the force model follows the command even through a fault (the command is ours)
     fm, line = drive.force_model_step(p.drv, s.fm, s.line, obs.u)
     if not sane(p.guard, obs):
-        cur = pick(s.bank, s.best)
-        st = State(s.buf, 0, s.fits, s.bank, s.y, s.yh, s.best, s.g, fm, line, s.direction, s.u,
-                   s.v, s.a, harm.unprime(s.harm))
-        return st, Output(s.u, 0, 1, s.direction, 0, s.v, s.a, cur.th1)
+        st = State(s.buf, 0, s.fit_pi, s.fit_dpi, s.ph, s.hist_head, s.hist, s.hp, s.th1, s.p11,
+                   s.res, s.y, s.yh, s.best, s.g, fm, line, s.direction, s.u, s.v, s.a,
+                   harm.unprime(s.harm))
+        return st, Output(s.u, 0, 1, s.direction, 0, s.v, s.a, s.th1[s.best])
     # 1. motion: each polynomial fit, H samples ahead
     if s.primed == 0:
         buf = ring.fill(s.buf, obs.position)
     else:
         buf = ring.push(s.buf, obs.position)
-    fits = _fits_map(p.fits, s.fits, (buf, s.primed))
+    _fits_step(p, s, buf)
     # 2. + 3. the bank: each model's Dahl state, Coulomb level and residual; the best one
     y, yh = s.y, s.yh
     learn = p.adapt != 0 and math.isfinite(obs.x)
     if math.isfinite(obs.x):
         y = fm - obs.x
         yh = p.alpha * (s.yh + y - s.y) if s.primed != 0 else 0.0
-    bank = _bank_map(p.models, s.bank, (fits, yh, learn, p.mu, p.fc_max, p.alpha))
-    best = select(_res_map(p.models, bank, 0), s.best, SWITCH_MARGIN)
-    cur = pick(bank, best)
-    phi = cur.ph
+    hist_head = _bank_step(p, s, yh, learn)
+    best = _select(s.res, s.best)
+    phi = s.ph[best]
+    th1 = s.th1[best]
     v = ring.dot(p.wv, buf)
     a = ring.dot(p.wa, buf)
     # direction diagnostic
@@ -336,9 +344,10 @@ def step(p, s, obs):
         direction = -1
     trig = direction if (direction != s.direction and obs.armed != 0) else 0
     # 4. through the drive's inverse, scaled by the harm guard's gain
-    target = cur.th1 * phi if (obs.armed != 0 and p.guard.apply != 0) else 0.0
+    target = th1 * phi if (obs.armed != 0 and p.guard.apply != 0) else 0.0
     u, g = drive.inverse_step(p.drv, s.g, harm.gain(p.harm, s.harm) * target, p.guard.limit)
     u = clamp(p.guard, u)
     hs = harm.step(p.harm, s.harm, obs.e2, target)
-    st = State(buf, 1, fits, bank, y, yh, best, g, fm, line, direction, u, v, a, hs)
-    return st, Output(u, trig, 0, direction, 0, v, a, cur.th1)
+    st = State(buf, 1, s.fit_pi, s.fit_dpi, s.ph, hist_head, s.hist, s.hp, s.th1, s.p11, s.res,
+               y, yh, best, g, fm, line, direction, u, v, a, hs)
+    return st, Output(u, trig, 0, direction, 0, v, a, th1)

@@ -37,7 +37,16 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel, when_numba_loads
-from .tuples import generated
+
+
+def generated(cache: dict, key, source: str, env: dict | None = None):
+    """The function ``impl`` defined by ``source`` (compiled once per ``key``): the numba
+    implementations below, generated for a tuple type's length."""
+    if key not in cache:
+        ns: dict = dict(env or {})
+        exec(source, ns)  # noqa: S102 - generated from integers only
+        cache[key] = ns["impl"]
+    return cache[key]
 
 
 def equal(a, b) -> bool:

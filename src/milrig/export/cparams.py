@@ -544,7 +544,7 @@ def predictive_values(p: predictive.Params) -> dict:
         _fits(len(f.wp), MAX_FIT, key, "MILRIG_MAX_FIT")
     wp = tuple(float(w) for f in p.fits for w in f.wp)
     _fits(len(wp), MAX_FIT_WEIGHTS, key + " (all windows)", "MILRIG_MAX_FIT_WEIGHTS")
-    n_models, h = len(p.models), drive.horizon(p.drv)
+    n_models, h = len(p.lam), drive.horizon(p.drv)
     if n_models > MAX_MODELS or n_models * h > MAX_MODEL_HISTORY:
         raise ExportError(f"{_key(predictive, 'models')}: {n_models} models x {h} samples exceed "
                           f"the C library's MILRIG_MAX_MODELS = {MAX_MODELS} or "
@@ -555,8 +555,8 @@ def predictive_values(p: predictive.Params) -> dict:
     return {"drive": _drive(p.drv, predictive), "n_fits": len(p.fits),
             "fit_len": tuple(len(f.wp) for f in p.fits), "wp": wp, "n_wv": len(p.wv),
             "wv": _floats(p.wv), "wa": _floats(p.wa), "n_models": n_models,
-            "lam": tuple(float(m.lam) for m in p.models),
-            "model_fit": tuple(int(m.fit) for m in p.models), "first": int(p.first),
+            "lam": _floats(p.lam),
+            "model_fit": tuple(int(i) for i in p.model_fit), "first": int(p.first),
             "fc0": float(p.fc0), "mu": float(p.mu), "alpha": float(p.alpha),
             "adapt": int(p.adapt), "fc_max": float(p.fc_max), "hyst": float(p.hyst),
             **_guard(p.guard), **_harm(p.harm)}
