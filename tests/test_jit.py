@@ -280,3 +280,58 @@ def test_no_rate_compiles_anew(tmp_path):
     counts = json.loads((tmp_path / "counts.json").read_text())
     assert counts[0] == [1, len(registry.MODULES)]   # one replay loop per params type
     assert counts[1] == counts[0] and counts[2] == counts[0]
+
+
+
+# the kernel's module, and the module of its argument types (which a later version changes)
+STALE_KERNEL = """
+from milrig._jit import kernel
+
+
+@kernel
+def f(p):
+    return p.x + 1.0
+"""
+STALE_TYPES = """
+from typing import NamedTuple
+{old}
+
+class Now(NamedTuple):
+    x: float
+"""
+STALE_OLD = """
+class Gone(NamedTuple):
+    x: float
+"""
+STALE_CHILD = """
+import sys
+import stale, stale_types
+if len(sys.argv) > 1:
+    stale.f(stale_types.Gone(1.0))
+print(stale.f(stale_types.Now(2.0)))
+"""
+
+
+def test_a_cache_index_naming_a_class_that_is_gone_is_a_miss(tmp_path):
+    """A kernel compiled for a NamedTuple class that a later version of another module no
+    longer has (an upgrade over an old ``__pycache__``): numba's cache index of the unchanged
+    kernel names that class, and unpickling it would raise before numba compares the source
+    stamp. The next process compiles the kernel for its argument instead of failing."""
+    if not _jit.JIT_ENABLED:
+        pytest.skip("MILRIG_JIT=0: nothing is cached")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+
+    def child(*args):
+        return subprocess.run([sys.executable, "-c", STALE_CHILD, *args], env=env, cwd=tmp_path,
+                              capture_output=True, text=True, timeout=600)
+
+    (tmp_path / "stale.py").write_text(STALE_KERNEL)
+    (tmp_path / "stale_types.py").write_text(STALE_TYPES.format(old=STALE_OLD))
+    first = child("both")
+    assert first.returncode == 0 and first.stdout.split() == ["3.0"], first.stderr[-2000:]
+    assert len(list((tmp_path / "numba_cache").rglob("*.nbi"))) == 1   # naming Gone and Now
+    (tmp_path / "stale_types.py").write_text(STALE_TYPES.format(old=""))
+    second = child()
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert second.stdout.split() == ["3.0"]

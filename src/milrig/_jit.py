@@ -27,6 +27,14 @@ How it is compiled, and why (docs/performance.md has the measurements):
   Kernels guard their divisors (the compensators' guards and clamps turn any non-finite value
   into a held or zero output); on the readable path the same division would raise, at its line.
 
+A stale cache is a miss. numba's cache index of a kernel pickles the signatures it was compiled
+for, and reads them back before it checks that the source is unchanged; a signature holding a
+NamedTuple class that a later milrig no longer has (an upgrade over an installed copy leaves
+the old ``__pycache__/*.nbi`` behind) then raises while unpickling, and the first run of a
+kernel fails (numba issue #6018). When milrig loads numba, an index that cannot be read back is
+treated as empty, as numba treats one of another source: the kernel compiles and its index is
+written anew (:func:`_tolerant_cache_index`).
+
 numba is imported when a kernel is first used (:class:`Kernel`), not when milrig is: commands
 that compute nothing (``milrig --help``, ``milrig config``) do not pay its ~0.2 s of CPU.
 
@@ -86,11 +94,34 @@ def load_numba() -> None:
 
         _llvm.set_option("", f"-inline-threshold={INLINE_THRESHOLD}")
     _typeof_impl.register(Kernel)(lambda val, c: _typeof_impl(val.dispatcher, c))
+    _tolerant_cache_index()
     _numba_loaded = True
     for namespace in _namespaces:
         _register_named_tuples(namespace)
     for fn in _when_loaded:
         fn()
+
+
+def _tolerant_cache_index() -> None:
+    """numba's on-disk cache index, read back as empty (a miss) when it cannot be unpickled: a
+    class or module its signatures name is gone, or the file is truncated."""
+    import pickle
+
+    from numba.core import caching
+
+    index_file = caching.IndexDataCacheFile
+    load = index_file._load_index
+    if getattr(load, "_milrig_tolerant", False):
+        return
+
+    def _load_index(self):
+        try:
+            return load(self)
+        except (AttributeError, ImportError, EOFError, pickle.UnpicklingError):
+            return {}
+
+    _load_index._milrig_tolerant = True
+    index_file._load_index = _load_index
 
 
 def _register_named_tuples(namespace: dict) -> None:
