@@ -209,6 +209,7 @@ def run_chunk(p, s, inp, tr, k0):
     n = inp.xg.size
     u_line, r_line = s.u_line.copy(), s.r_line.copy()   # the state given is not changed
     nu, nr = u_line.size, r_line.size
+    ku, kr = k0 % nu, k0 % nr   # k mod nu and k mod nr, advanced by one per sample
     st_struct, st_emu, st_mot, st_fric, st_act, st_lc = s.struct, s.emu, s.motor, s.fric, s.act, s.lc
     own = copied((s.est, s.comp, s.ref))   # the compensators' windows, borrowed in the loop
     (st_est, st_comp, st_ref), st_ctrl, p = borrowed(own), s.ctrl, borrowed(p)
@@ -249,7 +250,7 @@ def run_chunk(p, s, inp, tr, k0):
             r = inp.r_pre[j]
             tr.x_s[j] = 0.0
         # 3. compensator (and the reference slot)
-        obs = Observation(z, x_meas, z - x_meas, p_obs, u_line[(k - 1) % nu],
+        obs = Observation(z, x_meas, z - x_meas, p_obs, u_line[(ku if ku > 0 else nu) - 1],
                           1 if k >= p.k_start else 0)
         st_comp, out = interface.step(p.comp, st_comp, obs)
         st_ref, ref = interface.step(p.ref, st_ref, RefInput(obs, Truth(inp.oracle[j], f_fric, st_act.yd)))
@@ -280,10 +281,12 @@ def run_chunk(p, s, inp, tr, k0):
         tr.fault[j] = out.fault
         tr.injected[j] = fk
         # 5. transfer delays: u[k - ctrl_delay] and r[k - act_delay] reach the plant
-        u_line[k % nu] = u
-        r_line[k % nr] = r
-        u_app = u_line[(k + 1) % nu]
-        r_app = r_line[(k + 1) % nr]
+        u_line[ku] = u
+        r_line[kr] = r
+        ku = ku + 1 if ku + 1 < nu else 0
+        kr = kr + 1 if kr + 1 < nr else 0
+        u_app = u_line[ku]   # (k + 1) mod nu
+        r_app = r_line[kr]
         # 6. continuous plant over [t_k, t_k+1)
         pm = p.motor_faulty if fk == faults.AMPLIFIER_SATURATION else p.motor
         st_act, st_fric, st_mot, st_lc, f_load, f_fric = plant_substeps(
