@@ -262,7 +262,8 @@ class RunResult(_Result):
             The columns of ``trace.parquet`` (``road``, ``x_s``, ``stroke``, ``position``,
             ``z_star``, ``z``, ``x``, ``e1``, ``e2``, ``velocity``, ``velocity_true``, ...,
             ``trigger``, ``fault``, ``injected``) in SI units; ``df.attrs["units"]`` gives each
-            column's unit (``{"e2": "N", "stroke": "m", ...}``).
+            column's unit (``{"e2": "N", "stroke": "m", ...}``; a diagnostic column in what the
+            compensator puts there, e.g. ``accel_lpf`` in N for ``predictive``'s Coulomb level).
 
         Examples
         --------
@@ -271,12 +272,11 @@ class RunResult(_Result):
         """
         import pandas as pd
 
-        from .sim.run import TRACE_UNITS
-
         cols = self.sim.columns()
+        units = self.sim.units()
         t = cols.pop("t")
         df = pd.DataFrame(cols, index=pd.Index(t, name="t"))
-        df.attrs["units"] = {c: TRACE_UNITS[c] for c in ("t", *cols)}
+        df.attrs["units"] = {c: units[c] for c in ("t", *cols)}
         return df
 
     def plot(self, which: str | None = None):

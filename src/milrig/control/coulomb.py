@@ -66,6 +66,8 @@ from .interface import Guard, Output, clamp, sane
 
 TABLE = "coulomb"
 NEEDS = ("e2", "position")
+# what the Output slots carry (interface.output_signals; None: left at 0)
+OUTPUTS = {"window": None, "detect": None, "accel_pred": None, "accel_lpf": None}
 
 _S = "compensator." + TABLE
 KEYS: tuple[Key, ...] = (

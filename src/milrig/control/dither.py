@@ -90,6 +90,9 @@ from .interface import Guard, Output, clamp, sane
 
 TABLE = "dither"
 NEEDS = ("e2", "position")
+# what the Output slots carry (interface.output_signals; None: left at 0)
+OUTPUTS = {"trigger": None, "window": None, "detect": None, "accel_pred": None,
+           "accel_lpf": None}
 
 MIN_PERIOD = 4          # samples per dither period at least: f_d <= rate / 4
 MAX_PERIOD = 2**30      # samples per period at most (the C library's int32 counter)

@@ -62,6 +62,9 @@ from .interface import Guard, Output, clamp, sane
 
 TABLE = "dob"
 NEEDS = ("e2", "x", "u")
+# what the Output slots carry (interface.output_signals; None: left at 0)
+OUTPUTS = {"trigger": None, "window": None, "detect": None, "velocity": None,
+           "accel_pred": None, "accel_lpf": None}
 
 
 _S = "compensator." + TABLE

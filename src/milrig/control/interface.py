@@ -58,6 +58,40 @@ class Output(NamedTuple):
     accel_lpf: float
 
 
+class Signal(NamedTuple):
+    """What one :class:`Output` slot carries for a kind: its name, SI unit ("-": a flag or a
+    direction) and meaning. The slots are fixed (the kernels' and the C library's ``milrig_out``);
+    a kind whose slot means something else declares it, so that the trace, the FMU and the
+    figures name it as the kind does."""
+    name: str
+    unit: str
+    doc: str
+
+
+# what each Output slot carries unless a kind says otherwise (its module's ``OUTPUTS``)
+OUTPUT_SIGNALS: dict[str, Signal] = {
+    "u_c": Signal("u_c", "V", "compensation voltage added to the controller output"),
+    "trigger": Signal("trigger", "-", "new friction direction on a trigger (-1/+1), else 0"),
+    "fault": Signal("fault", "-", "1: the sample was rejected, u_c held"),
+    "window": Signal("window", "-", "Rule 1 window direction (-1/0/+1)"),
+    "detect": Signal("detect", "-", "Rule 2 detection direction (-1/0/+1)"),
+    "velocity": Signal("velocity", "m/s", "velocity estimate"),
+    "accel_pred": Signal("accel_pred", "m/s^2", "acceleration by forward prediction"),
+    "accel_lpf": Signal("accel_lpf", "m/s^2", "acceleration by low-passed derivative"),
+}
+assert tuple(OUTPUT_SIGNALS) == Output._fields
+
+
+def output_signals(module) -> dict[str, Signal | None]:
+    """What each :class:`Output` slot carries for the compensator ``module``: its ``OUTPUTS``
+    (slot: :class:`Signal`, or None for a slot it leaves at 0) over :data:`OUTPUT_SIGNALS`."""
+    own = getattr(module, "OUTPUTS", {})
+    unknown = set(own) - set(OUTPUT_SIGNALS)
+    if unknown:
+        raise ValueError(f"{module.__name__}.OUTPUTS: no Output slot {sorted(unknown)}")
+    return {**OUTPUT_SIGNALS, **own}
+
+
 class Guard(NamedTuple):
     """The common safety bounds of every compensator (``[compensator]`` table)."""
     fe_max: float    # |e2| beyond this is a faulty sample (N)

@@ -67,6 +67,8 @@ from .interface import Guard, Output, clamp, sane
 
 TABLE = "lugre"
 NEEDS = ("e2", "position")
+# what the Output slots carry (interface.output_signals; None: left at 0)
+OUTPUTS = {"window": None, "detect": None, "accel_pred": None, "accel_lpf": None}
 
 _S = "compensator." + TABLE
 _SRC = "literature (Canudas de Wit et al. 1995, the paper's example)"

@@ -82,11 +82,18 @@ from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import drive, harm, ring
 from .facts import Facts
-from .interface import Guard, Output, clamp, sane
+from .interface import Guard, Output, Signal, clamp, sane
 from .ring import Ring
 
 TABLE = "predictive"
 NEEDS = ("x", "e2", "position", "u")
+# what the Output slots carry (interface.output_signals; None: left at 0)
+OUTPUTS = {
+    "window": Signal("direction", "-", "estimated friction direction (-1/0/+1)"),
+    "detect": None,
+    "accel_pred": Signal("accel_fit", "m/s^2", "acceleration of the polynomial fit"),
+    "accel_lpf": Signal("coulomb_level", "N", "Coulomb level F_c of the chosen model"),
+}
 
 _S = "compensator." + TABLE
 KEYS: tuple[Key, ...] = (

@@ -189,6 +189,12 @@ def needs(kind: str) -> tuple[str, ...]:
     return KINDS[kind].module.NEEDS
 
 
+def output_signals(kind: str) -> dict[str, interface.Signal | None]:
+    """What each Output slot (and so each diagnostic column of a run's trace) carries for
+    ``kind``: :func:`milrig.control.interface.output_signals` of its module."""
+    return interface.output_signals(KINDS[KIND_ALIASES.get(kind, (kind,))[0]].module)
+
+
 def initial_state(p):
     return _module_of(type(p)).initial_state(p)
 

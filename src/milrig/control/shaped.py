@@ -81,11 +81,13 @@ from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import compensation, detector, drive, estimation, harm, paper, predictive, ring, window
 from .facts import Facts
-from .interface import Guard, Output, clamp, position_sane, sane
+from .interface import Guard, Output, Signal, clamp, position_sane, sane
 from .ring import Ring
 
 TABLE = "shaped"
 NEEDS = ("x", "e2", "position", "u")
+# what the Output slots carry (interface.output_signals; None: left at 0)
+OUTPUTS = {"accel_lpf": Signal("coulomb_level", "N", "the learnt Coulomb level F_c")}
 
 _S = "compensator." + TABLE
 DETECTION = ("force_threshold", "horizon", "buffer", "envelope", "envelope_duration",

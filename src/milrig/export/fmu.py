@@ -20,6 +20,8 @@ Variables (SI units):
     inputs      z (N), x (N), e2 (N), position (m), u (V), armed (Boolean)    - milrig_obs
     outputs     u_c (V), trigger, fault, window, detect, velocity (m/s),
                 accel_pred, accel_lpf (m/s2)                                  - milrig_out
+                (a kind whose slot carries something else says so, with its unit: the
+                kind module's OUTPUTS, milrig.control.interface.output_signals)
     parameters  the derived params of the config (milrig_<name>_params, less the members that
                 size or select code), defaults = the config's; use_zx: true computes
                 e2 = z - x inside the FMU instead of reading input e2
@@ -41,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _children
+from ..control import interface
 from ..errors import UserError
 from . import c as c_export
 from . import check as check_mod
@@ -75,28 +78,12 @@ UNITS = {"N": {"kg": "1", "m": "1", "s": "-2"}, "m": {"m": "1"},
          "V": {"kg": "1", "m": "2", "s": "-3", "A": "-1"}, "s": {"s": "1"},
          "m/s": {"m": "1", "s": "-1"}, "m/s2": {"m": "1", "s": "-2"}}
 
-# the outputs, and what the diagnostics carry for each kind (milrig_out)
-OUTPUTS = (("u_c", "Float64", "V", "compensation voltage to add to the controller output"),
-           ("trigger", "Int32", None, "new friction direction on a trigger (-1/+1), else 0"),
-           ("fault", "Int32", None, "1: the last sample was rejected, u_c held"),
-           ("window", "Int32", None, "Rule 1 window direction (-1/0/+1)"),
-           ("detect", "Int32", None, "Rule 2 detection direction (-1/0/+1)"),
-           ("velocity", "Float64", "m/s", "velocity estimate"),
-           ("accel_pred", "Float64", "m/s2", "acceleration by forward prediction"),
-           ("accel_lpf", "Float64", "m/s2", "acceleration by low-passed derivative"))
-_ZERO = "0 (not used by this compensator)"
-OUTPUT_DOCS = {
-    "coulomb": {"window": _ZERO, "detect": _ZERO, "accel_pred": _ZERO, "accel_lpf": _ZERO},
-    "lugre": {"window": _ZERO, "detect": _ZERO, "accel_pred": _ZERO, "accel_lpf": _ZERO},
-    "dither": {"trigger": _ZERO, "window": _ZERO, "detect": _ZERO, "accel_pred": _ZERO,
-               "accel_lpf": _ZERO},
-    "dob": {"trigger": _ZERO, "window": _ZERO, "detect": _ZERO, "velocity": _ZERO,
-            "accel_pred": _ZERO, "accel_lpf": _ZERO},
-    "shaped": {"accel_lpf": ("N", "the learnt Coulomb level F_c")},
-    "predictive": {"window": "estimated friction direction (-1/0/+1)", "detect": _ZERO,
-                   "accel_pred": "acceleration of the polynomial fit",
-                   "accel_lpf": ("N", "Coulomb level F_c of the chosen model")},
-}
+# the outputs (milrig_out): their FMI types; what each carries for a kind is the kind's own
+# (milrig.control.interface.output_signals)
+OUTPUT_TYPES = {"u_c": "Float64", "trigger": "Int32", "fault": "Int32", "window": "Int32",
+                "detect": "Int32", "velocity": "Float64", "accel_pred": "Float64",
+                "accel_lpf": "Float64"}
+UNUSED = "0 (not used by this compensator)"
 
 
 def variables(k: cparams.CKind, values: dict) -> list[Var]:
@@ -113,12 +100,11 @@ def variables(k: cparams.CKind, values: dict) -> list[Var]:
                       unit=unit, description=doc))
     vs.append(Var("armed", 6, "Boolean", "input", "discrete", "V->obs.armed", start=True,
                   description="true: the compensator may act; false: observe only (warm-up)"))
-    for i, (name, t, unit, doc) in enumerate(OUTPUTS):
-        over = OUTPUT_DOCS.get(k.name, {}).get(name)
-        if isinstance(over, tuple):
-            unit, doc = over
-        elif over is not None:
-            doc = over
+    signals = interface.output_signals(k.module)
+    for i, (name, t) in enumerate(OUTPUT_TYPES.items()):
+        sig = signals[name]
+        unit = None if sig is None or sig.unit == "-" else sig.unit.replace("^", "")
+        doc = UNUSED if sig is None else sig.doc if sig.name == name else f"{sig.name}: {sig.doc}"
         vs.append(Var(name, 10 + i, t, "output", "discrete", f"V->out.{name}",
                       start=0 if t == "Int32" else 0.0, unit=unit, description=doc))
     vs.append(Var("use_zx", 30, "Boolean", "parameter", "fixed", "V->use_zx", start=False,

@@ -3,8 +3,12 @@
 Columns are ``t`` (s) followed by every :class:`milrig.sim.rig.Trace` column, in SI units;
 floats are float64, the flags ``window``, ``detect``, ``trigger`` and ``fault`` int8. Each
 column with a unit (not the flags) carries it in its field's metadata under ``unit`` (``N``,
-``m``, ``m/s``, ``m/s^2``, ``V``, ``A``, ``s``: :data:`milrig.sim.run.TRACE_UNITS`), the key
-milrig's log reader honours (:mod:`milrig.io.logs.arrow`). The schema
+``m``, ``m/s``, ``m/s^2``, ``V``, ``A``, ``s``: :func:`milrig.sim.run.trace_units`), the key
+milrig's log reader honours (:mod:`milrig.io.logs.arrow`). The columns the compensator writes
+(its Output slots: ``velocity``, ``accel_pred``, ``accel_lpf``, ``window``, ``detect``,
+``trigger``, ``fault``) carry what the run's kind puts there, under ``signal`` (its name, e.g.
+``coulomb_level`` in ``accel_lpf`` for ``predictive``, in ``N``) and ``doc``; a slot the kind
+leaves at 0 has an empty ``signal``. The schema
 metadata holds the run's config as TOML text (``milrig.config``, every key written out, so
 ``config.build(config.flatten_toml(tomllib.loads(text)))`` rebuilds it) and the milrig version
 (``milrig.version``).
@@ -33,6 +37,8 @@ REQUIRED_COLUMNS = ("t", "road", "z_star", "z", "x", "e1", "e2", "velocity", "u_
                     "trigger")
 CONFIG_KEY = b"milrig.config"
 VERSION_KEY = b"milrig.version"
+SIGNAL_KEY = b"signal"   # a diagnostic column: what the compensator kind puts there
+DOC_KEY = b"doc"         # ... and its meaning
 UNIT_KEY = b"unit"   # each column's SI unit, in its field's metadata (as milrig's log reader reads)
 
 
@@ -58,13 +64,13 @@ def write(path: str | Path, result) -> Path:
 
 def write_columns(path: str | Path, cols: dict, cfg) -> Path:
     """Write ``{name: array}`` columns to a Parquet file, with ``cfg`` and the version."""
-    from ..sim.run import TRACE_UNITS
+    from ..sim.run import trace_signals, trace_units
 
     p = Path(path)
+    units, signals = trace_units(cfg), trace_signals(cfg)
     arrays = {name: np.asarray(values, dtype=_dtype(name)) for name, values in cols.items()}
     fields = [pa.field(name, pa.from_numpy_dtype(a.dtype),
-                       metadata=({UNIT_KEY: TRACE_UNITS[name].encode()}
-                                 if TRACE_UNITS.get(name, "-") != "-" else None))
+                       metadata=_field_metadata(units.get(name, "-"), signals.get(name, name)))
               for name, a in arrays.items()]
     table = pa.table(arrays, schema=pa.schema(fields, metadata={
         CONFIG_KEY: config_mod.to_toml(cfg).encode(), VERSION_KEY: version().encode()}))
@@ -73,6 +79,19 @@ def write_columns(path: str | Path, cols: dict, cfg) -> Path:
     except OSError as exc:
         raise TraceError(f"{p}: cannot write trace ({_one_line(exc)})") from None
     return p
+
+
+def _field_metadata(unit: str, signal) -> dict | None:
+    """A column's field metadata: its unit (none for a flag), and for a column of the
+    compensator's diagnostics what the kind puts there (``signal``: its name and meaning)."""
+    meta = {} if unit == "-" else {UNIT_KEY: unit.encode()}
+    if signal is None:
+        meta[SIGNAL_KEY] = b""
+        meta[DOC_KEY] = b"not used by this compensator (0)"
+    elif not isinstance(signal, str):
+        meta[SIGNAL_KEY] = signal.name.encode()
+        meta[DOC_KEY] = signal.doc.encode()
+    return meta or None
 
 
 def read(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> dict[str, np.ndarray]:

@@ -27,6 +27,29 @@ TRACE_UNITS = {"t": "s", "road": "m", "x_s": "m", "stroke": "m", "position": "m"
                "trigger": "-", "fault": "-", "injected": "-"}
 
 
+# the trace columns written from the compensator's Output slots: what each carries is the kind's
+# (milrig.control.interface.output_signals; TRACE_UNITS gives the paper's meaning)
+OUTPUT_COLUMNS = ("trigger", "fault", "window", "detect", "velocity", "accel_pred", "accel_lpf")
+
+
+def trace_signals(cfg) -> dict:
+    """What each trace column of :data:`OUTPUT_COLUMNS` carries in a run of ``cfg``: the
+    compensator kind's :class:`~milrig.control.interface.Signal`, or None where the kind leaves
+    the slot at 0."""
+    signals = registry.output_signals(cfg.compensator.kind)
+    return {c: signals[c] for c in OUTPUT_COLUMNS}
+
+
+def trace_units(cfg) -> dict[str, str]:
+    """The unit of every trace column in a run of ``cfg`` (:data:`TRACE_UNITS`, with the
+    compensator's diagnostic columns in its kind's units: a Coulomb level in N, ...; "-" for a
+    slot the kind leaves at 0)."""
+    units = dict(TRACE_UNITS)
+    for column, signal in trace_signals(cfg).items():
+        units[column] = "-" if signal is None else signal.unit
+    return units
+
+
 @dataclass(frozen=True)
 class Result:
     cfg: object
@@ -37,6 +60,10 @@ class Result:
 
     def metrics(self) -> dict:
         return metrics.compute(self.t, self.trace, build.start_time(self.cfg))
+
+    def units(self) -> dict[str, str]:
+        """The unit of each column of :meth:`columns` (:func:`trace_units`)."""
+        return trace_units(self.cfg)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The trace as named columns, ``t`` first."""
