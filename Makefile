@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint clean bench bench-startup compare-docs browser
+.PHONY: demo test test-fast lint clean bench bench-startup compare-docs browser c-header
 
 # First use: create .venv and install milrig (editable, from this checkout) with its dependencies;
 # pip shows what it collects and downloads as it goes (no --quiet: ~45 s must not be silent).
@@ -56,6 +56,11 @@ bench-startup: $(STAMP)
 compare-docs: $(STAMP)
 	$(BIN)/milrig compare --out docs/compare
 	$(BIN)/python -c "from milrig.experiments.compare import embed_docs; embed_docs()"
+
+# the C library's structs and functions (src/milrig/csrc/milrig_kinds.h), generated from their
+# description in src/milrig/export/cparams.py: after changing it (a test holds the two equal)
+c-header: $(STAMP)
+	$(BIN)/python -c "from milrig.export import cparams; print(cparams.write_header())"
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

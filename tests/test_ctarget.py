@@ -139,6 +139,33 @@ def test_struct_layout_matches_the_header(lib):
     assert lib.layout() == clib.python_layout()
 
 
+def test_the_kinds_header_is_generated_from_the_one_description():
+    """csrc/milrig_kinds.h is cparams.render_header()'s text: a struct changed in one but not
+    the other fails here (regenerate with `make c-header`), before any C is compiled."""
+    text = (cparams.csrc() / cparams.STRUCTS_HEADER).read_text()
+    assert text == cparams.render_header(), "csrc/milrig_kinds.h is stale: run make c-header"
+    assert f'#include "{cparams.STRUCTS_HEADER}"' in (cparams.csrc() / "milrig.h").read_text()
+    for k in cparams.CKINDS:   # every kind's structs and functions are there, and only there
+        for name in (k.params.cname, k.state.cname):
+            assert text.count(f"}} {name};") == 1, name
+        assert f"void milrig_{k.name}_step(" in text
+
+
+def test_the_header_renders_each_member_with_its_capacity_and_doc():
+    spec = cparams.Spec("milrig_made_up", (
+        cparams.M("n", cparams.i32, "how many are used"),
+        cparams.M("xs", cparams.cap(cparams.f64, "DELAY", 1), "the values", "N"),
+        cparams.M("guard", cparams.GUARD)), doc="A made-up struct.")
+    assert cparams.render_struct(spec).splitlines() == [
+        "/* A made-up struct. */",
+        "typedef struct {",
+        "    int32_t n;                  /* how many are used */",
+        "    double xs[MILRIG_MAX_DELAY + 1]; /* the values (N) */",
+        "    milrig_guard guard;",
+        "} milrig_made_up;"]
+    assert spec.ctype.xs.size == 8 * (cparams.MAX_DELAY + 1)
+
+
 def test_every_real_time_kind_has_a_c_twin():
     assert set(C_KINDS) == set(registry.KINDS)
     assert {k.module for k in cparams.CKINDS} == set(registry.MODULES)

@@ -74,11 +74,11 @@ def c_export(cfg_file, tmp_path_factory):
 
 def test_export_c_writes_the_library_params_and_example(c_export):
     names = {p.name for p in c_export.iterdir()}
-    assert names == {"milrig.h", "milrig_parts.h", "paper.c", "milrig_config.h",
+    assert names == {"milrig.h", "milrig_kinds.h", "milrig_parts.h", "paper.c", "milrig_config.h",
                      "milrig_config.c", "example.c", "Makefile", "config.toml", "manifest.json",
                      "CMakeLists.txt", "sample_check.cmake", "README.md", "sample_input.txt",
                      "sample_output.txt"}
-    for name in ("milrig.h", "milrig_parts.h", "paper.c"):
+    for name in ("milrig.h", "milrig_kinds.h", "milrig_parts.h", "paper.c"):
         assert (c_export / name).read_text() == (cparams.csrc() / name).read_text()
 
 

@@ -3,6 +3,8 @@
 Files written (atomically, with a manifest):
 
     milrig.h          the API: milrig_obs, milrig_out, every compensator's params/state, init/step
+    milrig_kinds.h    every compensator's params/state structs and functions (generated from
+                      milrig.export.cparams; included by milrig.h)
     milrig_parts.h    the parts the compensators share (static inline, private)
     <kind>.c          the config's compensator (paper.c for the paper's kinds, coulomb.c, ...)
     milrig_config.h   MILRIG_CONFIG_KIND, _RATE_HZ, _WARMUP_SAMPLES, the params' declaration and
@@ -37,7 +39,7 @@ MAKEFILE = """\
 CC ?= cc
 CFLAGS ?= -std=c99 -O2 -Wall -Werror -ffp-contract=off
 
-example: example.c {source} milrig_config.c milrig.h milrig_parts.h milrig_config.h
+example: example.c {source} milrig_config.c milrig.h milrig_kinds.h milrig_parts.h milrig_config.h
 \t$(CC) $(CFLAGS) -o $@ example.c {source} milrig_config.c -lm
 
 # make check: the example over the sample input prints the expected output, byte for byte
@@ -106,8 +108,9 @@ sim.rate = {rate:g} Hz, from `config.toml` (regenerate rather than edit `milrig_
 params are derived values valid at this one control rate). The full guide is milrig's
 docs/deploy.md.
 
-- `milrig.h`: the API (`milrig_obs`, `milrig_out`, every compensator's params, state, init and
-  step); `milrig_parts.h`: the parts the compensators share (static inline, private);
+- `milrig.h`: the API (`milrig_obs`, `milrig_out`, and through `milrig_kinds.h` every
+  compensator's params, state, init and step); `milrig_parts.h`: the parts the compensators
+  share (static inline, private);
 - `{source}`: the compensator of this config (no heap, no globals, no I/O; `math.h` only);
 - `milrig_config.h`, `milrig_config.c`: the config's params, `MILRIG_CONFIG_RATE_HZ`,
   `MILRIG_CONFIG_WARMUP_SAMPLES`, `milrig_config_init` / `milrig_config_step`;

@@ -21,7 +21,7 @@ from ..errors import UserError
 from . import cparams
 
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off")
-HEADERS = ("milrig.h", "milrig_parts.h")
+HEADERS = ("milrig.h", "milrig_kinds.h", "milrig_parts.h")
 LIB_SOURCES = tuple(k.source for k in cparams.CKINDS)
 
 

@@ -101,6 +101,13 @@ class Arr(NamedTuple):
     """A fixed-capacity array member (its used length is another member, ``n_*``)."""
     elem: type
     capacity: int
+    expr: str                 # the capacity in C: the header's macro (+ a constant)
+
+
+def cap(elem: type, name: str, plus: int = 0) -> Arr:
+    """An array of the capacity ``MILRIG_MAX_<name>`` of milrig.h (+ ``plus``)."""
+    macro = f"MILRIG_MAX_{name}"
+    return Arr(elem, CAP[macro] + plus, f"{macro} + {plus}" if plus else macro)
 
 
 class M(NamedTuple):
@@ -127,9 +134,10 @@ class Entry(NamedTuple):
 class Spec:
     """A C struct, member by member in the header's order; ``ctype`` is its ctypes mirror."""
 
-    def __init__(self, cname: str, members: tuple[M, ...]):
+    def __init__(self, cname: str, members: tuple[M, ...], doc: str = ""):
         self.cname = cname
         self.members = members
+        self.doc = doc          # the struct's comment in the header
         fields = []
         for m in members:
             if isinstance(m.type, Spec):
@@ -181,21 +189,24 @@ def _resolve(obj, path: str):
     return obj, last
 
 
-BIQUAD = Spec("milrig_biquad", tuple(M(n, f64) for n in ("b0", "b1", "b2", "a1", "a2")))
+BIQUAD = Spec("milrig_biquad", tuple(M(n, f64) for n in ("b0", "b1", "b2", "a1", "a2")),
+              "A second-order section, direct form II transposed (same recursion as "
+              "scipy.signal.sosfilt).")
 GUARD = Spec("milrig_guard", (
     M("fe_max", f64, "fault bound on |e2|", "N", "compensator.fault_force", tunable=True),
     M("pos_max", f64, "fault bound on |position|", "m", "compensator.fault_position", tunable=True),
     M("limit", f64, "output limit |u_c|", "V", "compensator.limit", tunable=True),
     M("apply", i32, "0: decide but output u_c = 0", None, "compensator.apply", tunable=True),
-))
+), "The common safety bounds of every compensator ([compensator] table).")
 ESTIMATOR = Spec("milrig_estimator_params", (
     M("period", f64, "control period T", "s", "1 / sim.rate", baked=True),
     M("vel", BIQUAD, "velocity low-pass H_v (biquad)", None, "{t}.velocity_cutoff, sim.rate"),
     M("acc", BIQUAD, "acceleration low-pass H_a (biquad)", None, "{t}.accel_cutoff, sim.rate"),
     M("n_weights", i32, "prediction window M (samples)", baked=True),
-    M("weights", Arr(f64, MAX_WEIGHTS), "prediction weights w_j, newest first (1/s)", None,
+    M("weights", cap(f64, "WEIGHTS"), "prediction weights w_j, newest first (1/s)", None,
       "{t}.predict_window, predict_order, predict_ahead, sim.rate"),
-))
+), "Motion estimation from the stroke position (velocity, predicted and low-passed "
+   "acceleration).")
 DETECTOR = Spec("milrig_detector_params", (
     M("horizon", f64, "T_T, Rule 1 horizon", "s", "{t}.horizon", tunable=True),
     M("extension", i32, "window extension after a sign change (samples)", None,
@@ -203,17 +214,17 @@ DETECTOR = Spec("milrig_detector_params", (
     M("detect_mode", i32, "MILRIG_DETECT_* detector mode", baked=True),
     M("threshold", f64, "F_T, Rule 2 threshold", "N", "{t}.force_threshold", tunable=True),
     M("n_envelope", i32, "envelope length N", baked=True),
-    M("envelope", Arr(f64, MAX_ENVELOPE), "G_T(1..N) (N per envelope step)", None,
+    M("envelope", cap(f64, "ENVELOPE"), "G_T(1..N) (N per envelope step)", None,
       "{t}.envelope, envelope_duration, sim.rate"),
     M("stride", i32, "D: samples per envelope step", baked=True),
     M("spike_sign", f64, "sign of e2 at a positive-to-negative reversal", None,
       "compensator.friction.spike_sign"),
-))
+), "The paper's Rule 1 window and Rule 2 spike detection.")
 DRIVE = Spec("milrig_drive", (
     M("k", f64, "force per command volt K_f G_a", "N/V", "compensator.drive.force_per_volt"),
     M("a", f64, "current-loop pole exp(-2 pi f_c T)", None, "compensator.drive.bandwidth, sim.rate"),
     M("delay", i32, "computation delay d (samples)", None, "compensator.drive.delay", baked=True),
-))
+), "The drive as the compensator knows it (datasheet model, control/drive.py).")
 # the harm guard (control/harm.py), shared by shaped and predictive: design constants only
 HARM = Spec("milrig_harm", (
     M("harm_hp", f64, "harm guard: high-pass pole exp(-2 pi f_h T)", None,
@@ -225,17 +236,41 @@ HARM = Spec("milrig_harm", (
     M("harm_on", i32, "harm guard: 1 on, 0: lambda stays 1"),
     M("harm_lp", BIQUAD, "harm guard: low-pass on both signals (biquad)", None,
       "control/harm.py LOWPASS, sim.rate"),
-))
+), "The harm guard (control/harm.py): a gain lambda in [0, 1] on the force target of shaped "
+   "and predictive, adapted from the regression of the low-passed e2 on the compensator's "
+   "high- and low-passed full-gain force.")
 HARM_STATE = Spec("milrig_harm_state", (
-    M("hist_head", i32), M("hist", Arr(f64, MAX_DELAY + 1)), M("c_prev", f64), M("ch", f64),
-    M("cz1", f64), M("cz2", f64), M("ez1", f64), M("ez2", f64), M("rec", f64), M("rcc", f64),
-    M("lam", f64), M("primed", i32)))
+    M("hist_head", i32, "ring of the last delay + 1 full-gain targets"),
+    M("hist", cap(f64, "DELAY", 1)),
+    M("c_prev", f64, "c of the last sample (N)"),
+    M("ch", f64, "c high-passed (N)"),
+    M("cz1", f64, "the low-pass's states on c_h"),
+    M("cz2", f64, "the low-pass's states on c_h"),
+    M("ez1", f64, "the low-pass's states on e2"),
+    M("ez2", f64, "the low-pass's states on e2"),
+    M("rec", f64, "the correlations R_ec, R_cc (N^2)"),
+    M("rcc", f64, "the correlations R_ec, R_cc (N^2)"),
+    M("lam", f64, "the gain lambda"),
+    M("primed", i32, "0: the high-pass restarts from the next sample"),
+))
 EST_STATE = Spec("milrig_estimator_state", (
-    M("primed", i32), M("p_prev", f64), M("v_prev", f64), M("vz1", f64), M("vz2", f64),
-    M("az1", f64), M("az2", f64), M("v_head", i32), M("v_buf", Arr(f64, MAX_WEIGHTS))))
+    M("primed", i32, "0: no previous position (start, after a fault)"),
+    M("p_prev", f64),
+    M("v_prev", f64),
+    M("vz1", f64, "biquad states"),
+    M("vz2", f64, "biquad states"),
+    M("az1", f64, "biquad states"),
+    M("az2", f64, "biquad states"),
+    M("v_head", i32, "ring of the last n_weights velocities: index of the newest"),
+    M("v_buf", cap(f64, "WEIGHTS")),
+))
 DET_STATE = Spec("milrig_detector_state", (
-    M("held", i32), M("count", i32), M("fe_head", i32), M("filled", i32),
-    M("fe_buf", Arr(f64, MAX_ENVELOPE + 1))))
+    M("held", i32, "window: direction remembered from the last active raw window"),
+    M("count", i32, "window: extension samples used since the sign change"),
+    M("fe_head", i32, "ring of the last N D + 1 errors: index of the newest"),
+    M("filled", i32, "valid entries in it"),
+    M("fe_buf", cap(f64, "ENVELOPE", 1)),
+))
 
 
 def _inline(name: str, spec: Spec) -> M:
@@ -273,11 +308,25 @@ PAPER = Spec("milrig_paper_params", (
       "{t}.step2_delay * sim.rate"),
     _inline("guard", GUARD),
     *RESYNC,
-))
+), "The kinds of the paper's compensator (Table 1) are params: kind \"none\" has act = 0 (u_c = "
+   "0, estimation, window and detection computed as diagnostics); complete, profile-only and "
+   "threshold-only have act = 1 and a detector mode MILRIG_DETECT_*.")
 PAPER_STATE = _state(
-    "milrig_paper_state", ("est", EST_STATE), ("det", DET_STATE), ("direction", i32),
-    ("age", i32), ("phase", i32), ("level", f64), ("extra", f64), ("u", f64), ("v", f64),
-    ("a_pred", f64), ("a_lpf", f64), ("after_fault", i32), ("contradicted", i32))
+    "milrig_paper_state",
+    ("est", EST_STATE),
+    ("det", DET_STATE),
+    ("direction", i32, "estimated friction direction s_hat (-1/0/+1)"),
+    ("age", i32, "samples since the last trigger (saturates at buffer)"),
+    ("phase", i32, "two-step: 0 idle, 1 wait |e2| >= F_2, 2 wait |e2| < F_2"),
+    ("level", f64, "Coulomb feed-forward s_hat dU / 2 (V)"),
+    ("extra", f64, "two-step overshoot still applied (V)"),
+    ("u", f64, "last output (V)"),
+    ("v", f64, "last estimates (held on a fault)"),
+    ("a_pred", f64, "last estimates (held on a fault)"),
+    ("a_lpf", f64, "last estimates (held on a fault)"),
+    ("after_fault", i32, "samples sane since a fault (the check runs), -1: not running"),
+    ("contradicted", i32, "samples the clear velocity has contradicted the direction"),
+)
 
 _LV = "compensator.friction."
 # the level's multiplier along the stroke (control/facts.py level_multiplier, Facts.level_shape)
@@ -304,8 +353,13 @@ COULOMB = Spec("milrig_coulomb_params", (
     *POSITION_LEVEL,
     _inline("guard", GUARD),
 ))
-COULOMB_STATE = _state("milrig_coulomb_state", ("est", EST_STATE), ("direction", i32),
-                       ("u", f64), ("v", f64))
+COULOMB_STATE = _state(
+    "milrig_coulomb_state",
+    ("est", EST_STATE),
+    ("direction", i32, "s_hat"),
+    ("u", f64, "last output (V)"),
+    ("v", f64, "last velocity estimate (m/s)"),
+)
 
 LUGRE = Spec("milrig_lugre_params", (
     _inline("est", ESTIMATOR),
@@ -324,8 +378,13 @@ LUGRE = Spec("milrig_lugre_params", (
     *POSITION_LEVEL,
     _inline("guard", GUARD),
 ))
-LUGRE_STATE = _state("milrig_lugre_state", ("est", EST_STATE), ("z", f64), ("u", f64),
-                     ("v", f64))
+LUGRE_STATE = _state(
+    "milrig_lugre_state",
+    ("est", EST_STATE),
+    ("z", f64, "z_hat, estimated bristle deflection (m)"),
+    ("u", f64, "last output (V)"),
+    ("v", f64, "last velocity estimate (m/s)"),
+)
 
 DOB = Spec("milrig_dob_params", (
     M("gain", f64, "nominal plant K_f G_a", "N/V", "compensator.drive.force_per_volt"),
@@ -334,9 +393,16 @@ DOB = Spec("milrig_dob_params", (
     M("delay", i32, "samples from a command to the drive", None, "compensator.drive.delay", baked=True),
     _inline("guard", GUARD),
 ))
-DOB_STATE = _state("milrig_dob_state", ("primed", i32), ("xn", f64), ("q1", f64),
-                   ("dhat", f64), ("hist_head", i32), ("hist", Arr(f64, MAX_DELAY + 1)),
-                   ("u", f64))
+DOB_STATE = _state(
+    "milrig_dob_state",
+    ("primed", i32, "0: start-up or after a fault"),
+    ("xn", f64, "nominal force x_n (N)"),
+    ("q1", f64, "Q filter's first stage (N)"),
+    ("dhat", f64, "d_hat (N)"),
+    ("hist_head", i32, "ring of the last delay + 1 commands: index of the newest"),
+    ("hist", cap(f64, "DELAY", 1)),
+    ("u", f64, "last output (V)"),
+)
 
 SHAPED = Spec("milrig_shaped_params", (
     _inline("est", ESTIMATOR),
@@ -344,12 +410,12 @@ SHAPED = Spec("milrig_shaped_params", (
     M("buffer", i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate", tunable=True),
     M("n_profile", i32, "samples N_p of the learnt step profile", None,
       "{t}.profile_time, buffer, compensator.drive.delay, sim.rate", baked=True),
-    M("prof0", Arr(f64, MAX_PROFILE), "initial step profile r[m] (a step: 1)", None,
+    M("prof0", cap(f64, "PROFILE"), "initial step profile r[m] (a step: 1)", None,
       "{t}.profile_time"),
     M("drive", DRIVE, "the drive's datasheet model", inline=False),
     M("n_fit", i32, "positions in the centred velocity fit", None, "{t}.fit_window, sim.rate",
       baked=True),
-    M("wc", Arr(f64, MAX_FIT), "centred velocity fit weights, newest first (1/s)", None,
+    M("wc", cap(f64, "FIT"), "centred velocity fit weights, newest first (1/s)", None,
       "{t}.fit_window, sim.rate"),
     M("fc0", f64, "initial Coulomb level", "N", "compensator.friction.coulomb"),
     M("mu", f64, "RLS forgetting factor per sample", None, "{t}.adapt_time, sim.rate"),
@@ -364,31 +430,56 @@ SHAPED = Spec("milrig_shaped_params", (
     _inline("harm", HARM),
 ))
 SHAPED_STATE = _state(
-    "milrig_shaped_state", ("est", EST_STATE), ("det", DET_STATE), ("direction", i32),
-    ("age", i32), ("buf_head", i32), ("buf", Arr(f64, MAX_FIT)), ("primed", i32),
-    ("ys_head", i32), ("ys", Arr(f64, MAX_FIT // 2 + 1)), ("fm", f64), ("line_head", i32),
-    ("line", Arr(f64, MAX_DELAY + 1)), ("th1", f64), ("th0", f64), ("p11", f64), ("p10", f64),
-    ("p00", f64), ("g", f64), ("prof", Arr(f64, MAX_PROFILE)), ("errs_head", i32),
-    ("errs", Arr(f64, MAX_PROFILE)), ("m", i32), ("start", f64), ("lvl", f64), ("u", f64),
-    ("v", f64), ("a_pred", f64), ("a_lpf", f64), ("after_fault", i32), ("contradicted", i32),
-    ("harm", HARM_STATE))
+    "milrig_shaped_state",
+    ("est", EST_STATE),
+    ("det", DET_STATE),
+    ("direction", i32),
+    ("age", i32),
+    ("buf_head", i32, "ring of the last n_fit positions"),
+    ("buf", cap(f64, "FIT")),
+    ("primed", i32),
+    ("ys_head", i32, "ring of the force observer y of the last n_fit / 2 + 1 samples"),
+    ("ys", Arr(f64, MAX_FIT // 2 + 1, "MILRIG_MAX_FIT / 2 + 1")),
+    ("fm", f64, "motor force model F_m_hat(t_k) (N)"),
+    ("line_head", i32, "ring of the commands u[k-1] .. u[k-1-d]"),
+    ("line", cap(f64, "DELAY", 1)),
+    ("th1", f64, "RLS: Coulomb level (N), offset (N)"),
+    ("th0", f64, "RLS: Coulomb level (N), offset (N)"),
+    ("p11", f64, "RLS covariance"),
+    ("p10", f64, "RLS covariance"),
+    ("p00", f64, "RLS covariance"),
+    ("g", f64, "own force model at t_{k+H-1} (N)"),
+    ("prof", cap(f64, "PROFILE"), "learnt profile r[0..N_p-1]"),
+    ("errs_head", i32, "ring of this event's errors"),
+    ("errs", cap(f64, "PROFILE")),
+    ("m", i32, "samples since the last trigger (saturates at N_p + H)"),
+    ("start", f64, "normalised level when the last trigger came"),
+    ("lvl", f64, "normalised level now"),
+    ("u", f64),
+    ("v", f64),
+    ("a_pred", f64),
+    ("a_lpf", f64),
+    ("after_fault", i32, "samples sane since a fault (resync check runs), -1: not"),
+    ("contradicted", i32, "samples the clear velocity has contradicted the direction"),
+    ("harm", HARM_STATE, "the harm guard's state"),
+)
 
 PREDICTIVE = Spec("milrig_predictive_params", (
     M("drive", DRIVE, "the drive's datasheet model"),
     M("n_fits", i32, "fit windows", None, "{t}.fit_windows", baked=True),
-    M("fit_len", Arr(i32, MAX_FITS), "positions in each fit", None, "{t}.fit_windows, sim.rate",
+    M("fit_len", cap(i32, "FITS"), "positions in each fit", None, "{t}.fit_windows, sim.rate",
       baked=True),
-    M("wp", Arr(f64, MAX_FIT_WEIGHTS), "the fits' weights (position at t_{k+H}), newest first",
+    M("wp", cap(f64, "FIT_WEIGHTS"), "the fits' weights (position at t_{k+H}), newest first",
       None, "{t}.fit_windows, fit_order, compensator.drive.delay, sim.rate"),
     M("n_wv", i32, "samples of the velocity and acceleration fits", None, "{t}.fit_windows",
       baked=True),
-    M("wv", Arr(f64, MAX_FIT), "velocity fit weights (1/s)", None, "{t}.fit_windows, fit_order"),
-    M("wa", Arr(f64, MAX_FIT), "acceleration fit weights (1/s2)", None,
+    M("wv", cap(f64, "FIT"), "velocity fit weights (1/s)", None, "{t}.fit_windows, fit_order"),
+    M("wa", cap(f64, "FIT"), "acceleration fit weights (1/s2)", None,
       "{t}.fit_windows, fit_order"),
     M("n_models", i32, "models in the bank", None, "{t}.models, fit_windows", baked=True),
-    M("lam", Arr(f64, MAX_MODELS), "transition length lambda of each model", "m",
+    M("lam", cap(f64, "MODELS"), "transition length lambda of each model", "m",
       "compensator.friction.presliding, {t}.transition_span, models"),
-    M("model_fit", Arr(i32, MAX_MODELS), "fit window of each model", None, "{t}.fit_windows",
+    M("model_fit", cap(i32, "MODELS"), "fit window of each model", None, "{t}.fit_windows",
       baked=True),
     M("first", i32, "the model chosen at start-up", None, "{t}.models"),
     M("fc0", f64, "initial Coulomb level", "N", "compensator.friction.coulomb"),
@@ -403,13 +494,33 @@ PREDICTIVE = Spec("milrig_predictive_params", (
     _inline("harm", HARM),
 ))
 PREDICTIVE_STATE = _state(
-    "milrig_predictive_state", ("buf_head", i32), ("buf", Arr(f64, MAX_FIT)), ("primed", i32),
-    ("fit_pi", Arr(f64, MAX_FITS)), ("fit_dpi", Arr(f64, MAX_FITS)),
-    ("ph", Arr(f64, MAX_MODELS)), ("hist_head", i32), ("hist", Arr(f64, MAX_MODEL_HISTORY)),
-    ("hp", Arr(f64, MAX_MODELS)), ("th1", Arr(f64, MAX_MODELS)), ("p11", Arr(f64, MAX_MODELS)),
-    ("res", Arr(f64, MAX_MODELS)), ("y", f64), ("yh", f64), ("best", i32), ("g", f64),
-    ("fm", f64), ("line_head", i32), ("line", Arr(f64, MAX_DELAY + 1)), ("direction", i32),
-    ("u", f64), ("v", f64), ("a", f64), ("harm", HARM_STATE))
+    "milrig_predictive_state",
+    ("buf_head", i32, "ring of the last positions (the longest fit's length)"),
+    ("buf", cap(f64, "FIT")),
+    ("primed", i32, "0: refill the history from the next sane sample"),
+    ("fit_pi", cap(f64, "FITS"), "each fit's predicted position of the last sample"),
+    ("fit_dpi", cap(f64, "FITS"), "its last increment"),
+    ("ph", cap(f64, "MODELS"), "each model's Dahl state predicted for t_{k+H}"),
+    ("hist_head", i32, "the models' rings of their last delay + 1 predictions"),
+    ("hist", cap(f64, "MODEL_HISTORY"),
+     "model m's ring at [m (delay + 1), (m + 1) (delay + 1))"),
+    ("hp", cap(f64, "MODELS"), "high-passed Dahl state at t_k"),
+    ("th1", cap(f64, "MODELS"), "RLS: Coulomb level (N)"),
+    ("p11", cap(f64, "MODELS"), "RLS variance"),
+    ("res", cap(f64, "MODELS"), "weighted squared a-priori error (N^2)"),
+    ("y", f64, "force observer y = F_m_hat - x of the last sample (N)"),
+    ("yh", f64, "y high-passed (N)"),
+    ("best", i32, "the chosen model"),
+    ("g", f64, "own force model at t_{k+H-1} (N)"),
+    ("fm", f64, "motor force model F_m_hat(t_k) (N)"),
+    ("line_head", i32, "ring of the commands u[k-1] .. u[k-1-d]"),
+    ("line", cap(f64, "DELAY", 1)),
+    ("direction", i32, "estimated friction direction (-1/0/+1)"),
+    ("u", f64, "last output (V)"),
+    ("v", f64, "last velocity estimate (m/s)"),
+    ("a", f64, "last acceleration estimate (m/s^2)"),
+    ("harm", HARM_STATE, "the harm guard's state"),
+)
 
 
 # --- values of the Python kernel's params ------------------------------------------------------
@@ -426,8 +537,13 @@ DITHER = Spec("milrig_dither_params", (
       "{t}.fade * compensator.friction.stribeck_velocity"),
     _inline("guard", GUARD),
 ))
-DITHER_STATE = _state("milrig_dither_state", ("est", EST_STATE), ("count", i32), ("u", f64),
-                      ("v", f64))
+DITHER_STATE = _state(
+    "milrig_dither_state",
+    ("est", EST_STATE),
+    ("count", i32, "n: the sample counter, 0 .. cycle - 1"),
+    ("u", f64, "last output (V)"),
+    ("v", f64, "last velocity estimate (m/s)"),
+)
 
 
 def _key(module: ModuleType, name: str) -> str:
@@ -569,6 +685,7 @@ class CKind(NamedTuple):
     params: Spec
     state: Spec
     values: Callable[[Any], dict]
+    title: str = ""           # one line on it, for the header
 
     @property
     def source(self) -> str:
@@ -580,13 +697,20 @@ class CKind(NamedTuple):
 
 
 CKINDS: tuple[CKind, ...] = (
-    CKind("paper", paper, PAPER, PAPER_STATE, paper_values),
-    CKind("coulomb", coulomb, COULOMB, COULOMB_STATE, coulomb_values),
-    CKind("lugre", lugre, LUGRE, LUGRE_STATE, lugre_values),
-    CKind("dob", dob, DOB, DOB_STATE, dob_values),
-    CKind("shaped", shaped, SHAPED, SHAPED_STATE, shaped_values),
-    CKind("predictive", predictive, PREDICTIVE, PREDICTIVE_STATE, predictive_values),
-    CKind("dither", dither, DITHER, DITHER_STATE, dither_values),
+    CKind("paper", paper, PAPER, PAPER_STATE, paper_values,
+          "the paper's compensator"),
+    CKind("coulomb", coulomb, COULOMB, COULOMB_STATE, coulomb_values,
+          "Coulomb feed-forward with a hysteresis dead-band"),
+    CKind("lugre", lugre, LUGRE, LUGRE_STATE, lugre_values,
+          "LuGre observer feed-forward"),
+    CKind("dob", dob, DOB, DOB_STATE, dob_values,
+          "disturbance observer"),
+    CKind("shaped", shaped, SHAPED, SHAPED_STATE, shaped_values,
+          "the paper's trigger, a learnt step shaped for the drive"),
+    CKind("predictive", predictive, PREDICTIVE, PREDICTIVE_STATE, predictive_values,
+          "predicted Dahl friction, a bank of models, the drive's inverse"),
+    CKind("dither", dither, DITHER, DITHER_STATE, dither_values,
+          "a periodic dither command"),
 )
 _BY_MODULE = {k.module: k for k in CKINDS}
 
@@ -671,6 +795,100 @@ def numpy_dtype(struct) -> np.dtype:
 
 OBS_DTYPE = numpy_dtype(Obs)
 OUT_DTYPE = numpy_dtype(Out)
+
+
+# --- the header of the structs, generated from the descriptions above ------------------------
+
+STRUCTS_HEADER = "milrig_kinds.h"   # csrc/: included by milrig.h; `make c-header` writes it
+SHARED = (BIQUAD, GUARD, ESTIMATOR, EST_STATE, DETECTOR, DET_STATE, DRIVE, HARM, HARM_STATE)
+_WIDTH = 100
+
+
+def _c_type(t) -> str:
+    return "int32_t" if t is i32 else "double" if t is f64 else t.cname
+
+
+def _comment(text: str, indent: str = "") -> list[str]:
+    """``text`` as a C comment of lines within :data:`_WIDTH` columns."""
+    words, lines, line = text.split(), [], ""
+    for w in words:
+        if line and len(indent) + 3 + len(line) + 1 + len(w) > _WIDTH - 3:
+            lines.append(line)
+            line = w
+        else:
+            line = f"{line} {w}" if line else w
+    lines.append(line)
+    out = [f"{indent}/* {lines[0]}"] + [f"{indent} * {x}" for x in lines[1:]]
+    out[-1] += " */"
+    return out
+
+
+def _member(m: M) -> list[str]:
+    if isinstance(m.type, Arr):
+        decl = f"{_c_type(m.type.elem)} {m.name}[{m.type.expr}];"
+    else:
+        decl = f"{_c_type(m.type)} {m.name};"
+    doc = m.doc + (f" ({m.unit})" if m.unit and m.unit != "-" else "")
+    if not doc:
+        return [f"    {decl}"]
+    line = f"    {decl:<27} /* {doc} */"
+    return [line] if len(line) <= _WIDTH else [*_comment(doc, "    "), f"    {decl}"]
+
+
+def render_struct(spec: Spec) -> str:
+    """The C typedef of ``spec``, its members in order, each with its doc and unit."""
+    lines = _comment(spec.doc) if spec.doc else []
+    lines.append("typedef struct {")
+    for m in spec.members:
+        lines += _member(m)
+    lines.append(f"}} {spec.cname};")
+    return "\n".join(lines)
+
+
+def render_prototypes(k: CKind) -> str:
+    p, s = f"const {k.params.cname} *p", f"{k.state.cname} *s"
+    io = "const milrig_obs *obs, milrig_out *out"
+    return "\n".join([f"int milrig_{k.name}_init({p}, {s});",
+                      f"void milrig_{k.name}_step({p}, {s},\n    {io});",
+                      f"void milrig_{k.name}_run({p}, {s}, long n,\n    {io});"])
+
+
+def _banner(text: str) -> str:
+    head = f"/* ---- {text} "
+    return head + "-" * max(4, _WIDTH - len(head) - 3) + " */"
+
+
+def render_header() -> str:
+    """The text of csrc/milrig_kinds.h: the structs of the parts the compensators share and of
+    each compensator (:data:`CKINDS`), with its functions, from this module's descriptions -
+    the one description of the C layout (the ctypes mirror, the values and the FMU come from
+    it too). A test holds the file equal to it."""
+    parts = ["/* milrig_kinds.h - the structs and functions of milrig's compensators, generated "
+             "from\n * milrig/export/cparams.py (`make c-header`); do not edit. Included by "
+             "milrig.h. */",
+             "#ifndef MILRIG_KINDS_H\n#define MILRIG_KINDS_H",
+             _banner("parts shared by several compensators"),
+             *(render_struct(x) for x in SHARED)]
+    for k in CKINDS:
+        parts += [_banner(f"{k.source}: {k.title}"), render_struct(k.params),
+                  render_struct(k.state), render_prototypes(k)]
+    parts.append("#endif /* MILRIG_KINDS_H */")
+    return "\n\n".join(parts) + "\n"
+
+
+def write_header() -> str:
+    """Write :func:`render_header` over csrc/milrig_kinds.h of this source tree (atomically);
+    after a change to a description above (``make c-header``). Returns the file's path."""
+    import os
+    import tempfile
+
+    path = os.fspath(csrc() / STRUCTS_HEADER)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".milrig_kinds.")
+    with os.fdopen(fd, "w") as f:
+        f.write(render_header())
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+    return path
 
 
 # --- C text -----------------------------------------------------------------------------------
