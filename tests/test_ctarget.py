@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 
 from milrig import _jit, config
 from milrig.control import (
+    cstructs,
     detector,
     dither,
     dob,
@@ -142,9 +143,9 @@ def test_struct_layout_matches_the_header(lib):
 def test_the_kinds_header_is_generated_from_the_one_description():
     """csrc/milrig_kinds.h is cparams.render_header()'s text: a struct changed in one but not
     the other fails here (regenerate with `make c-header`), before any C is compiled."""
-    text = (cparams.csrc() / cparams.STRUCTS_HEADER).read_text()
+    text = (cstructs.csrc() / cparams.STRUCTS_HEADER).read_text()
     assert text == cparams.render_header(), "csrc/milrig_kinds.h is stale: run make c-header"
-    assert f'#include "{cparams.STRUCTS_HEADER}"' in (cparams.csrc() / "milrig.h").read_text()
+    assert f'#include "{cparams.STRUCTS_HEADER}"' in (cstructs.csrc() / "milrig.h").read_text()
     for k in cparams.CKINDS:   # every kind's structs and functions are there, and only there
         for name in (k.params.cname, k.state.cname):
             assert text.count(f"}} {name};") == 1, name
@@ -152,10 +153,10 @@ def test_the_kinds_header_is_generated_from_the_one_description():
 
 
 def test_the_header_renders_each_member_with_its_capacity_and_doc():
-    spec = cparams.Spec("milrig_made_up", (
-        cparams.M("n", cparams.i32, "how many are used"),
-        cparams.M("xs", cparams.cap(cparams.f64, "DELAY", 1), "the values", "N"),
-        cparams.M("guard", cparams.GUARD)), doc="A made-up struct.")
+    spec = cstructs.Spec("milrig_made_up", (
+        cstructs.M("n", cstructs.i32, "how many are used"),
+        cstructs.M("xs", cstructs.cap(cstructs.f64, "DELAY", 1), "the values", "N"),
+        cstructs.M("guard", cstructs.GUARD)), doc="A made-up struct.")
     assert cparams.render_struct(spec).splitlines() == [
         "/* A made-up struct. */",
         "typedef struct {",
@@ -163,7 +164,7 @@ def test_the_header_renders_each_member_with_its_capacity_and_doc():
         "    double xs[MILRIG_MAX_DELAY + 1]; /* the values (N) */",
         "    milrig_guard guard;",
         "} milrig_made_up;"]
-    assert spec.ctype.xs.size == 8 * (cparams.MAX_DELAY + 1)
+    assert spec.ctype.xs.size == 8 * (cstructs.MAX_DELAY + 1)
 
 
 def test_every_real_time_kind_has_a_c_twin():
@@ -171,7 +172,7 @@ def test_every_real_time_kind_has_a_c_twin():
     assert {k.module for k in cparams.CKINDS} == set(registry.MODULES)
     for name in C_KINDS:
         k = cparams.ckind(name)
-        assert (cparams.csrc() / k.source).is_file()
+        assert (cstructs.csrc() / k.source).is_file()
         # the values of a kind are exactly the entries of its struct
         assert set(k.values(params_of(cfg_of(f"compensator.kind={name}")))) == {
             e.name for e in k.params.entries()}
@@ -180,16 +181,16 @@ def test_every_real_time_kind_has_a_c_twin():
 def test_header_codes_constants_and_capacities_match_the_python_kernels():
     from milrig.control.interface import Output
 
-    assert cparams.header_defines("MILRIG_DETECT_") == {
+    assert cstructs.header_defines("MILRIG_DETECT_") == {
         "MILRIG_DETECT_COMPLETE": detector.COMPLETE,
         "MILRIG_DETECT_PROFILE_ONLY": detector.PROFILE_ONLY,
         "MILRIG_DETECT_THRESHOLD_ONLY": detector.THRESHOLD_ONLY}
-    assert cparams.header_defines("MILRIG_WAVE_") == {
+    assert cstructs.header_defines("MILRIG_WAVE_") == {
         "MILRIG_WAVE_SINE": dither.SINE, "MILRIG_WAVE_SQUARE": dither.SQUARE,
         "MILRIG_WAVE_TRIANGLE": dither.TRIANGLE}
     assert dither.WAVEFORMS[dither.SINE] == "sine" and dither.WAVEFORMS[dither.TRIANGLE] == "triangle"
-    assert cparams.header_defines("MILRIG_DITHER_") == {"MILRIG_DITHER_MIN_PERIOD": dither.MIN_PERIOD}
-    consts = cparams.header_float_defines()
+    assert cstructs.header_defines("MILRIG_DITHER_") == {"MILRIG_DITHER_MIN_PERIOD": dither.MIN_PERIOD}
+    consts = cstructs.header_float_defines()
     assert consts == {"MILRIG_RLS_PRIOR_LEVEL": drive.RLS_PRIOR[0],
                       "MILRIG_RLS_PRIOR_OFFSET": drive.RLS_PRIOR[1],
                       "MILRIG_RLS_P_MAX": drive.RLS_P_MAX,
@@ -204,10 +205,10 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
     assert not shaped.th_ok(lo) and shaped.th_ok(math.nextafter(lo, 1.0))
     # every config of the paper's compensator milrig accepts fits the C library's buffers, and
     # every drive delay
-    assert cparams.MAX_WEIGHTS == paper.MAX_PREDICT_SAMPLES
-    assert cparams.MAX_ENVELOPE == paper.MAX_ENVELOPE_SAMPLES
+    assert cstructs.MAX_WEIGHTS == paper.MAX_PREDICT_SAMPLES
+    assert cstructs.MAX_ENVELOPE == paper.MAX_ENVELOPE_SAMPLES
     delay_hi = next(k.hi for k in facts.KEYS if k.path == "compensator.drive.delay")
-    assert cparams.MAX_DELAY >= max(dob.MAX_DELAY, delay_hi)
+    assert cstructs.MAX_DELAY >= max(dob.MAX_DELAY, delay_hi)
     # the C structs carry the interface's fields, in its order
     assert cparams.OBS_DTYPE.names == Observation._fields
     assert cparams.OUT_DTYPE.names == Output._fields
@@ -219,7 +220,7 @@ def test_header_codes_constants_and_capacities_match_the_python_kernels():
 
 def test_references_and_oversized_params_are_refused_naming_the_key(monkeypatch):
     for ref in ("oracle", "ideal"):
-        with pytest.raises(cparams.ExportError,
+        with pytest.raises(cstructs.ExportError,
                            match=rf"^compensator\.kind: '{ref}' is a simulation-only reference"):
             cparams.config_values(cfg_of(f"compensator.kind={ref}"))
     cases = [("MAX_WEIGHTS", 8, "complete", r"compensator\.paper\.predict_window: "),
@@ -236,15 +237,15 @@ def test_references_and_oversized_params_are_refused_naming_the_key(monkeypatch)
              ("MAX_MODEL_HISTORY", 16, "predictive", r"compensator\.predictive\.models: ")]
     for name, value, kind, match in cases:
         with monkeypatch.context() as m:
-            m.setattr(cparams, name, value)
-            with pytest.raises(cparams.ExportError, match="^" + match):
+            m.setattr(cstructs, name, value)
+            with pytest.raises(cstructs.ExportError, match="^" + match):
                 cparams.config_values(cfg_of(f"compensator.kind={kind}"))
 
 
 BAD_PARAMS = {
     "paper": [("act", 2), ("act", -1), ("detect_mode", 3), ("n_weights", 0),
-              ("n_weights", cparams.MAX_WEIGHTS + 1), ("n_envelope", 0),
-              ("n_envelope", cparams.MAX_ENVELOPE + 1), ("period", 0.0), ("period", math.nan),
+              ("n_weights", cstructs.MAX_WEIGHTS + 1), ("n_envelope", 0),
+              ("n_envelope", cstructs.MAX_ENVELOPE + 1), ("period", 0.0), ("period", math.nan),
               ("horizon", -1.0), ("extension", -1), ("spike_sign", 0.0), ("steps", 3),
               ("buffer", -1), ("step2_delay", -1), ("limit", 0.0), ("limit", math.inf),
               ("threshold", math.nan), ("step", math.inf), ("fe_max", math.nan),
@@ -258,18 +259,18 @@ BAD_PARAMS = {
               ("period", 0.0), ("limit", -1.0), ("up", 0.0), ("down", math.nan),
               ("pos_on", -1), ("pos_cos", math.inf)],
     "dob": [("gain", 0.0), ("gain", math.inf), ("a", 1.0), ("a", -0.1), ("b", 1.0),
-            ("b", math.nan), ("delay", -1), ("delay", cparams.MAX_DELAY + 1), ("apply", -1)],
+            ("b", math.nan), ("delay", -1), ("delay", cstructs.MAX_DELAY + 1), ("apply", -1)],
     "shaped": [("detect_mode", paper.MODES["profile-only"]), ("buffer", -1), ("n_profile", 0),
-               ("n_profile", cparams.MAX_PROFILE + 1), ("prof0_0", math.nan), ("drive_k", 0.0),
-               ("drive_a", 1.0), ("drive_delay", cparams.MAX_DELAY + 1), ("n_fit", 0),
-               ("n_fit", cparams.MAX_FIT + 1), ("wc_2", math.inf), ("mu", 0.0), ("mu", 1.5),
+               ("n_profile", cstructs.MAX_PROFILE + 1), ("prof0_0", math.nan), ("drive_k", 0.0),
+               ("drive_a", 1.0), ("drive_delay", cstructs.MAX_DELAY + 1), ("n_fit", 0),
+               ("n_fit", cstructs.MAX_FIT + 1), ("wc_2", math.inf), ("mu", 0.0), ("mu", 1.5),
                ("adapt", 2), ("rho", math.nan), ("n_envelope", 0), ("limit", math.nan),
                ("harm_hp", 1.0), ("harm_mu", 0.0), ("harm_step", math.inf), ("harm_on", 2),
                ("harm_lp_b0", math.nan)],
-    "predictive": [("n_fits", 0), ("n_fits", cparams.MAX_FITS + 1), ("fit_len_0", 0),
-                   ("fit_len_1", cparams.MAX_FIT + 1), ("wp_3", math.nan), ("n_wv", 0),
-                   ("n_wv", cparams.MAX_FIT + 1), ("wa_0", math.inf), ("n_models", 0),
-                   ("n_models", cparams.MAX_MODELS + 1), ("lam_0", 0.0), ("model_fit_0", 3),
+    "predictive": [("n_fits", 0), ("n_fits", cstructs.MAX_FITS + 1), ("fit_len_0", 0),
+                   ("fit_len_1", cstructs.MAX_FIT + 1), ("wp_3", math.nan), ("n_wv", 0),
+                   ("n_wv", cstructs.MAX_FIT + 1), ("wa_0", math.inf), ("n_models", 0),
+                   ("n_models", cstructs.MAX_MODELS + 1), ("lam_0", 0.0), ("model_fit_0", 3),
                    ("model_fit_0", -1), ("first", 15), ("mu", 0.0), ("alpha", math.nan),
                    ("drive_delay", -1), ("drive_a", math.nan), ("adapt", 3), ("limit", 0.0),
                    ("harm_hp", -0.1), ("harm_mu", 1.5), ("harm_step", -1.0), ("harm_on", -1),
@@ -286,7 +287,7 @@ KIND_OF = {"paper": "complete", "coulomb": "coulomb", "lugre": "lugre", "dob": "
 def _set_member(struct, spec, name, value):
     """Set the member the FMU would call ``name`` (entry, entry_part or entry_index)."""
     for e in spec.entries():
-        holder, last = cparams._resolve(struct, e.path)
+        holder, last = cstructs._resolve(struct, e.path)
         if e.name == name:
             setattr(holder, last, value)
             return
@@ -294,7 +295,7 @@ def _set_member(struct, spec, name, value):
             if f"{e.name}_{part.name}" == name:
                 setattr(getattr(holder, last), part.name, value)
                 return
-        if isinstance(e.member.type, cparams.Arr) and name.startswith(e.name + "_"):
+        if isinstance(e.member.type, cstructs.Arr) and name.startswith(e.name + "_"):
             idx = name[len(e.name) + 1:]
             if idx.isdigit():
                 getattr(holder, last)[int(idx)] = value
@@ -623,7 +624,7 @@ def test_a_libm_one_ulp_off_moves_the_outputs_by_far_less_than_1e_12(tmp_path, r
 
     extra = {"ulp.c": ULP_SHIM}
     for name, fn in (("lugre.c", "exp"), ("predictive.c", "expm1"), ("dither.c", "sin")):
-        text = (cparams.csrc() / name).read_text()
+        text = (cstructs.csrc() / name).read_text()
         moved = re.sub(rf"\b{fn}\(", f"ulp_{fn}(", text)
         assert moved.count(f"ulp_{fn}(") >= 1
         extra[name] = moved.replace('#include "milrig_parts.h"',

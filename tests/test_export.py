@@ -26,6 +26,7 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
+from milrig.control import cstructs
 from milrig.experiments.replay import replay_log
 from milrig.export import clib, cparams
 from milrig.export import fmu as fmu_mod
@@ -79,7 +80,7 @@ def test_export_c_writes_the_library_params_and_example(c_export):
                      "CMakeLists.txt", "sample_check.cmake", "README.md", "sample_input.txt",
                      "sample_output.txt"}
     for name in ("milrig.h", "milrig_kinds.h", "milrig_parts.h", "paper.c"):
-        assert (c_export / name).read_text() == (cparams.csrc() / name).read_text()
+        assert (c_export / name).read_text() == (cstructs.csrc() / name).read_text()
 
 
 def compile_example(src_dir, exe, flags, source="paper.c"):

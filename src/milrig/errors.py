@@ -11,3 +11,7 @@ from __future__ import annotations
 
 class UserError(ValueError):
     """A user's mistake; ``str(err)`` is one line naming what is wrong."""
+
+
+class ExportError(UserError):
+    """A config the C library cannot carry; the message names the key."""

@@ -60,6 +60,7 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key
+from . import cstructs as cs
 from . import estimation
 from .facts import Facts, level_multiplier
 from .interface import Guard, Output, clamp, sane
@@ -145,3 +146,36 @@ def step(p, s, obs):
                                  p.pos_sin, p.pos_cos, obs.position)
             u = clamp(p.guard, d * ((p.level if d > 0 else p.level_neg) * m))
     return State(est, d, u, v), Output(u, trig, 0, 0, 0, v, 0.0, 0.0)
+
+
+# --- the C twin (csrc/coulomb.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_coulomb_params", (
+    cs.inline("est", cs.ESTIMATOR),
+    cs.M("level", cs.f64, "F_+ / (K_f G_a), the level for v > 0", "V",
+         "compensator.friction.coulomb 2 / (1 + compensator.friction.asymmetry) / "
+         "compensator.drive.force_per_volt", tunable=True),
+    cs.M("level_neg", cs.f64, "F_- / (K_f G_a), the level for v < 0", "V",
+         "compensator.friction.coulomb 2 r / (1 + r) / compensator.drive.force_per_volt, "
+         "r = compensator.friction.asymmetry", tunable=True),
+    cs.M("vdb", cs.f64, "dead-band half-width v_db", "m/s",
+         "{t}.deadband, velocity_cutoff, compensator.noise.position, sim.rate", tunable=True),
+    *cs.POSITION_LEVEL,
+    cs.inline("guard", cs.GUARD),
+))
+C_STATE = cs.state(
+    "milrig_coulomb_state",
+    ("est", cs.EST_STATE),
+    ("direction", cs.i32, "s_hat"),
+    ("u", cs.f64, "last output (V)"),
+    ("v", cs.f64, "last velocity estimate (m/s)"),
+)
+
+
+def c_values(p: Params) -> dict:
+    return {**cs.estimator_values(p.est, TABLE), "level": float(p.level),
+            "level_neg": float(p.level_neg), "vdb": float(p.vdb), **cs.position_level_values(p),
+            **cs.guard_values(p.guard)}
+
+
+C_TWIN = cs.CTwin("coulomb", C_PARAMS, C_STATE, c_values, "Coulomb feed-forward with a hysteresis dead-band")

@@ -84,6 +84,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
+from . import cstructs as cs
 from . import estimation
 from .facts import Facts
 from .interface import Guard, Output, clamp, sane
@@ -246,3 +247,34 @@ def step(p, s, obs):
     if obs.armed != 0 and p.guard.apply != 0 and a > 0.0:   # (no -0.0 of a faded dither)
         u = clamp(p.guard, a * wave(p.waveform, s.count, p.cycle))
     return State(est, n, u, v), Output(u, 0, 0, 0, 0, v, 0.0, 0.0)
+
+
+# --- the C twin (csrc/dither.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_dither_params", (
+    cs.inline("est", cs.ESTIMATOR),
+    cs.M("cycle", cs.i32, "N: samples per dither period", None,
+         "{t}.frequency_ratio, compensator.drive.bandwidth, sim.rate"),
+    cs.M("waveform", cs.i32, "MILRIG_WAVE_* dither waveform", None, "{t}.waveform"),
+    cs.M("amplitude", cs.f64, "A_u: peak of the dither command", "V",
+         "{t}.amplitude_ratio, waveform, compensator.friction.coulomb, "
+         "compensator.drive.force_per_volt, bandwidth, sim.rate", tunable=True),
+    cs.M("vfade", cs.f64, "v_f: |velocity| at which a faded dither is gone (0: no fade)", "m/s",
+         "{t}.fade * compensator.friction.stribeck_velocity"),
+    cs.inline("guard", cs.GUARD),
+))
+C_STATE = cs.state(
+    "milrig_dither_state",
+    ("est", cs.EST_STATE),
+    ("count", cs.i32, "n: the sample counter, 0 .. cycle - 1"),
+    ("u", cs.f64, "last output (V)"),
+    ("v", cs.f64, "last velocity estimate (m/s)"),
+)
+
+
+def c_values(p: Params) -> dict:
+    return {**cs.estimator_values(p.est, TABLE), "cycle": int(p.cycle), "waveform": int(p.waveform),
+            "amplitude": float(p.amplitude), "vfade": float(p.vfade), **cs.guard_values(p.guard)}
+
+
+C_TWIN = cs.CTwin("dither", C_PARAMS, C_STATE, c_values, "a periodic dither command")

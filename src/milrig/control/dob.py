@@ -57,6 +57,7 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key
+from . import cstructs as cs
 from .facts import MAX_DELAY, Facts  # noqa: F401  (MAX_DELAY: the delay line this kind holds)
 from .interface import Guard, Output, clamp, sane
 
@@ -135,3 +136,36 @@ def step(p, s, obs):
     if obs.armed != 0 and p.guard.apply != 0:
         u = clamp(p.guard, (dhat - p.a * s.dhat) / ((1.0 - p.a) * p.gain))
     return State(1, xn, q1, dhat, hist, u), Output(u, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+
+
+# --- the C twin (csrc/dob.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_dob_params", (
+    cs.M("gain", cs.f64, "nominal plant K_f G_a", "N/V", "compensator.drive.force_per_volt"),
+    cs.M("a", cs.f64, "lag pole exp(-2 pi f_c T)", None, "compensator.drive.bandwidth, sim.rate"),
+    cs.M("b", cs.f64, "Q pole exp(-w_q T)", None,
+         "{t}.bandwidth_ratio, compensator.drive.bandwidth, sim.rate"),
+    cs.M("delay", cs.i32, "samples from a command to the drive", None, "compensator.drive.delay", baked=True),
+    cs.inline("guard", cs.GUARD),
+))
+C_STATE = cs.state(
+    "milrig_dob_state",
+    ("primed", cs.i32, "0: start-up or after a fault"),
+    ("xn", cs.f64, "nominal force x_n (N)"),
+    ("q1", cs.f64, "Q filter's first stage (N)"),
+    ("dhat", cs.f64, "d_hat (N)"),
+    ("hist_head", cs.i32, "ring of the last delay + 1 commands: index of the newest"),
+    ("hist", cs.cap(cs.f64, "DELAY", 1)),
+    ("u", cs.f64, "last output (V)"),
+)
+
+
+def c_values(p: Params) -> dict:
+    if p.delay > cs.MAX_DELAY:
+        raise cs.ExportError(f"compensator.drive.delay: {p.delay} samples exceed the C library's "
+                             f"MILRIG_MAX_DELAY = {cs.MAX_DELAY}")
+    return {"gain": float(p.gain), "a": float(p.a), "b": float(p.b), "delay": int(p.delay),
+            **cs.guard_values(p.guard)}
+
+
+C_TWIN = cs.CTwin("dob", C_PARAMS, C_STATE, c_values, "disturbance observer")

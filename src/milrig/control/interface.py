@@ -145,6 +145,15 @@ def _find(params_type: type):
     return None
 
 
+def module_of(params_type: type):
+    """The compensator module whose ``Params`` is ``params_type``, found from the type alone (as
+    :func:`kernel_for`): its ``initial_state``, ``NEEDS``, ... (TypeError for another type)."""
+    module = sys.modules.get(getattr(params_type, "__module__", ""))
+    if getattr(module, "Params", None) is not params_type:
+        raise TypeError(f"{params_type.__name__} is not the Params of a compensator module")
+    return module
+
+
 def kernel_for(params_type: type):
     """The step kernel for params of ``params_type``: ``STEPS[params_type]`` of the module that
     defines the type, or that module's ``step`` when the type is its ``Params``."""

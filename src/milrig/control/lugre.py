@@ -61,6 +61,7 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key
+from . import cstructs as cs
 from . import estimation
 from .facts import Facts, level_multiplier
 from .interface import Guard, Output, clamp, sane
@@ -189,3 +190,44 @@ def step(p, s, obs):
         if p.guard.apply != 0:
             u = clamp(p.guard, f * p.volts_per_newton)
     return State(est, z, u, v), Output(u, trig, 0, 0, 0, v, 0.0, 0.0)
+
+
+# --- the C twin (csrc/lugre.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_lugre_params", (
+    cs.inline("est", cs.ESTIMATOR),
+    cs.M("fc", cs.f64, "Coulomb level F_c", "N", "compensator.friction.coulomb"),
+    cs.M("fs", cs.f64, "static level F_s", "N",
+         "compensator.friction.static, or compensator.friction.coulomb"),
+    cs.M("vs", cs.f64, "Stribeck velocity v_s", "m/s", "compensator.friction.stribeck_velocity"),
+    cs.M("sigma0", cs.f64, "bristle stiffness sigma_0 (N/m)", None,
+         "compensator.friction.coulomb / compensator.friction.presliding"),
+    cs.M("sigma1", cs.f64, "bristle damping sigma_1 (N s/m)", None, "{t}.damping"),
+    cs.M("sigma2", cs.f64, "viscous coefficient sigma_2 (N s/m)", None, "{t}.viscous"),
+    cs.M("volts_per_newton", cs.f64, "1 / (K_f G_a) (V/N)", None, "1 / compensator.drive.force_per_volt"),
+    cs.M("up", cs.f64, "the levels' factor for v >= 0, 2 / (1 + r)", "-",
+         "r = compensator.friction.asymmetry"),
+    cs.M("down", cs.f64, "the levels' factor for v < 0, 2 r / (1 + r)", "-",
+         "r = compensator.friction.asymmetry"),
+    *cs.POSITION_LEVEL,
+    cs.inline("guard", cs.GUARD),
+))
+C_STATE = cs.state(
+    "milrig_lugre_state",
+    ("est", cs.EST_STATE),
+    ("z", cs.f64, "z_hat, estimated bristle deflection (m)"),
+    ("u", cs.f64, "last output (V)"),
+    ("v", cs.f64, "last velocity estimate (m/s)"),
+)
+
+
+def c_values(p: Params) -> dict:
+    if p.period != p.est.period:
+        raise cs.ExportError("sim.rate: the LuGre observer's period differs from its estimator's")
+    return {**cs.estimator_values(p.est, TABLE), "fc": float(p.fc), "fs": float(p.fs), "vs": float(p.vs),
+            "sigma0": float(p.sigma0), "sigma1": float(p.sigma1), "sigma2": float(p.sigma2),
+            "volts_per_newton": float(p.volts_per_newton), "up": float(p.up),
+            "down": float(p.down), **cs.position_level_values(p), **cs.guard_values(p.guard)}
+
+
+C_TWIN = cs.CTwin("lugre", C_PARAMS, C_STATE, c_values, "LuGre observer feed-forward")

@@ -59,6 +59,7 @@ import numpy as np
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import compensation, detector, estimation, facts, ring, window
+from . import cstructs as cs
 from .facts import Facts
 from .interface import Guard, Output, position_sane, sane
 
@@ -342,3 +343,54 @@ def step(p, s, obs):
     comp, u, trig = compensation.step(p.comp, s.comp, want, fe)
     st = State(est, win, det, comp, v, a_pred, a_lpf, after, contra)
     return st, Output(u, trig, 0, w, d, v, a_pred, a_lpf)
+
+
+# --- the C twin (csrc/paper.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_paper_params", (
+    cs.M("act", cs.i32, "1: may trigger and output u_c; 0: diagnostics only (kind none)", baked=True),
+    cs.inline("est", cs.ESTIMATOR),
+    cs.inline("det", cs.DETECTOR),
+    cs.M("steps", cs.i32, "1: one step; 2: two-step mode", None, "{t}.steps"),
+    cs.M("step", cs.f64, "Coulomb step dU", "V",
+         "{t}.step, or 2 compensator.friction.coulomb / compensator.drive.force_per_volt", tunable=True),
+    cs.M("step1", cs.f64, "first step dU1 of two-step mode", "V", "{t}.step1, or 2 dU", tunable=True),
+    cs.M("step2_threshold", cs.f64, "|e2| level whose downward crossing fires step 2", "N",
+         "{t}.step2_threshold", tunable=True),
+    cs.M("buffer", cs.i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate", tunable=True),
+    cs.M("step2_delay", cs.i32, "> 0: step 2 this many samples after step 1", None,
+         "{t}.step2_delay * sim.rate"),
+    cs.inline("guard", cs.GUARD),
+    *cs.RESYNC,
+), "The kinds of the paper's compensator (Table 1) are params: kind \"none\" has act = 0 (u_c = "
+   "0, estimation, window and detection computed as diagnostics); complete, profile-only and "
+   "threshold-only have act = 1 and a detector mode MILRIG_DETECT_*.")
+C_STATE = cs.state(
+    "milrig_paper_state",
+    ("est", cs.EST_STATE),
+    ("det", cs.DET_STATE),
+    ("direction", cs.i32, "estimated friction direction s_hat (-1/0/+1)"),
+    ("age", cs.i32, "samples since the last trigger (saturates at buffer)"),
+    ("phase", cs.i32, "two-step: 0 idle, 1 wait |e2| >= F_2, 2 wait |e2| < F_2"),
+    ("level", cs.f64, "Coulomb feed-forward s_hat dU / 2 (V)"),
+    ("extra", cs.f64, "two-step overshoot still applied (V)"),
+    ("u", cs.f64, "last output (V)"),
+    ("v", cs.f64, "last estimates (held on a fault)"),
+    ("a_pred", cs.f64, "last estimates (held on a fault)"),
+    ("a_lpf", cs.f64, "last estimates (held on a fault)"),
+    ("after_fault", cs.i32, "samples sane since a fault (the check runs), -1: not running"),
+    ("contradicted", cs.i32, "samples the clear velocity has contradicted the direction"),
+)
+
+
+def c_values(p: Params) -> dict:
+    c = p.comp
+    if (c.limit, c.apply) != (p.guard.limit, p.guard.apply):
+        raise cs.ExportError("compensator.limit: the paper's params disagree with the guard")
+    return {"act": int(p.act), **cs.estimator_values(p.est, TABLE), **cs.detector_values(p.win, p.det, TABLE),
+            "steps": int(c.steps), "step": float(c.step), "step1": float(c.step1),
+            "step2_threshold": float(c.step2_threshold), "buffer": int(c.buffer),
+            "step2_delay": int(c.step2_delay), **cs.guard_values(p.guard), **cs.resync_values(p)}
+
+
+C_TWIN = cs.CTwin("paper", C_PARAMS, C_STATE, c_values, "the paper's compensator")

@@ -80,6 +80,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
+from . import cstructs as cs
 from . import drive, harm, ring
 from .facts import Facts
 from .interface import Guard, Output, Signal, clamp, sane
@@ -358,3 +359,103 @@ def step(p, s, obs):
     st = State(buf, 1, s.fit_pi, s.fit_dpi, s.ph, hist_head, s.hist, s.hp, s.th1, s.p11, s.res,
                y, yh, best, g, fm, line, direction, u, v, a, hs)
     return st, Output(u, trig, 0, direction, 0, v, a, th1)
+
+
+# --- the C twin (csrc/predictive.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_predictive_params", (
+    cs.M("drive", cs.DRIVE, "the drive's datasheet model"),
+    cs.M("n_fits", cs.i32, "fit windows", None, "{t}.fit_windows", baked=True),
+    cs.M("fit_len", cs.cap(cs.i32, "FITS"), "positions in each fit", None, "{t}.fit_windows, sim.rate",
+         baked=True),
+    cs.M("wp", cs.cap(cs.f64, "FIT_WEIGHTS"), "the fits' weights (position at t_{k+H}), newest first",
+         None, "{t}.fit_windows, fit_order, compensator.drive.delay, sim.rate"),
+    cs.M("n_wv", cs.i32, "samples of the velocity and acceleration fits", None, "{t}.fit_windows",
+         baked=True),
+    cs.M("wv", cs.cap(cs.f64, "FIT"), "velocity fit weights (1/s)", None, "{t}.fit_windows, fit_order"),
+    cs.M("wa", cs.cap(cs.f64, "FIT"), "acceleration fit weights (1/s2)", None,
+         "{t}.fit_windows, fit_order"),
+    cs.M("n_models", cs.i32, "models in the bank", None, "{t}.models, fit_windows", baked=True),
+    cs.M("lam", cs.cap(cs.f64, "MODELS"), "transition length lambda of each model", "m",
+         "compensator.friction.presliding, {t}.transition_span, models"),
+    cs.M("model_fit", cs.cap(cs.i32, "MODELS"), "fit window of each model", None, "{t}.fit_windows",
+         baked=True),
+    cs.M("first", cs.i32, "the model chosen at start-up", None, "{t}.models"),
+    cs.M("fc0", cs.f64, "initial Coulomb level", "N", "compensator.friction.coulomb"),
+    cs.M("mu", cs.f64, "RLS and residual forgetting factor per sample", None,
+         "{t}.adapt_time, sim.rate"),
+    cs.M("alpha", cs.f64, "high-pass pole exp(-2 pi f_h T)", None, "{t}.highpass, sim.rate"),
+    cs.M("adapt", cs.i32, "0: keep fc0 and the first model", None, "{t}.adapt_time > 0"),
+    cs.M("fc_max", cs.f64, "Coulomb level bound", "N",
+         "compensator.limit * compensator.drive.force_per_volt"),
+    cs.M("hyst", cs.f64, "|phi| beyond which the direction diagnostic flips", None,
+         "{t}.direction_hysteresis", tunable=True),
+    cs.inline("guard", cs.GUARD),
+    cs.inline("harm", cs.HARM),
+))
+C_STATE = cs.state(
+    "milrig_predictive_state",
+    ("buf_head", cs.i32, "ring of the last positions (the longest fit's length)"),
+    ("buf", cs.cap(cs.f64, "FIT")),
+    ("primed", cs.i32, "0: refill the history from the next sane sample"),
+    ("fit_pi", cs.cap(cs.f64, "FITS"), "each fit's predicted position of the last sample"),
+    ("fit_dpi", cs.cap(cs.f64, "FITS"), "its last increment"),
+    ("ph", cs.cap(cs.f64, "MODELS"), "each model's Dahl state predicted for t_{k+H}"),
+    ("hist_head", cs.i32, "the models' rings of their last delay + 1 predictions"),
+    ("hist", cs.cap(cs.f64, "MODEL_HISTORY"),
+     "model m's ring at [m (delay + 1), (m + 1) (delay + 1))"),
+    ("hp", cs.cap(cs.f64, "MODELS"), "high-passed Dahl state at t_k"),
+    ("th1", cs.cap(cs.f64, "MODELS"), "RLS: Coulomb level (N)"),
+    ("p11", cs.cap(cs.f64, "MODELS"), "RLS variance"),
+    ("res", cs.cap(cs.f64, "MODELS"), "weighted squared a-priori error (N^2)"),
+    ("y", cs.f64, "force observer y = F_m_hat - x of the last sample (N)"),
+    ("yh", cs.f64, "y high-passed (N)"),
+    ("best", cs.i32, "the chosen model"),
+    ("g", cs.f64, "own force model at t_{k+H-1} (N)"),
+    ("fm", cs.f64, "motor force model F_m_hat(t_k) (N)"),
+    ("line_head", cs.i32, "ring of the commands u[k-1] .. u[k-1-d]"),
+    ("line", cs.cap(cs.f64, "DELAY", 1)),
+    ("direction", cs.i32, "estimated friction direction (-1/0/+1)"),
+    ("u", cs.f64, "last output (V)"),
+    ("v", cs.f64, "last velocity estimate (m/s)"),
+    ("a", cs.f64, "last acceleration estimate (m/s^2)"),
+    ("harm", cs.HARM_STATE, "the harm guard's state"),
+)
+
+
+def c_values(p: Params) -> dict:
+    key = cs.table_key(TABLE, "fit_windows")
+    if len(p.fits) > cs.MAX_FITS:
+        raise cs.ExportError(f"{key}: {len(p.fits)} windows exceed the C library's "
+                             f"MILRIG_MAX_FITS = {cs.MAX_FITS}")
+    for f in p.fits:
+        cs.check_fits(len(f.wp), cs.MAX_FIT, key, "MILRIG_MAX_FIT")
+    wp = tuple(float(w) for f in p.fits for w in f.wp)
+    cs.check_fits(len(wp), cs.MAX_FIT_WEIGHTS, key + " (all windows)", "MILRIG_MAX_FIT_WEIGHTS")
+    n_models, h = len(p.lam), drive.horizon(p.drv)
+    if n_models > cs.MAX_MODELS or n_models * h > cs.MAX_MODEL_HISTORY:
+        raise cs.ExportError(f"{cs.table_key(TABLE, 'models')}: {n_models} models x {h} samples exceed "
+                             f"the C library's MILRIG_MAX_MODELS = {cs.MAX_MODELS} or "
+                             f"MILRIG_MAX_MODEL_HISTORY = {cs.MAX_MODEL_HISTORY}")
+    if len(p.wa) != len(p.wv):
+        raise cs.ExportError(f"{cs.table_key(TABLE, 'fit_order')}: the velocity and acceleration fits "
+                             "differ in length")
+    return {"drive": cs.drive_values(p.drv, TABLE), "n_fits": len(p.fits),
+            "fit_len": tuple(len(f.wp) for f in p.fits), "wp": wp, "n_wv": len(p.wv),
+            "wv": cs.floats(p.wv), "wa": cs.floats(p.wa), "n_models": n_models,
+            "lam": cs.floats(p.lam),
+            "model_fit": tuple(int(i) for i in p.model_fit), "first": int(p.first),
+            "fc0": float(p.fc0), "mu": float(p.mu), "alpha": float(p.alpha),
+            "adapt": int(p.adapt), "fc_max": float(p.fc_max), "hyst": float(p.hyst),
+            **cs.guard_values(p.guard), **cs.harm_values(p.harm)}
+
+
+def c_capacities(values: dict) -> dict:
+    return {"MILRIG_MAX_FITS": values["n_fits"], "MILRIG_MAX_FIT": max(values["fit_len"]),
+            "MILRIG_MAX_FIT_WEIGHTS": len(values["wp"]), "MILRIG_MAX_MODELS": values["n_models"],
+            "MILRIG_MAX_MODEL_HISTORY": values["n_models"] * (values["drive"][2] + 1)}
+
+
+C_TWIN = cs.CTwin("predictive", C_PARAMS, C_STATE, c_values,
+                  "predicted Dahl friction, a bank of models, the drive's inverse",
+                  c_capacities)

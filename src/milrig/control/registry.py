@@ -196,14 +196,9 @@ def output_signals(kind: str) -> dict[str, interface.Signal | None]:
 
 
 def initial_state(p):
-    return _module_of(type(p)).initial_state(p)
-
-
-def _module_of(params_type: type) -> ModuleType:
-    for m in MODULES:
-        if m.Params is params_type:
-            return m
-    raise TypeError(f"{params_type.__name__} is not the params of a registered compensator")
+    """The start-up state of the compensator whose params are ``p`` (its module found from their
+    type: :func:`milrig.control.interface.module_of`)."""
+    return interface.module_of(type(p)).initial_state(p)
 
 
 # --- tables from plain mappings (no milrig.config needed) -----------------------------------

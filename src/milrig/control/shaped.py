@@ -80,6 +80,7 @@ import numpy as np
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import compensation, detector, drive, estimation, harm, paper, predictive, ring, window
+from . import cstructs as cs
 from .facts import Facts
 from .interface import Guard, Output, Signal, clamp, position_sane, sane
 from .ring import Ring
@@ -374,3 +375,87 @@ def step(p, s, obs):
     st = State(est, win, det, direction, age, buf, 1, ys, fm, line, th1, th0, p11, p10, p00,
                g, prof, errs, m, start, lvl, u, v, a_pred, a_lpf, after, contra, hs)
     return st, Output(u, trig, 0, w, d, v, a_pred, th1)
+
+
+# --- the C twin (csrc/shaped.c): its structs, and its params' values from the kernel's params ---
+
+C_PARAMS = cs.Spec("milrig_shaped_params", (
+    cs.inline("est", cs.ESTIMATOR),
+    cs.inline("det", cs.DETECTOR),
+    cs.M("buffer", cs.i32, "minimum samples between triggers", None, "{t}.buffer * sim.rate", tunable=True),
+    cs.M("n_profile", cs.i32, "samples N_p of the learnt step profile", None,
+         "{t}.profile_time, buffer, compensator.drive.delay, sim.rate", baked=True),
+    cs.M("prof0", cs.cap(cs.f64, "PROFILE"), "initial step profile r[m] (a step: 1)", None,
+         "{t}.profile_time"),
+    cs.M("drive", cs.DRIVE, "the drive's datasheet model", inline=False),
+    cs.M("n_fit", cs.i32, "positions in the centred velocity fit", None, "{t}.fit_window, sim.rate",
+         baked=True),
+    cs.M("wc", cs.cap(cs.f64, "FIT"), "centred velocity fit weights, newest first (1/s)", None,
+         "{t}.fit_window, sim.rate"),
+    cs.M("fc0", cs.f64, "initial Coulomb level", "N", "compensator.friction.coulomb"),
+    cs.M("mu", cs.f64, "RLS forgetting factor per sample", None, "{t}.adapt_time, sim.rate"),
+    cs.M("adapt", cs.i32, "0: keep fc0", None, "{t}.adapt_time > 0"),
+    cs.M("speed", cs.f64, "|centred velocity| to learn the Coulomb level", "m/s", "{t}.adapt_speed"),
+    cs.M("fc_max", cs.f64, "Coulomb level bound", "N",
+         "compensator.limit * compensator.drive.force_per_volt"),
+    cs.M("learn", cs.f64, "learnt profile's gain gamma", None, "{t}.learn_gain", tunable=True),
+    cs.M("rho", cs.f64, "per-sample decay of the level after the profile", None,
+         "{t}.profile_time, sim.rate"),
+    cs.inline("guard", cs.GUARD),
+    *cs.RESYNC,
+    cs.inline("harm", cs.HARM),
+))
+C_STATE = cs.state(
+    "milrig_shaped_state",
+    ("est", cs.EST_STATE),
+    ("det", cs.DET_STATE),
+    ("direction", cs.i32),
+    ("age", cs.i32),
+    ("buf_head", cs.i32, "ring of the last n_fit positions"),
+    ("buf", cs.cap(cs.f64, "FIT")),
+    ("primed", cs.i32),
+    ("ys_head", cs.i32, "ring of the force observer y of the last n_fit / 2 + 1 samples"),
+    ("ys", cs.Arr(cs.f64, cs.MAX_FIT // 2 + 1, "MILRIG_MAX_FIT / 2 + 1")),
+    ("fm", cs.f64, "motor force model F_m_hat(t_k) (N)"),
+    ("line_head", cs.i32, "ring of the commands u[k-1] .. u[k-1-d]"),
+    ("line", cs.cap(cs.f64, "DELAY", 1)),
+    ("th1", cs.f64, "RLS: Coulomb level (N), offset (N)"),
+    ("th0", cs.f64, "RLS: Coulomb level (N), offset (N)"),
+    ("p11", cs.f64, "RLS covariance"),
+    ("p10", cs.f64, "RLS covariance"),
+    ("p00", cs.f64, "RLS covariance"),
+    ("g", cs.f64, "own force model at t_{k+H-1} (N)"),
+    ("prof", cs.cap(cs.f64, "PROFILE"), "learnt profile r[0..N_p-1]"),
+    ("errs_head", cs.i32, "ring of this event's errors"),
+    ("errs", cs.cap(cs.f64, "PROFILE")),
+    ("m", cs.i32, "samples since the last trigger (saturates at N_p + H)"),
+    ("start", cs.f64, "normalised level when the last trigger came"),
+    ("lvl", cs.f64, "normalised level now"),
+    ("u", cs.f64),
+    ("v", cs.f64),
+    ("a_pred", cs.f64),
+    ("a_lpf", cs.f64),
+    ("after_fault", cs.i32, "samples sane since a fault (resync check runs), -1: not"),
+    ("contradicted", cs.i32, "samples the clear velocity has contradicted the direction"),
+    ("harm", cs.HARM_STATE, "the harm guard's state"),
+)
+
+
+def c_values(p: Params) -> dict:
+    cs.check_fits(len(p.prof0), cs.MAX_PROFILE, cs.table_key(TABLE, "profile_time"), "MILRIG_MAX_PROFILE")
+    cs.check_fits(len(p.wc), cs.MAX_FIT, cs.table_key(TABLE, "fit_window"), "MILRIG_MAX_FIT")
+    return {**cs.estimator_values(p.est, TABLE), **cs.detector_values(p.win, p.det, TABLE),
+            "buffer": int(p.buffer), "n_profile": len(p.prof0), "prof0": cs.floats(p.prof0),
+            "drive": cs.drive_values(p.drv, TABLE), "n_fit": len(p.wc), "wc": cs.floats(p.wc),
+            "fc0": float(p.fc0), "mu": float(p.mu), "adapt": int(p.adapt),
+            "speed": float(p.speed), "fc_max": float(p.fc_max), "learn": float(p.learn),
+            "rho": float(p.rho), **cs.guard_values(p.guard), **cs.resync_values(p), **cs.harm_values(p.harm)}
+
+
+def c_capacities(values: dict) -> dict:
+    return {"MILRIG_MAX_PROFILE": values["n_profile"], "MILRIG_MAX_FIT": values["n_fit"]}
+
+
+C_TWIN = cs.CTwin("shaped", C_PARAMS, C_STATE, c_values,
+                  "the paper's trigger, a learnt step shaped for the drive",
+                  c_capacities)

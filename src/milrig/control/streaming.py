@@ -43,7 +43,7 @@ class Compensator:
     def __init__(self, params, armed: bool = True):
         self.params = params
         self.armed = bool(armed)
-        self._module = registry._module_of(type(params))
+        self._module = interface.module_of(type(params))
         self.reset()
         example = Observation(0.0, 0.0, 0.0, 0.0, 0.0, 1)
         self._step = entry_point(self._module.step, params, self._state, example)

@@ -30,6 +30,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import config as config_mod
+from ..control import cstructs
 from . import check as check_mod
 from . import clib, cparams
 
@@ -345,7 +346,7 @@ def clib_version() -> str:
 
 def library_files(kind: cparams.CKind | None = None) -> dict[str, str]:
     """The headers and library sources shipped in the package: all, or those of ``kind``."""
-    src = cparams.csrc()
+    src = cstructs.csrc()
     names = (*clib.HEADERS, *(clib.LIB_SOURCES if kind is None else (kind.source,)))
     return {name: (src / name).read_text() for name in names}
 
@@ -383,7 +384,7 @@ def export_c(cfg, out_dir: str | Path, check: tuple | None = None,
         warnings.append(f"no sample input written: the simulated rig cannot run this config "
                         f"({why})")
     files = {**library_files(k), **config_sources(cfg),
-             "example.c": (cparams.csrc() / "example.c").read_text(),
+             "example.c": (cstructs.csrc() / "example.c").read_text(),
              "Makefile": MAKEFILE.format(source=k.source),
              "CMakeLists.txt": CMAKELISTS.format(source=k.source),
              "sample_check.cmake": SAMPLE_CHECK, "README.md": readme, **sample,

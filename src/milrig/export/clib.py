@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control import cstructs
 from ..errors import UserError
 from . import cparams
 
@@ -53,7 +54,7 @@ def run_compiler(args: list[str], cwd: Path | None = None,
 def copy_sources(dest: Path, sources: tuple[str, ...] = LIB_SOURCES) -> list[Path]:
     """Copy the headers and the library ``sources`` (all by default) into ``dest``; returns the
     .c files."""
-    src = cparams.csrc()
+    src = cstructs.csrc()
     dest.mkdir(parents=True, exist_ok=True)
     for name in HEADERS:
         (dest / name).write_text((src / name).read_text())

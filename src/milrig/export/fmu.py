@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _children
-from ..control import interface
+from ..control import cstructs, interface
 from ..errors import UserError
 from . import c as c_export
 from . import check as check_mod
@@ -113,9 +113,9 @@ def variables(k: cparams.CKind, values: dict) -> list[Var]:
 
     def add(name, m, lvalue, start, doc, src):
         nonlocal vr
-        is_int = m.type is cparams.i32 or (isinstance(m.type, cparams.Arr)
-                                          and m.type.elem is cparams.i32)
-        tunable = m.tunable and not isinstance(m.type, (cparams.Arr, cparams.Spec))
+        is_int = m.type is cstructs.i32 or (isinstance(m.type, cstructs.Arr)
+                                          and m.type.elem is cstructs.i32)
+        tunable = m.tunable and not isinstance(m.type, (cstructs.Arr, cstructs.Spec))
         vs.append(Var(name, vr, "Int32" if is_int else "Float64", "parameter",
                       "tunable" if tunable else "fixed", lvalue, start=start,
                       unit=m.unit if m.unit in UNITS else None,
@@ -136,7 +136,7 @@ def variables(k: cparams.CKind, values: dict) -> list[Var]:
                 psrc = part.source.replace("{t}", k.table) or src
                 add(f"{e.name}_{part.name}", part, f"V->p.{e.path}.{part.name}", x,
                     part.doc or f"{m.doc}: {part.name}", psrc)
-        elif isinstance(m.type, cparams.Arr):
+        elif isinstance(m.type, cstructs.Arr):
             for j, x in enumerate(v):
                 add(f"{e.name}_{j}", m, f"V->p.{e.path}[{j}]", x, f"{m.doc}: [{j}]", src)
         else:
@@ -301,8 +301,8 @@ def source_tree(cfg, root: Path, version: str = "3.0") -> tuple[cparams.CKind, d
     src.mkdir(parents=True, exist_ok=True)
     wrapper = WRAPPERS[version]
     files = {**c_export.library_files(k), **c_export.config_sources(cfg, "milrig export fmu"),
-             wrapper: (cparams.csrc() / wrapper).read_text(),
-             "fmu_common.h": (cparams.csrc() / "fmu_common.h").read_text(),
+             wrapper: (cstructs.csrc() / wrapper).read_text(),
+             "fmu_common.h": (cstructs.csrc() / "fmu_common.h").read_text(),
              "milrig_fmu.h": fmu_header(k, values, token)}
     if version == "3.0":
         files["buildDescription.xml"] = BUILD_DESCRIPTION.format(
