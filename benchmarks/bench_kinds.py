@@ -36,7 +36,7 @@ import numpy as np
 from bench_split import compiled_timer, replay_out
 
 from milrig import config
-from milrig.control import registry, streaming
+from milrig.control import cstructs, registry, streaming
 from milrig.export import clib, cparams
 from milrig.export.cparams import ExportError
 from milrig.sim.build import start_sample
@@ -101,7 +101,7 @@ def measure(rates=RATES, kinds=KINDS, rounds=ROUNDS, progress=None) -> dict:
                 try:
                     over = [(m, v) for m, v in
                             cparams.capacity_checks(*cparams.params_values(params))
-                            if v > cparams.CAP[m]]
+                            if v > cstructs.CAP[m]]
                     if over:
                         raise ExportError(", ".join(f"needs {m} >= {v}" for m, v in over))
                     t0 = time.perf_counter()

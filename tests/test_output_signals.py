@@ -1,6 +1,6 @@
 """What each compensator kind puts in the Output slots (its module's ``OUTPUTS``), and that the
 trace carries it: names and units in trace.parquet's field metadata and in ``to_pandas``, and
-each declaration true of the kind's own runs."""
+each declaration true of the kind's own runs; and what a module needs to be a kind."""
 
 from __future__ import annotations
 
@@ -84,3 +84,25 @@ def test_to_pandas_gives_the_kinds_units():
 
     df = milrig.run(compensator={"kind": "predictive"}, sim={"duration": 2}).to_pandas()
     assert df.attrs["units"]["accel_lpf"] == "N" and df.attrs["units"]["e2"] == "N"
+
+
+def test_a_module_lacking_a_part_of_a_kind_is_refused_by_name():
+    import types
+
+    from milrig.control import paper
+
+    for kind in registry.MODULES:
+        interface.check_kind_module(kind)
+    fake = types.ModuleType("fake_kind")
+    for name in interface.KIND_ATTRIBUTES:
+        setattr(fake, name, getattr(paper, name))
+    del fake.step
+    with pytest.raises(TypeError, match="fake_kind .* lacks step"):
+        interface.check_kind_module(fake)
+    fake.step = paper.step
+    fake.NEEDS = ("e2", "velocity")
+    with pytest.raises(TypeError, match="velocity"):
+        interface.check_kind_module(fake)
+    fake.NEEDS = paper.NEEDS
+    with pytest.raises(TypeError, match="Params is defined in another module"):
+        interface.check_kind_module(fake)

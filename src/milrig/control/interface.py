@@ -145,6 +145,30 @@ def _find(params_type: type):
     return None
 
 
+# what a compensator module is: these names, and optionally OUTPUTS (interface.output_signals)
+# and C_TWIN (its C twin: milrig.control.cstructs.CTwin)
+KIND_ATTRIBUTES = ("TABLE", "KEYS", "NEEDS", "Params", "State", "params", "check",
+                   "initial_state", "step")
+
+
+def check_kind_module(module) -> None:
+    """TypeError naming what ``module`` lacks to be a compensator kind (:data:`KIND_ATTRIBUTES`,
+    a ``step`` kernel, OUTPUTS naming only Output slots, NEEDS only Observation fields)."""
+    missing = [a for a in KIND_ATTRIBUTES if not hasattr(module, a)]
+    if missing:
+        raise TypeError(f"{module.__name__} is not a compensator module: it lacks "
+                        f"{', '.join(missing)}")
+    unknown = set(module.NEEDS) - set(Observation._fields)
+    if unknown:
+        raise TypeError(f"{module.__name__}.NEEDS: no Observation field {sorted(unknown)}")
+    try:
+        output_signals(module)
+    except ValueError as exc:
+        raise TypeError(str(exc)) from None
+    if module_of(module.Params) is not module:
+        raise TypeError(f"{module.__name__}.Params is defined in another module")
+
+
 def module_of(params_type: type):
     """The compensator module whose ``Params`` is ``params_type``, found from the type alone (as
     :func:`kernel_for`): its ``initial_state``, ``NEEDS``, ... (TypeError for another type)."""

@@ -98,6 +98,8 @@ def resolve_kind(flat: dict[str, Any], given: Mapping[str, Any] | None = None,
 
 
 MODULES: tuple[ModuleType, ...] = tuple(dict.fromkeys(k.module for k in KINDS.values()))
+for _m in MODULES:
+    interface.check_kind_module(_m)   # a new kind's module lacking a part fails here, by name
 
 _C = "compensator"
 
