@@ -42,8 +42,9 @@ sys.path.insert(0, str(HERE))
 
 from milrig import config  # noqa: E402
 from milrig.control import streaming  # noqa: E402
-from milrig.sim import batch, build  # noqa: E402
+from milrig.sim import build  # noqa: E402
 from milrig.sim.run import simulate  # noqa: E402
+from milrig.sweeps import batch  # noqa: E402
 
 REPEATS = int(os.environ.get("MILRIG_BENCH_REPEATS", "5"))
 TWO_STEP = ["compensator.kind=complete", "compensator.steps=2"]

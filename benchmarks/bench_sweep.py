@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 from milrig import config
-from milrig.sim.batch import metrics_of
+from milrig.sweeps.batch import metrics_of
 
 BIN = Path(sys.executable).parent
 RUNS = int(os.environ.get("MILRIG_BENCH_SWEEP_RUNS", "1000"))

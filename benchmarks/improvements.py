@@ -38,7 +38,7 @@ import numpy as np
 
 from milrig import config
 from milrig.control import registry
-from milrig.sim.batch import run_many
+from milrig.sweeps.batch import run_many
 
 REPO = Path(__file__).resolve().parents[1]
 DOC = REPO / "docs" / "compensator.md"

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from milrig import config
-from milrig.experiments.sweep import run_configs
+from milrig.sweeps.sweep import run_configs
 
 KINDS = ("shaped", "predictive")
 

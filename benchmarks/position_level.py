@@ -23,7 +23,7 @@ import heldout  # noqa: E402
 from milrig import config  # noqa: E402
 from milrig.experiments import identify as idf  # noqa: E402
 from milrig.experiments import identify_kinds  # noqa: E402
-from milrig.sim.batch import metrics_of  # noqa: E402
+from milrig.sweeps.batch import metrics_of  # noqa: E402
 
 RIGS = {
     "harmonic 0.1 lambda 50 mm": ["friction.harmonic_amplitude=[0.1]",

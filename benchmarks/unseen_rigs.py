@@ -51,7 +51,7 @@ import heldout  # noqa: E402  (the log, the loggers' formats and the identify ca
 from milrig import config  # noqa: E402
 from milrig.control import registry  # noqa: E402
 from milrig.sim import build  # noqa: E402
-from milrig.sim.batch import run_many  # noqa: E402
+from milrig.sweeps.batch import run_many  # noqa: E402
 
 LOG_SEED = 100
 SEEDS = range(20)

@@ -1,4 +1,4 @@
-"""Many runs at once (``milrig.sim.batch.run_many``): the result of each config is that of its single
+"""Many runs at once (``milrig.sweeps.batch.run_many``): the result of each config is that of its single
 run, in the order of the configs, whatever the number of workers; custom jobs; progress."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import os
 import pytest
 
 from milrig import config
-from milrig.sim.batch import metrics_of, run_many
 from milrig.sim.run import simulate
+from milrig.sweeps.batch import metrics_of, run_many
 
 DURATION = 3.0  # s: short runs (warm-up 1 s), enough for a few reversals
 LONG = 30.0     # s: one longer run, first in the list
@@ -144,7 +144,7 @@ def test_a_job_that_kills_its_worker_is_named_and_the_rest_still_run(cfgs, tmp_p
     (None, "  ", r"--scheduler: empty address"),
 ])
 def test_bad_pool_options_are_named_before_any_run(cfgs, workers, scheduler, match):
-    from milrig.sim.batch import PoolError
+    from milrig.sweeps.batch import PoolError
 
     with pytest.raises(PoolError, match=match):
         run_many(cfgs, fn=boom_on_seed_2, workers=workers, scheduler=scheduler)
@@ -171,7 +171,7 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
     here = str(Path(__file__).parent)
     code = (f"import sys; sys.path.insert(0, {here!r})\n"
             "from test_batch import sleep_long\n"
-            "from milrig.sim.batch import run_many\n"
+            "from milrig.sweeps.batch import run_many\n"
             "run_many([0, 1, 2, 3], fn=sleep_long, workers=2)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)
     me = psutil.Process(proc.pid)

@@ -17,8 +17,8 @@ import pytest
 
 from milrig import config
 from milrig.experiments import calibration
-from milrig.sim.batch import run_many
 from milrig.sim.run import simulate
+from milrig.sweeps.batch import run_many
 
 PAPER_RMS_E2 = 3.955  # N, Table 1 row 1
 PAPER_RMS_E1 = 0.281  # N, Table 1 row 1

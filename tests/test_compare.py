@@ -15,7 +15,7 @@ from milrig.cli import app
 from milrig.control import registry
 from milrig.errors import UserError
 from milrig.experiments import compare as cmp
-from milrig.sim.batch import metrics_of
+from milrig.sweeps.batch import metrics_of
 
 SHORT = ["sim.duration=3", "sim.warmup=0.5"]
 

@@ -26,7 +26,6 @@ from milrig.experiments import calibration, compare_map, identify_report, report
 from milrig.experiments import compare as cmp
 from milrig.experiments import faults as fx
 from milrig.experiments import identify as idf
-from milrig.experiments import sweep as sw
 from milrig.experiments import validate as vm
 from milrig.io import (
     compare_figures,
@@ -34,11 +33,12 @@ from milrig.io import (
     figures,
     identify_figures,
     paper_figures,
-    sweep_figures,
     validate_figures,
 )
 from milrig.plant import faults as fault_plant
 from milrig.sim.run import simulate
+from milrig.sweeps import figures as sweep_figures
+from milrig.sweeps import sweep as sw
 
 KINDS = {*registry.KIND_NAMES, *variants.PAPER, "floor"}
 TOLERANCE = 1.0   # px

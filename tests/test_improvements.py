@@ -11,7 +11,7 @@ import math
 import pytest
 
 from milrig import config
-from milrig.sim.batch import run_many
+from milrig.sweeps.batch import run_many
 
 L_COIL, R_COIL = 8.5e-3, 6.8
 FAST = 1000.0

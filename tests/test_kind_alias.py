@@ -76,7 +76,7 @@ def test_layers_earlier_replaced_later_refused(tmp_path):
     # over a validated config (compare's and faults' entries, a sweep's base) the alias replaces
     base = config.load(None, ["compensator.paper.steps=1"])
     assert config.apply_overrides(base, ["compensator.kind=complete-2step"]).compensator.paper.steps == 2
-    from milrig.experiments.sweep import build as sweep_build
+    from milrig.sweeps.sweep import build as sweep_build
 
     c = sweep_build(config.to_flat(base), {"compensator.kind": "complete-2step"})
     assert c.compensator.paper.steps == 2

@@ -19,11 +19,12 @@ RANK = {
     "plant": 2, "models": 2, "control": 2,       # the rig's parts: each on its own
     "config": 3,                                 # the schema of every part, loading
     "sim": 4,                                    # the loop, runs, the run engine
-    "io": 5,                                     # formats, figures, outputs
-    "experiments": 6,
-    "export": 7, "api": 7,
-    "cli": 8,
-    "": 9,                                       # milrig/__init__.py, __main__.py
+    "io": 5,                                     # formats, the single run's figures and views
+    "sweeps": 6,                                 # the wings (one capability each) ...
+    "experiments": 8,
+    "export": 9, "api": 9,
+    "cli": 10,
+    "": 11,                                      # milrig/__init__.py, __main__.py
 }
 
 
@@ -71,7 +72,7 @@ def test_imports_go_down_the_layers_only():
     edges = _edges()
     assert len(edges) > 200   # the walk reads the imports (relative, absolute, in functions)
     up = [(f, s, t) for s, t, f in edges
-          if t != s and (RANK[t] > RANK[s] or (RANK[t] == RANK[s] and 2 <= RANK[s] < 9))]
+          if t != s and (RANK[t] > RANK[s] or (RANK[t] == RANK[s] and 2 <= RANK[s] < RANK[""]))]
     assert not up, up
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from milrig import config
 from milrig.experiments import report
-from milrig.sim.batch import run_many
+from milrig.sweeps.batch import run_many
 
 SEEDS = (0, 1, 2, 3)
 ALGOS = {"floor": ("compensator.kind=none", "friction.model=none"),

@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 
 from milrig import _jit, _process
 from milrig.cli import app
-from milrig.sim.batch import run_many
+from milrig.sweeps.batch import run_many
 
 BLAS = _process.BLAS_THREAD_VARIABLES
 
@@ -43,7 +43,7 @@ def test_import_and_simulate_leave_environment_unchanged():
     out = child("""
         import json, os
         before = dict(os.environ)
-        import milrig, milrig.cli, milrig.sim.batch
+        import milrig, milrig.cli, milrig.sweeps.batch
         from milrig import config
         from milrig.sim.run import simulate
         simulate(config.load(overrides=["sim.duration=1.5"]))

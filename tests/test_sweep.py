@@ -29,9 +29,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import config
-from milrig.experiments import sweep as sw
-from milrig.io import results, sweep_figures
-from milrig.sim.batch import metrics_of
+from milrig.sweeps import figures as sweep_figures
+from milrig.sweeps import results
+from milrig.sweeps import sweep as sw
+from milrig.sweeps.batch import metrics_of
 
 MILRIG = Path(sys.executable).with_name("milrig")
 SHORT = {"sim.duration": 3.0}
@@ -360,7 +361,7 @@ def test_cli_exit_status_1_when_a_run_failed(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     from milrig.cli import app
-    from milrig.sim import batch
+    from milrig.sweeps import batch
 
     monkeypatch.setattr(batch, "metrics_of", fail_on_seed_1)   # forked workers inherit it
     spec = write_spec(tmp_path / "s.toml", SPEC_TOML)
@@ -541,7 +542,7 @@ def test_parts_of_another_version_a_clashing_type_or_a_fifo_are_not_used(tmp_pat
     reported; with only the other version's parts left, the runs are made again."""
     import pyarrow as pa
 
-    from milrig.io import results as res_mod
+    from milrig.sweeps import results as res_mod
 
     spec = {"set": dict(SHORT), "grid": {"friction.coulomb": [5.0, 8.0]}}
     fresh = without_wall(sw.sweep(spec, workers=1, figures=False).table)

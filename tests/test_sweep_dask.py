@@ -17,9 +17,11 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from milrig.experiments import sweep as sw  # noqa: E402
-from milrig.io import results  # noqa: E402
-from milrig.sim import batch  # noqa: E402
+from milrig.sweeps import (
+    batch,  # noqa: E402
+    results,  # noqa: E402
+)
+from milrig.sweeps import sweep as sw  # noqa: E402
 
 BIN = Path(sys.executable).parent
 STUDY = """
@@ -134,7 +136,7 @@ def _strip_wall(rows):
 
 
 def test_run_many_on_a_dask_cluster_as_locally(cluster):
-    """The one engine (milrig.sim.batch.run_many) behind reproduce, faults and calibrate."""
+    """The one engine (milrig.sweeps.batch.run_many) behind reproduce, faults and calibrate."""
     from milrig import config
     from milrig.experiments import paper
 

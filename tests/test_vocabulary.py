@@ -61,7 +61,7 @@ def test_same_name_metavar_type_and_help(opt):
 
 
 def test_every_command_with_workers_takes_a_scheduler():
-    """One engine (milrig.sim.batch): where runs go to local workers, they can go to a cluster."""
+    """One engine (milrig.sweeps.batch): where runs go to local workers, they can go to a cluster."""
     with_workers = {n for n in COMMANDS if "--workers" in _options(n)}
     assert {"sweep", "compare", "reproduce", "faults", "calibrate"} <= with_workers
     for name in with_workers:

@@ -4,7 +4,7 @@ Nothing here runs on ``import milrig``: a library leaves the process of the prog
 it as it found it (its environment, its thread pools, its modules, its garbage collector). The
 command's entry point (:mod:`milrig.__main__`, before anything imports numpy) and
 :func:`milrig.cli.main` call :func:`set_up`, and the command calls :func:`before_exit` as it
-ends; the workers of :func:`milrig.sim.batch.run_many` call :func:`limit_blas_threads`. This
+ends; the workers of :func:`milrig.sweeps.batch.run_many` call :func:`limit_blas_threads`. This
 module imports nothing heavy.
 
 One BLAS thread. milrig parallelises over runs (processes), never inside one: its numerical work

@@ -820,7 +820,7 @@ class SweepResult(_Result):
     table : pyarrow.Table
         ``results.parquet``: one row per run (run id, seed, the swept keys, the metrics of
         ``milrig run --json``, wall time, error).
-    spec : milrig.experiments.sweep.Spec
+    spec : milrig.sweeps.sweep.Spec
         The spec as run (``spec.base``: the base config).
     runs, failed, resumed : int
         Runs in the spec, runs whose row has an error, runs found finished in ``out``.
@@ -873,7 +873,7 @@ class SweepResult(_Result):
 
     def markdown(self) -> str:
         """``summary.md``: the settings' means, the extremes and the effects (Markdown)."""
-        from .io import sweep_figures
+        from .sweeps import figures as sweep_figures
 
         return sweep_figures.summary(self.table, self.spec, self.wall_s, figure=None)
 
@@ -911,7 +911,7 @@ class SweepResult(_Result):
         --------
         >>> milrig.sweep(spec).plot()  # doctest: +SKIP
         """
-        from .io import sweep_figures
+        from .sweeps import figures as sweep_figures
 
         if which not in (None, "sweep"):
             raise UserError(f"SweepResult.plot: no figure {which!r} (one: sweep)")
@@ -959,7 +959,7 @@ def sweep(spec, config=None, *, out: str | Path | None = None, workers: int | No
     """
     import dataclasses
 
-    from .experiments import sweep as sweep_mod
+    from .sweeps import sweep as sweep_mod
 
     if isinstance(spec, str | Path):
         parsed = sweep_mod.load(spec)
@@ -1136,7 +1136,7 @@ def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
         raise UserError(f"milrig.reproduce(): {what!r} is the command's (milrig reproduce {what} "
                         "--out DIR); here: all or one of the paper's experiments")
     reproduction.check(what, None)
-    from .sim.batch import check_pool
+    from .sweeps.batch import check_pool
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set, overrides, "milrig.reproduce()")

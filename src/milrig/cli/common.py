@@ -206,7 +206,7 @@ def _workers(value: int | None) -> int | None:
     ``--workers 1000`` forked a thousand)."""
     if value is None:
         return None
-    from ..sim.batch import available_cores
+    from ..sweeps.batch import available_cores
 
     most = WORKERS_PER_CORE * available_cores()
     if value > most:
@@ -224,8 +224,8 @@ SchedulerOpt = Annotated[str | None, typer.Option(
 
 def check_pool(workers: int | None, scheduler: str | None) -> None:
     """--workers and --scheduler as given, before any work (one engine for every command:
-    :func:`milrig.sim.batch.check_pool`)."""
-    from ..sim.batch import check_pool as check
+    :func:`milrig.sweeps.batch.check_pool`)."""
+    from ..sweeps.batch import check_pool as check
 
     check(workers, scheduler)
 

@@ -75,7 +75,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     for n in names or ():
         if n not in fx.kinds():
             raise fx.FaultsError(f"--kinds: {n!r} is not one of {', '.join(fx.kinds())}")
-    from ..experiments.sweep import check_run_count
+    from ..sweeps.sweep import check_run_count
 
     n_kinds = len(names or fx.kinds())   # three runs a case: faulty, no compensation, no fault
     check_run_count(3 * len(fx.FAULTS) * n_kinds * seeds,

@@ -47,7 +47,7 @@ def sweep(spec: Annotated[Path, typer.Argument(metavar="FILE", help="Sweep spec 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     check_pool(workers, scheduler)
-    from ..experiments import sweep as sweep_mod
+    from ..sweeps import sweep as sweep_mod
 
     if sys.stderr.isatty():
         bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),

@@ -212,7 +212,7 @@ def sensitivity(cfg, changes: list[dict], seeds=(0,), workers: int | None = None
     of docs/calibration.md. The runs go to ``workers`` local processes or the Dask cluster at
     ``scheduler``.
     """
-    from ..sim.batch import run_many
+    from ..sweeps.batch import run_many
 
     keys, cfgs = [], []
     for n, change in enumerate(changes):

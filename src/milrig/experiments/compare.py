@@ -22,7 +22,7 @@ entry on the same seeds at each grid point; its worst case against none is a col
 table, and its totals a figure.
 
 Runs go through :func:`evaluate`, the one place that knows how runs are made: the sweep engine
-(:func:`milrig.experiments.sweep.run_configs`, the workers of ``milrig sweep``, local or on a
+(:func:`milrig.sweeps.sweep.run_configs`, the workers of ``milrig sweep``, local or on a
 Dask cluster); a run is a pure function of its config, and identical configs are run once.
 """
 
@@ -40,7 +40,7 @@ from .. import config as config_mod
 from ..control import registry
 from ..errors import UserError
 from ..sim import references
-from ..sim.batch import metrics_of
+from ..sweeps.batch import metrics_of
 from . import variants
 
 BASELINE = "none"
@@ -149,7 +149,7 @@ def evaluate(base, jobs: Sequence[Sequence[str]], workers: int | None = None,
 
     Identical configs are run once. (The one place that knows how runs are made.)
     """
-    from .sweep import run_configs
+    from ..sweeps.sweep import run_configs
 
     cfgs = [config_mod.apply_overrides(base, list(j)) for j in jobs]
     return run_configs(base, cfgs, fn, workers=workers, scheduler=scheduler, progress=progress)
@@ -187,7 +187,7 @@ def compare(cfg, names: Sequence[str] | None = None, seeds: int = 10, grids: lis
     t0 = time.perf_counter()
     ents = entries(names)
     grids = builtin_grids(cfg) if grids is None else grids
-    from .sweep import check_run_count
+    from ..sweeps.sweep import check_run_count
 
     check_run_count(len(ents) * seeds * (1 + sum(len(g.points) for g in grids)),
                     f"--seeds {seeds} x {len(ents)} compensators x "

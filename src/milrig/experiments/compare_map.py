@@ -210,7 +210,7 @@ def identify_job(cfg) -> dict:
 
 def toml_overrides(text: str) -> tuple[str, ...]:
     """The ``[compensator]`` table of a compensator.toml as overrides, without its ``kind``."""
-    from .sweep import literal
+    from ..sweeps.sweep import literal
 
     out: list[str] = []
 
@@ -332,7 +332,7 @@ def run_map(cfg, names: Sequence[str] | None = None, seeds: int = 10, design_nam
                        *(((*pl, *true_facts(rc), *e.overrides, f"sim.seed={s}") for e in kinds)
                          if r.tuning == TRUE else ()))]
     total[0] = n_ident + cmp.n_distinct(cfg, fixed) + n_ident * len(kinds) * seeds
-    from .sweep import check_run_count
+    from ..sweeps.sweep import check_run_count
 
     check_run_count(total[0], f"--seeds {seeds} x {len(kinds) + 2} compensators x "
                               f"{len(mrigs)} rigs")
@@ -379,7 +379,7 @@ def run_map(cfg, names: Sequence[str] | None = None, seeds: int = 10, design_nam
 
 
 def _diff(base, cfg) -> tuple[str, ...]:
-    from .sweep import literal
+    from ..sweeps.sweep import literal
 
     b = config_mod.to_flat(base)
     return tuple(f"{k}={literal(v)}" for k, v in config_mod.to_flat(cfg).items() if b[k] != v)

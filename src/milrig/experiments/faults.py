@@ -23,7 +23,7 @@ faults, and the compensator without faults. From them:
   the run without faults, since a missed reversal leaves the paper's estimate wrong for half a
   cycle even without faults.
 
-The runs go through :func:`milrig.sim.batch.run_many`; each job returns a few numbers, never a
+The runs go through :func:`milrig.sweeps.batch.run_many`; each job returns a few numbers, never a
 trace.
 """
 
@@ -40,7 +40,7 @@ from ..control import paper as cpaper
 from ..control import registry, scoring
 from ..errors import UserError
 from ..plant import faults as faults_mod
-from ..sim.batch import run_many
+from ..sweeps.batch import run_many
 from . import variants
 
 FAULTS: dict[str, tuple[str, ...]] = {

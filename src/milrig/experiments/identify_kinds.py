@@ -10,7 +10,7 @@ plant fitted to the log, and the choice of ``milrig identify``.
 * :func:`predict`: each kind, with that table, on the fitted plant (:mod:`.plant_fit`: the
   plant's values over the rig's scenario, milrig's road run) over ``SEEDS``, against no
   compensation and the frictionless floor (``friction.model = none``) on the same seeds, through
-  the sweep engine (:func:`milrig.experiments.sweep.run_configs`). The share of the removable
+  the sweep engine (:func:`milrig.sweeps.sweep.run_configs`). The share of the removable
   error is (none - it) / (none - floor) of the total RMS(e1) + RMS(e2), seed by seed, averaged.
   Then again with the facts perturbed, one at a time, to the ends of their uncertainty
   (:func:`perturbations`): the predicted worst case is the smallest share over those runs.
@@ -231,8 +231,9 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
             progress: Callable[[int, int], None] | None = None,
             workers: int | None = None) -> Prediction:
     """Every kind of :data:`KINDS` on the fitted plant (module docstring)."""
-    from ..sim.batch import metrics_of
-    from . import plant_fit, sweep
+    from ..sweeps import sweep
+    from ..sweeps.batch import metrics_of
+    from . import plant_fit
 
     rate = ident.rate
     margin = safety_margin(fitted)

@@ -5,7 +5,7 @@ frequency ...), the config overrides that produce it (``overrides``, relative to
 and the paper's numbers. Every job is run once per seed (``sim.seed``: the road phases and the
 sensor noise); ``milrig run --set ... --set sim.seed=S`` with a row's overrides reproduces its
 seed S exactly. Identical runs (a row that two experiments share, such as no compensation) are
-made once. The runs go through :func:`milrig.sim.batch.run_many`, in parallel on the available
+made once. The runs go through :func:`milrig.sweeps.batch.run_many`, in parallel on the available
 cores.
 
 A result row holds, for each measured quantity, the mean over the seeds at the top level
@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import config as config_mod
-from ..sim.batch import run_many
+from ..sweeps.batch import run_many
 
 WHAT = ("table1", "table2", "fig10", "sine", "twostep", "bounds", "calibration")
 SEEDS = tuple(range(10))

@@ -24,8 +24,8 @@ from ..control import paper as cpaper
 from ..control import scoring
 from ..io import figures, paper_figures
 from ..sim import build, metrics
-from ..sim.batch import available_cores, run_many
 from ..sim.run import simulate
+from ..sweeps.batch import available_cores, run_many
 from . import claims as claims_mod
 from . import paper
 

@@ -24,7 +24,7 @@ def check(what: str, seeds: int | None) -> tuple[str, ...]:
         return ()
     chosen = paper.WHAT if what == "all" else (what,)
     if seeds is not None:
-        from .sweep import check_run_count
+        from ..sweeps.sweep import check_run_count
 
         check_run_count(seeds * sum(len(paper.jobs(w)) for w in chosen),
                         f"--seeds {seeds} x the runs of reproduce {what}")

@@ -22,7 +22,7 @@ Coulomb friction causes - and so scale with the friction level (the compensator'
 ``compensator.friction.coulomb``, and the step sizes of the Fig. 17-19 experiments, times the
 friction factor).
 
-The runs go through :func:`milrig.experiments.sweep.sweep`: one sweep per (bandwidth, friction
+The runs go through :func:`milrig.sweeps.sweep.sweep`: one sweep per (bandwidth, friction
 level) pair, with a grid over the noise corner and the detent force and the seeds; one sweep
 run is one *grid point and seed*, whose job (:func:`point_job`) makes every experiment the claims
 need (Tables 1-2, Figs 10, 12-13, 17-19, :mod:`milrig.experiments.paper`) on that rig and
@@ -230,8 +230,8 @@ def run(base, out_dir: str | Path, seeds: Sequence[int] = tuple(range(GRID_SEEDS
     The sweeps live in ``cache_dir`` (default ``out_dir/sweeps``), where a rerun resumes them:
     ``progress(done, total)`` then counts the runs found finished there as done. The runs go to
     ``workers`` local processes or the Dask cluster at ``scheduler``."""
+    from ..sweeps.sweep import sweep
     from . import report
-    from .sweep import sweep
     t0 = time.perf_counter()
     out = Path(out_dir)
     cache = out / CACHE if cache_dir is None else Path(cache_dir)

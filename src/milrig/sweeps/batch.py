@@ -64,7 +64,7 @@ def available_cores() -> int:
 
 def metrics_of(cfg) -> dict:
     """The default job: one run's metrics, plus its simulation wall time."""
-    from .run import simulate  # here, so that importing this module stays light
+    from ..sim.run import simulate  # here, so that importing this module stays light
 
     r = simulate(cfg)
     return {**r.metrics(), "wall_s": r.wall_s}
@@ -106,7 +106,7 @@ class LocalPool:
     """
 
     def __init__(self, workers: int, warm: Warm = None):
-        from . import run  # noqa: F401
+        from ..sim import run  # noqa: F401
 
         load_numba()
         self.slots, self.warm = workers, warm

@@ -20,7 +20,7 @@ and ``loguniform`` (``low``, ``high``), ``normal`` (``mean``, ``std``), ``intege
 seeds, in that order (seeds innermost, the last grid key fastest); random sample ``r`` is drawn
 from ``numpy.random.default_rng([seed, r])``, so any run can be rebuilt from its index alone.
 
-One run is ``job(cfg)`` (default :func:`milrig.sim.batch.metrics_of`: what ``milrig run --json``
+One run is ``job(cfg)`` (default :func:`milrig.sweeps.batch.metrics_of`: what ``milrig run --json``
 prints) on the config ``milrig run --config base --set ...`` builds with the run's ``[set]``,
 swept values and seed (:meth:`Spec.overrides` gives those ``--set`` overrides). Its id is the
 first 16 hex digits of sha256(``config.to_toml(cfg)``): the same run has the same id whatever
@@ -33,7 +33,7 @@ written at once as its own part file (``DIR/parts/``, atomically), so the driver
 and counters. A rerun on the same folder skips the runs already in the parts - a sweep killed at
 any moment resumes where it stopped - and retries failed runs. At the end the parts are gathered
 into ``results.parquet`` in the spec's run order, beside ``spec.toml`` (the spec as run),
-``base.toml``, ``summary.md`` and the figure (:mod:`milrig.io.sweep_figures`).
+``base.toml``, ``summary.md`` and the figure (:mod:`milrig.sweeps.figures`).
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ from typing import Any, NamedTuple
 from .. import config as config_mod
 from ..errors import UserError
 from ..schema import suggest
-from ..sim import batch
+from . import batch
 
 SECTIONS = ("base", "seeds", "set", "grid", "random")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "loguniform": ("low", "high"),
@@ -530,7 +530,7 @@ class Sweep(NamedTuple):
 
 def _drive(base, work: Callable[[int], tuple[str, dict]], pending: list[int], pool, job,
            sink: Callable[[list[dict]], None], progress: Callable[[int, int], None] | None) -> None:
-    """Run the ``pending`` runs on ``pool`` (:func:`milrig.sim.batch.drive`); run ``i`` is
+    """Run the ``pending`` runs on ``pool`` (:func:`milrig.sweeps.batch.drive`); run ``i`` is
     ``work(i) = (run_id, values)`` on top of ``base``; each finished batch's rows go to
     ``sink``; a run whose task failed twice (its worker died) is a row with that error."""
     batch.drive(pool, pending, lambda items: (run_batch, base, [work(i) for i in items], job),
@@ -595,7 +595,8 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     default: the metrics of ``milrig run --json``). ``progress(done, total)`` counts the runs
     made now; ``on_plan(runs, resumed)`` is called once, after validation.
     """
-    from ..io import outputs, results
+    from ..io import outputs
+    from . import results
 
     t0 = time.perf_counter()
     if not isinstance(spec, Spec):
@@ -620,7 +621,7 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
         if not finished:
             start()   # a new sweep: the workers warm up while every run is validated below
         if out is not None and figures:
-            from ..io import sweep_figures  # noqa: F401  (matplotlib: loaded now, not at the end)
+            from . import figures as sweep_figures  # noqa: F401  (matplotlib: loaded now, not at the end)
         pl = plan(spec)                 # every run valid before any runs
         if parts is None:
             parts = stack.enter_context(outputs.temporary_folder("milrig-sweep-"))
@@ -649,7 +650,9 @@ SWEEP_COMMAND = "milrig sweep"   # the command a sweep's manifest names
 
 
 def _write_outputs(spec: Spec, table, out: Path, wall: float, figures: bool) -> None:
-    from ..io import outputs, results, sweep_figures
+    from ..io import outputs
+    from . import figures as sweep_figures
+    from . import results
 
     with outputs.staged(out, SWEEP_COMMAND, runs=spec.n_runs,
                         failed=table.num_rows - table["error"].null_count) as stage:

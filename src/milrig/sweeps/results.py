@@ -23,7 +23,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .outputs import write_atomic
+from ..io.outputs import write_atomic
 
 PARTS_DIR = "parts"
 RESULTS = "results.parquet"

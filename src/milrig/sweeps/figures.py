@@ -326,7 +326,7 @@ def draw(table: pa.Table, spec, path: str | Path) -> Path | None:
     """Draw ``sweep.png`` (see the module docstring); None when no metric varies."""
     import matplotlib
 
-    from .figures import saving
+    from ..io.figures import saving
 
     a = analyse(table, spec.swept)
     ms = a.metrics
