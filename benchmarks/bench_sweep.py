@@ -143,7 +143,7 @@ def dask_sweep(spec: Path, out: Path, tmp: Path) -> dict:
 MEMORY_SCRIPT = """
 import json, os, resource, sys, tempfile, tracemalloc
 import pyarrow as pa
-from milrig.experiments import sweep as sw
+from milrig.sweeps import sweep as sw
 
 def rss_mb():
     with open("/proc/self/status") as fh:

@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import heldout  # noqa: E402
 
 from milrig import config  # noqa: E402
-from milrig.experiments import identify as idf  # noqa: E402
-from milrig.experiments import identify_kinds  # noqa: E402
+from milrig.identification import identify as idf  # noqa: E402
+from milrig.identification import kinds as identify_kinds  # noqa: E402
 from milrig.sweeps.batch import metrics_of  # noqa: E402
 
 RIGS = {

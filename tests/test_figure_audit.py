@@ -22,19 +22,15 @@ from matplotlib.colors import to_rgba
 
 from milrig import config
 from milrig.control import registry
-from milrig.experiments import calibration, compare_map, identify_report, report, variants
+from milrig.experiments import calibration, compare_map, report, variants
 from milrig.experiments import compare as cmp
 from milrig.experiments import faults as fx
-from milrig.experiments import identify as idf
-from milrig.experiments import validate as vm
-from milrig.io import (
-    compare_figures,
-    fault_figures,
-    figures,
-    identify_figures,
-    paper_figures,
-    validate_figures,
-)
+from milrig.identification import figures as identify_figures
+from milrig.identification import identify as idf
+from milrig.identification import report as identify_report
+from milrig.identification import validate as vm
+from milrig.identification import validate_figures
+from milrig.io import compare_figures, fault_figures, figures, paper_figures
 from milrig.plant import faults as fault_plant
 from milrig.sim.run import simulate
 from milrig.sweeps import figures as sweep_figures

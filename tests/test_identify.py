@@ -19,8 +19,9 @@ from typer.testing import CliRunner
 
 from milrig import cli, config
 from milrig.control import registry
-from milrig.experiments import identify as idf
-from milrig.experiments import identify_report, prediction
+from milrig.identification import identify as idf
+from milrig.identification import prediction
+from milrig.identification import report as identify_report
 from milrig.sim import build
 
 RATE = 1000.0

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 
 from milrig import cli, config
 from milrig.control import registry
-from milrig.experiments import identify_kinds
+from milrig.identification import kinds as identify_kinds
 from milrig.sim import build
 
 RUNNER = CliRunner()
@@ -86,7 +86,7 @@ def test_the_facts_are_within_their_uncertainty_of_the_truth(rig):
 
 
 def test_the_noise_band_is_that_of_another_rest_recording(rig):
-    from milrig.experiments import identify as idf
+    from milrig.identification import identify as idf
 
     other = heldout.no_compensation_log(rig["cfg"], seed=heldout.LOG_SEED + 7)
     rate = rig["cfg"].sim.rate
@@ -262,7 +262,7 @@ STATIC_RIG = {"friction.model": "stribeck", "friction.coulomb": 9.0, "friction.s
 
 
 def test_the_half_crossing_of_hand_built_transitions():
-    from milrig.experiments.identify_facts import _half_crossing
+    from milrig.identification.facts import _half_crossing
 
     grid = np.array([0.0, 1.0, 2.0, 3.0])
     nan = float("nan")
@@ -277,8 +277,8 @@ def test_friction_without_presliding_gives_a_bound_below_the_noise_not_the_defau
     """Static Stribeck friction reverses at once: the transition is shorter than the log shows,
     and identify says so with a bound (one sample's travel after the turning point), instead of
     milrig's default of 40 um, which on such a rig costs predictive about half its share."""
-    from milrig.experiments import identify as idf
-    from milrig.experiments import identify_facts as idff
+    from milrig.identification import facts as idff
+    from milrig.identification import identify as idf
 
     cfg = heldout.rig_config("static", {"static": (STATIC_RIG, "csv")})
     ident = idf.identify(heldout.no_compensation_log(cfg), cfg.sim.rate)

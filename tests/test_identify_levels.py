@@ -13,8 +13,11 @@ import pytest
 
 from milrig import config
 from milrig.control import facts, registry
-from milrig.experiments import identify as idf
-from milrig.experiments import identify_facts, identify_kinds, identify_report, plant_fit
+from milrig.identification import facts as identify_facts
+from milrig.identification import identify as idf
+from milrig.identification import kinds as identify_kinds
+from milrig.identification import plant_fit
+from milrig.identification import report as identify_report
 
 SEED = 7
 HARMONIC = ["friction.harmonic_amplitude=[0.1]", "friction.harmonic_wavelength=[0.05]",

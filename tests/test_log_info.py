@@ -17,7 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from milrig import cli, config
-from milrig.experiments import identify as idf
+from milrig.identification import identify as idf
 from milrig.io import logs, trace
 from milrig.io.logs import plausible
 from milrig.sim import build

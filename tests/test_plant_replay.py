@@ -18,7 +18,7 @@ import pytest
 
 import milrig
 from milrig import config
-from milrig.experiments import plant_fit
+from milrig.identification import plant_fit
 from milrig.plant import actuator
 from milrig.sim import build, rig
 from milrig.sim import run as run_mod
@@ -142,7 +142,7 @@ import numpy as np
 sys.path.insert(0, {tests!r})
 from test_plant_replay import fake_ident, sine_log
 from milrig import config
-from milrig.experiments import plant_fit
+from milrig.identification import plant_fit
 p, v, z = sine_log(n=400)
 cfg = config.load(overrides=["ripple.enabled=false", "compensator.kind=none"])
 e2 = plant_fit.replay_plant(cfg, fake_ident(p, v, z, warmup=0.1), {{"kind": "complete"}})

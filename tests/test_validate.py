@@ -18,8 +18,8 @@ import pytest
 from typer.testing import CliRunner
 
 from milrig import cli, config
-from milrig.experiments import identify as idf
-from milrig.experiments import validate as vm
+from milrig.identification import identify as idf
+from milrig.identification import validate as vm
 from milrig.io import trace
 from milrig.sim.run import simulate
 

@@ -228,7 +228,7 @@ def test_identify_writes_the_view_with_its_prediction(tmp_path):
     """identify's view: the clean reversals it used, the predicted triggers and window of the
     closed loop on the log's clock (the window's kernel run gives the loop's own triggers)."""
     from milrig.control import registry, streaming  # noqa: F401
-    from milrig.experiments import identify as ident_mod
+    from milrig.identification import identify as ident_mod
 
     run = tmp_path / "log"
     _ok(["run", "--set", "scenario.rest=2", "--set", "sim.duration=14", "--out", run])

@@ -519,7 +519,7 @@ class IdentifyResult(_Result):
         >>> milrig.identify("out/log/trace.parquet", plant=False).plot("spikes")  # doctest: +SKIP
         """
         if self._figures is None:
-            from .experiments import identify_report as report
+            from .identification import report
 
             names: dict = {}
             figs = _drawn(lambda: names.update(report.figures(self._res.ident, "figures")))
@@ -544,7 +544,7 @@ class IdentifyResult(_Result):
         --------
         >>> res.save("out/ident")  # doctest: +SKIP
         """
-        from .experiments import identify_log
+        from .identification import from_log as identify_log
         from .io import outputs
 
         with outputs.staged(out, "milrig identify") as stage:
@@ -594,7 +594,7 @@ def identify(log, *, columns=None, units=None, rate: float | None = None, plant:
     >>> ident = milrig.identify(log, plant=False)                     # doctest: +SKIP
     >>> milrig.run(compensator=ident.compensator).summary()           # doctest: +SKIP
     """
-    from .experiments import identify_log
+    from .identification import from_log as identify_log
 
     if isinstance(log, RunResult):
         from .io import outputs, trace

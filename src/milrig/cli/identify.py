@@ -87,7 +87,7 @@ def identify(log: Annotated[Path, typer.Argument(
       milrig identify log.csv --validate log2.csv -o id/
       milrig run --config id/compensator.toml --json
     """
-    from ..experiments import identify_log
+    from ..identification import from_log as identify_log
     from ..io import outputs
     from ..io import window as window_mod
 
@@ -111,12 +111,12 @@ def identify(log: Annotated[Path, typer.Argument(
     if json_:
         print(json.dumps(summary))
     elif out is None:
-        from ..experiments import identify_report as report
+        from ..identification import report
 
         err.print(report.kinds_text(res.tuned), highlight=False, markup=False, soft_wrap=True)
         print(res.toml, end="")
     else:
-        from ..experiments import identify_report as report
+        from ..identification import report
 
         print(report.kinds_text(res.tuned))
         err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
@@ -145,6 +145,6 @@ def _base_and_rate(config, sets, rate: float | None):
 
 def _check_rate(rate: float | None) -> None:
     """--rate within the control rates a config takes (``milrig log info`` checks it too)."""
-    from ..experiments.identify_log import check_rate
+    from ..identification.from_log import check_rate
 
     check_rate(rate)

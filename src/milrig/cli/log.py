@@ -59,7 +59,7 @@ def info(log: Annotated[Path, typer.Argument(
     unit_map = logs.parse_pairs(units, "--units")
     logs.check_units(unit_map)
     _check_rate(rate)
-    from ..experiments import log_info
+    from ..identification import log_info
 
     summary = log_info.info(log, mapping, unit_map, rate=rate)
     print(json.dumps(summary) if json_ else log_info.format_info(summary))

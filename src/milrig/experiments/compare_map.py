@@ -196,10 +196,10 @@ def log_config(rig):
 def identify_job(cfg) -> dict:
     """Sweep job: simulate the log of ``cfg`` (:func:`log_config` applied already) and identify
     the compensator from it (``milrig identify --no-plant``); ``{"toml": compensator.toml}``."""
+    from ..identification import identify as ident_mod
+    from ..identification import kinds as identify_kinds
+    from ..identification import report
     from ..sim.run import simulate
-    from . import identify as ident_mod
-    from . import identify_kinds
-    from . import identify_report as report
 
     tr = simulate(cfg).trace
     signals = {"z": tr.z, "x": tr.x, "position": tr.position, "u": tr.u}

@@ -132,7 +132,7 @@ def log_reversals(cols: dict, rate: float) -> tuple[np.ndarray, np.ndarray, str]
     p = np.asarray(cols.get("position", ()), float)
     if p.size == 0 or not np.all(np.isfinite(p)):
         return (*none, "none: the stroke has missing samples")
-    from . import identify as ident
+    from ..identification import identify as ident
 
     try:
         m = ident.motion(p, rate)

@@ -19,7 +19,7 @@ computed once by :func:`milrig.sim.build.discretize`):
 
 A **prescribed motion** (:class:`PrescribedParams`) is an actuator of its own type that ignores
 the demand and moves the rod along a given stroke y[k] and velocity v[k] (a recorded log's:
-the plant fit's replay, :mod:`milrig.experiments.plant_fit`). Over the substep m of sample k
+the plant fit's replay, :mod:`milrig.identification.plant_fit`). Over the substep m of sample k
 (M substeps, T = 1 / rate):
 
     velocity = v[k] + (v[k+1] - v[k]) (m + 1) / M      (v linear over the sample, at the

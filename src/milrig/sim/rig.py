@@ -47,7 +47,7 @@ compensator. ``RigParams.ref`` is the slot of a simulation-only reference
 (:mod:`milrig.sim.references`), which sees the plant's truth.
 
 The same loop replays a recorded log for the identification's plant fit
-(:func:`milrig.experiments.plant_fit.replay_plant`): the REPLAY scenario with the log's demand,
+(:func:`milrig.identification.plant_fit.replay_plant`): the REPLAY scenario with the log's demand,
 the prescribed-motion actuator with the log's stroke. Its params types make their own compiled
 specialisation, so the rig's own runs' code is not changed by it.
 """

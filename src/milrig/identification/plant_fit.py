@@ -1,6 +1,6 @@
 """``milrig identify --plant``: the simulated plant fitted to a rig's log.
 
-From an :class:`~milrig.experiments.identify.Identification` (drive gain and lag, controller,
+From an :class:`~milrig.identification.identify.Identification` (drive gain and lag, controller,
 steady-state friction), this fits the rest of milrig's plant so that the user can predict, in
 closed loop, what compensation will do on their rig before running it there:
 
@@ -197,7 +197,7 @@ class PlantFit:
         return "\n".join(lines) + "\n"
 
     def markdown(self, out_dir: Path) -> str:
-        from ..io import identify_figures
+        from . import figures as identify_figures
 
         identify_figures.plant_fit(self.lag, self.log_spike, self.sim_spike,
                                    Path(out_dir) / "plant_fit.png",
@@ -315,7 +315,7 @@ def _first_guess(ident: idf.Identification, base) -> tuple[dict, dict]:
         "friction.viscous": max(0.0, d.viscous),
         "sensors.force_noise": rms, "sensors.force_noise_bandwidth": corner,
     })
-    from .identify_facts import levels_of
+    from .facts import levels_of
 
     lv = levels_of(ident)
     if lv.r_supported:

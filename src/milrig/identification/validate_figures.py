@@ -1,7 +1,7 @@
 """The figure of ``milrig identify --validate`` (PNG, 150 dpi): ``validate.png``, three panels -
 the measured and predicted load-cell force over a slice in motion, the residuals'
 autocorrelation with its 99 % band (MATLAB's ``resid``), the measured and predicted median
-spike (:mod:`milrig.experiments.validate`)."""
+spike (:mod:`milrig.identification.validate`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import WIDTH, fig_title, saving
+from ..io.figures import WIDTH, fig_title, saving
 
 
 def validation(val, path: Path) -> Path:

@@ -1,11 +1,11 @@
 """``milrig identify LOG --validate LOG2``: the model identified on one log, checked on another.
 
 In the way of MATLAB's ``compare`` and ``resid`` (System Identification Toolbox): the drive and
-friction model that :func:`milrig.experiments.identify.fit_drive` fits on LOG,
+friction model that :func:`milrig.identification.identify.fit_drive` fits on LOG,
 
     x[k] = K y[k] + F_r(p, y) - F_f(v[k]) - m_a a[k] + c,   y = G(q) u  (delay d, lag tau)
 
-is run on LOG2's command u and motion (:func:`~milrig.experiments.identify.motion` of LOG2's
+is run on LOG2's command u and motion (:func:`~milrig.identification.identify.motion` of LOG2's
 stroke), and its prediction of the load-cell force x is compared with LOG2's:
 
 * **fit %** = 100 (1 - ||x - x_hat|| / ||x - mean(x)||) of the *simulated* prediction (from u
@@ -20,13 +20,13 @@ stroke), and its prediction of the load-cell force x is compared with LOG2's:
   model misses of the drive, negative ones the controller's answer to the noise, which in closed
   loop is expected) and the fraction of the lags 1..``LAGS`` inside the band.
 * **no-compensation e2 and the spike**: the plant built from the identification
-  (:func:`milrig.experiments.plant_fit.plant_config`: drive, controller, friction as LuGre,
+  (:func:`milrig.identification.plant_fit.plant_config`: drive, controller, friction as LuGre,
   noise; the fitted plant unless ``--no-plant``) run in closed loop over LOG2's motion and demand
-  (:func:`milrig.experiments.plant_fit.replay_plant`), its RMS(e2) in motion against LOG2's,
-  and its median spike (:func:`milrig.experiments.identify.spike_ensemble` on LOG2's reversals)
+  (:func:`milrig.identification.plant_fit.replay_plant`), its RMS(e2) in motion against LOG2's,
+  and its median spike (:func:`milrig.identification.identify.spike_ensemble` on LOG2's reversals)
   against LOG2's: RMS of the difference and the peaks.
 
-The prediction of :mod:`milrig.experiments.prediction` changes a log's own e2 by what a
+The prediction of :mod:`milrig.identification.prediction` changes a log's own e2 by what a
 compensator adds; without a compensator it is the log itself, so it cannot predict LOG2 from
 LOG's model: the plant replay does that.
 """
@@ -196,7 +196,7 @@ class Validation:
     def write(self, stage) -> list[str]:
         """validate.json, validate.md and validate.png into an :func:`milrig.io.outputs.staged`
         stage."""
-        from ..io import validate_figures
+        from . import validate_figures
 
         validate_figures.validation(self, stage.path("validate.png"))
         stage.write("validate.json", json.dumps(self.summary(), indent=2) + "\n")

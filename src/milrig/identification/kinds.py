@@ -34,7 +34,7 @@ from ..control import shaped as cshaped
 from ..errors import UserError
 from ..schema import SchemaError
 from . import identify as idf
-from .identify_facts import RigFacts
+from .facts import RigFacts
 
 KINDS = tuple(k for k in registry.KINDS if k != "none")   # the kinds predicted
 SEEDS = (0, 1, 2)
@@ -219,7 +219,7 @@ def n_runs(facts: RigFacts, rate: float, seeds=SEEDS) -> int:
 
 def safety_margin(fitted) -> float:
     """The smallest predicted cut of the total, on every seed, that counts as a cut: identify's
-    least saving worth compensating for (:data:`milrig.experiments.identify.MIN_SAVING`), or the
+    least saving worth compensating for (:data:`milrig.identification.identify.MIN_SAVING`), or the
     fitted plant's own error on the log's RMS(e2) without compensation, |sim / log - 1|, when
     that is larger (a predicted cut smaller than the plant's misfit is not evidence)."""
     misfit = abs(fitted.rms_e2_sim / fitted.rms_e2_log - 1.0) \
@@ -378,7 +378,7 @@ def tune(ident: idf.Identification, fitted=None, kind: str | None = None,
          workers: int | None = None) -> Tuned:
     """The facts of ``ident`` (with the plant ``fitted`` to the log, or None), every kind
     predicted on that plant, and the kind chosen (or ``kind``, forced)."""
-    from . import identify_facts
+    from . import facts as identify_facts
 
     check_kind(kind)
     facts, pre = identify_facts.estimate(ident, fitted)

@@ -9,7 +9,7 @@ the stroke, the notes and the warnings.
 :func:`format_info` turns that dict into the lines the command prints.
 
 Rest and reversals are those of the identification, by its own functions
-(:func:`milrig.experiments.identify.motion`: runs of at least ``REST_MIN`` s whose velocity
+(:func:`milrig.identification.identify.motion`: runs of at least ``REST_MIN`` s whose velocity
 stays below ``REST_SPEED``; reversals that are clean by its rule), so what this reports is what
 ``milrig identify`` will find.
 """

@@ -68,8 +68,8 @@ def identify_log(log: str | Path, column=None, units=None, rate: float | None = 
     from ..io import logs
     from ..io import window as window_mod
     from . import identify as ident_mod
-    from . import identify_kinds
-    from . import identify_report as report
+    from . import kinds as identify_kinds
+    from . import report
 
     identify_kinds.check_kind(kind)
     mapping = pairs(column, "--column")
@@ -123,7 +123,7 @@ def write(stage, res: Identified) -> None:
     and the validation's files. ``res.summary`` gets its ``"validation"`` afterwards (identify.json
     holds none)."""
     from ..io import views
-    from . import identify_report as report
+    from . import report
 
     name = res.log_name
     stage.write("compensator.toml", res.toml)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import WIDTH, saving
+from ..io.figures import WIDTH, saving
 
 N_SINGLE = 40
 PLANT_FIT_TITLE = "Median friction spike: the log against the fitted plant"

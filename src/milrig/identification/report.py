@@ -108,7 +108,7 @@ def _facts_lines(tuned, table: dict) -> list[str]:
 
 def compensator_toml(ident: Identification, log_name: str, tuned=None) -> str:
     """The identified ``[compensator]`` table as a commented TOML file; with ``tuned``
-    (:class:`~milrig.experiments.identify_kinds.Tuned`) the chosen kind, the facts and every
+    (:class:`~milrig.identification.kinds.Tuned`) the chosen kind, the facts and every
     kind's table."""
     table = ident.table() if tuned is None else tuned.table(ident)
     why = reasons(ident)
@@ -155,7 +155,7 @@ def summary(ident: Identification, tuned=None) -> dict:
     every kind's prediction and the choice."""
     out = _summary(ident)
     if tuned is not None:
-        from .identify_kinds import RULE
+        from .kinds import RULE
 
         out["compensator"] = tuned.table(ident)
         out["facts"] = tuned.facts.summary()
@@ -252,7 +252,7 @@ def facts_markdown(tuned) -> list[str]:
     out = ["## The rig facts", "",
            "Written as `[compensator.drive]`, `[compensator.friction]` and `[compensator.noise]`"
            "; every kind derives its parameters from them (`milrig.control.facts`). The "
-           "uncertainty is a bootstrap (`milrig.experiments.identify_facts`).", "",
+           "uncertainty is a bootstrap (`milrig.identification.facts`).", "",
            "| fact | value | sd | 90 % interval | from |", "|---|---|---|---|---|"]
     for label, name, scale, unit, fmt in FACT_ROWS:
         f = getattr(tuned.facts, name)
@@ -271,8 +271,8 @@ def facts_markdown(tuned) -> list[str]:
 
 def levels_markdown(lv) -> list[str]:
     """The direction asymmetry and the level along the stroke, each with its bootstrap sd and
-    whether the log supports it (:func:`~milrig.experiments.identify_facts.levels`)."""
-    from .identify_facts import ASYMMETRY_MIN, POSITION_MIN, SUPPORT_SD
+    whether the log supports it (:func:`~milrig.identification.facts.levels`)."""
+    from .facts import ASYMMETRY_MIN, POSITION_MIN, SUPPORT_SD
 
     yes = {True: "**supported by the log**", False: "not supported by the log"}
     r_line = (f"- **Direction asymmetry** r = F_- / F_+ (the Coulomb level for v < 0 over that for "
@@ -317,7 +317,7 @@ def kinds_rows(tuned) -> list[tuple[str, str, str, str, str]]:
 
 def kinds_markdown(tuned) -> list[str]:
     """The table of kinds on the fitted plant, the rule and the choice."""
-    from .identify_kinds import RULE, SIGMAS
+    from .kinds import RULE, SIGMAS
 
     pred = tuned.prediction
     out = ["## Every kind on the fitted plant", ""]
@@ -396,7 +396,7 @@ def markdown(ident: Identification, log_name: str, figures: dict[str, str], tune
             f"| motion | 95 % of the velocity's power below {ident.motion_frequency:.3g} Hz |", "",
             "## Prediction", "",
             "Each candidate compensator (F_T, envelope, one or two steps) runs in closed loop on "
-            "the identified force loop over this log (`milrig.experiments.prediction`): the log's "
+            "the identified force loop over this log (`milrig.identification.prediction`): the log's "
             "friction, noise and demand are kept, the compensation and the controller's answer "
             "to it are added through the identified drive.", "",
             "| | RMS(e2) predicted |", "|---|---|",
@@ -425,7 +425,7 @@ def figures(ident: Identification, out_dir: str | Path, t0: float = 0.0,
             window: tuple[float, float] | None = None) -> dict[str, str]:
     """Draw the report's figures into ``out_dir``; ``{key: file name}``. ``t0``: the log's
     own time of its first sample; ``window``: the span prediction.png draws (on that clock)."""
-    from ..io import identify_figures as fig
+    from . import figures as fig
 
     out = Path(out_dir)
     names = {"spikes": "spikes.png", "noise": "noise_at_rest.png",

@@ -7,7 +7,7 @@ its output: the drive fit's whole-sample delay d less the zero-order hold, D = d
 Coulomb and static friction levels F_c, F_s, the Stribeck velocity v_s, the pre-sliding length
 (the displacement over which friction reverses), the spike sign, the no-motion force band B and
 the stroke sensor's noise. :func:`estimate` takes them from an
-:class:`~milrig.experiments.identify.Identification`:
+:class:`~milrig.identification.identify.Identification`:
 
 * **K, F_c, F_s, D and f_c: a block bootstrap of the drive fit.** The samples of steady motion
   are cut into blocks of ``BLOCK`` s (the load-cell noise is correlated within a block, not
@@ -638,7 +638,7 @@ def _widened(f: Fact, other: float, what: str) -> Fact:
 
 def estimate(ident: idf.Identification, fitted=None) -> tuple[RigFacts, Presliding]:
     """The rig facts of ``ident`` with their uncertainties (module docstring). With the plant
-    fitted to the log (``fitted``, :class:`~milrig.experiments.plant_fit.PlantFit`), the spike
+    fitted to the log (``fitted``, :class:`~milrig.identification.plant_fit.PlantFit`), the spike
     fit is a second estimate: half the distance to its gain and Coulomb level is added to their
     sd, and its split of the drive's lag into delay and time constant (the steady motion tells
     the total lag well, its split weakly) widens the delay's and the bandwidth's intervals."""
