@@ -16,7 +16,7 @@ from __future__ import annotations
 import pytest
 
 from milrig import config
-from milrig.experiments import calibration
+from milrig.reproduction import calibration
 from milrig.sim.run import simulate
 from milrig.sweeps.batch import run_many
 

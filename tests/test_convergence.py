@@ -7,7 +7,8 @@ import json
 import pytest
 
 from milrig import config
-from milrig.experiments import convergence, paper
+from milrig.reproduction import convergence
+from milrig.reproduction import experiments as paper
 
 
 def test_compare_takes_every_rms_and_spike_figure():

@@ -22,16 +22,18 @@ from matplotlib.colors import to_rgba
 
 from milrig import config
 from milrig.control import registry
-from milrig.experiments import calibration, compare_map, report, variants
 from milrig.experiments import compare as cmp
+from milrig.experiments import compare_map, variants
 from milrig.experiments import faults as fx
 from milrig.identification import figures as identify_figures
 from milrig.identification import identify as idf
 from milrig.identification import report as identify_report
 from milrig.identification import validate as vm
 from milrig.identification import validate_figures
-from milrig.io import compare_figures, fault_figures, figures, paper_figures
+from milrig.io import compare_figures, fault_figures, figures
 from milrig.plant import faults as fault_plant
+from milrig.reproduction import calibration, report
+from milrig.reproduction import figures as paper_figures
 from milrig.sim.run import simulate
 from milrig.sweeps import figures as sweep_figures
 from milrig.sweeps import sweep as sw

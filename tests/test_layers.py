@@ -21,7 +21,7 @@ RANK = {
     "sim": 4,                                    # the loop, runs, the run engine
     "io": 5,                                     # formats, the single run's figures and views
     "sweeps": 6,                                 # the wings (one capability each) ...
-    "identification": 7,
+    "identification": 7, "reproduction": 7,
     "experiments": 8,
     "export": 9, "api": 9,
     "cli": 10,

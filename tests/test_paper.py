@@ -1,7 +1,7 @@
 """The compensator on the calibrated rig against the two references that bound it (issue
 "honest evidence"): the frictionless rig below every algorithm, no compensation above; and the
 detection quality bounded. Behaviour and bounds only: no claim's verdict is pinned here (the
-claims are judged by :mod:`milrig.experiments.claims`, each from its fixed criterion).
+claims are judged by :mod:`milrig.reproduction.claims`, each from its fixed criterion).
 
 Seeds 0-3 x {frictionless, none, complete one-step, complete two-step, ideal canceller}, 44 s road
 runs, computed once (in parallel) for the module.
@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from milrig import config
-from milrig.experiments import report
+from milrig.reproduction import report
 from milrig.sweeps.batch import run_many
 
 SEEDS = (0, 1, 2, 3)

@@ -11,9 +11,10 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
-from milrig.experiments import paper, report
 from milrig.io import trace
 from milrig.io.logs import arrow
+from milrig.reproduction import experiments as paper
+from milrig.reproduction import report
 from milrig.sim.run import TRACE_UNITS
 
 
@@ -40,7 +41,7 @@ def _accepted(line: str):
     assert r.exit_code == 0, (line, r.output)
     # the arguments and options themselves parse and validate (no run: --seeds checked, the
     # --set keys validated as the command would)
-    from milrig.experiments import reproduction
+    from milrig.reproduction import reproduce as reproduction
 
     i = words.index("--seeds")
     reproduction.check(words[2], int(words[i + 1]))

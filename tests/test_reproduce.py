@@ -16,7 +16,8 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
-from milrig.experiments import calibration, claims, paper, report
+from milrig.reproduction import calibration, claims, report
+from milrig.reproduction import experiments as paper
 
 runner = CliRunner()
 

@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 from milrig import config
 from milrig.cli import app
 from milrig.control import paper as cpaper
-from milrig.experiments import calibration, claims, paper, robustness
+from milrig.reproduction import calibration, claims, robustness
+from milrig.reproduction import experiments as paper
 
 GRID = robustness.Grid(bandwidth_hz=(30.0,), noise_corner_hz=(10.0,), detent_factor=(0.0, 1.0),
                        friction_factor=(1.0, 2.0))

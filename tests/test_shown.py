@@ -3,7 +3,8 @@ run's change against its baseline, metrics a scenario does not have left out."""
 
 from __future__ import annotations
 
-from milrig.experiments import claims, reproduction
+from milrig.reproduction import claims
+from milrig.reproduction import reproduce as reproduction
 
 
 def _claim(holds, **kw):

@@ -205,7 +205,7 @@ def test_figures_choose_no_backend_and_import_no_pyplot(tmp_path):
         import numpy as np
         from milrig.io import compare_figures, figures
         from milrig.identification import figures as identify_figures
-        from milrig.io import paper_figures
+        from milrig.reproduction import figures as paper_figures
         with figures.saving(sys.argv[1], figsize=(2, 2)) as (fig, ax):
             ax.plot([0, 1], [1, 0])
         print(json.dumps({"pyplot": "matplotlib.pyplot" in sys.modules,

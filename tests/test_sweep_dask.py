@@ -138,7 +138,7 @@ def _strip_wall(rows):
 def test_run_many_on_a_dask_cluster_as_locally(cluster):
     """The one engine (milrig.sweeps.batch.run_many) behind reproduce, faults and calibrate."""
     from milrig import config
-    from milrig.experiments import paper
+    from milrig.reproduction import experiments as paper
 
     base = config.load(overrides=["sim.duration=2", "sim.warmup=0.5"])
     cfgs = [config.replace(base, sim__seed=s, compensator__kind=k)

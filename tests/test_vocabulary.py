@@ -107,7 +107,8 @@ def test_out_is_one_option():
 
 
 def test_reproduce_starts_from_sim_seed(monkeypatch, tmp_path):
-    from milrig.experiments import report, reproduction
+    from milrig.reproduction import report
+    from milrig.reproduction import reproduce as reproduction
 
     seen = {}
 

@@ -1027,7 +1027,7 @@ class ReproduceResult(_Result):
 
     def verdicts(self) -> list[str]:
         """The lines ``milrig reproduce`` prints at the end (every claim's verdict)."""
-        from .experiments import reproduction
+        from .reproduction import reproduce as reproduction
 
         return reproduction.closing(self.payload)
 
@@ -1048,7 +1048,7 @@ class ReproduceResult(_Result):
         """
         import pandas as pd
 
-        from .experiments import paper
+        from .reproduction import experiments as paper
 
         rows = []
         for exp in (w for w in paper.WHAT if w in self.payload):
@@ -1081,7 +1081,7 @@ class ReproduceResult(_Result):
         --------
         >>> milrig.reproduce("table2", seeds=2).plot()  # doctest: +SKIP
         """
-        from .io import paper_figures
+        from .reproduction import figures as paper_figures
 
         tables = [t for t in ("table1", "table2") if t in self.payload]
         name = which if which is not None else (tables[0] if tables else None)
@@ -1129,8 +1129,8 @@ def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
     >>> rep = milrig.reproduce("table2", seeds=2)   # doctest: +SKIP
     >>> print("\\n".join(rep.verdicts()))           # doctest: +SKIP
     """
-    from .experiments import reproduction
     from .io import outputs
+    from .reproduction import reproduce as reproduction
 
     if what in reproduction.EXTRA:
         raise UserError(f"milrig.reproduce(): {what!r} is the command's (milrig reproduce {what} "

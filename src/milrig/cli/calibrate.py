@@ -66,8 +66,8 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
       milrig calibrate --set friction.coulomb=30 --out out/calib
       milrig calibrate --sensitivity --seeds 5 --out out/calib
     """
-    from ..experiments import calibration
     from ..io import outputs
+    from ..reproduction import calibration
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set_)

@@ -61,9 +61,9 @@ def reproduce(what: Annotated[str, typer.Argument(
       milrig reproduce robustness --out out/robust
       milrig reproduce all --robustness out/robust/robustness.parquet
     """
-    from ..experiments import reproduction
     from ..io import outputs
     from ..io.console import wrote
+    from ..reproduction import reproduce as reproduction
 
     reproduction.check(what, None)   # an unknown experiment before a bad config
     check_pool(workers, scheduler)
@@ -71,7 +71,7 @@ def reproduce(what: Annotated[str, typer.Argument(
     reproduction.check(what, seeds)
     summary = None
     if robustness is not None:
-        from ..experiments import robustness as rb
+        from ..reproduction import robustness as rb
 
         summary = rb.summary(rb.read(robustness))
     with outputs.staged(out, f"milrig reproduce {what}") as stage, \

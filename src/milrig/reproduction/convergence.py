@@ -1,6 +1,6 @@
 """Convergence of the reported numbers in the plant integration: default substeps against 4x.
 
-Every experiment of :mod:`milrig.experiments.paper` is run twice over the same seeds: with the
+Every experiment of :mod:`milrig.reproduction.experiments` is run twice over the same seeds: with the
 config's ``sim.substeps`` and with four times as many. For every row and every RMS or spike
 figure the report states (the means over the seeds), the relative change
 
@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .. import config as config_mod
-from . import paper
+from . import experiments as paper
 
 TOLERANCE = 0.01
 FACTOR = 4

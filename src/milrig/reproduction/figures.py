@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim import metrics
-from .figures import (
+from ..io.figures import (
     C_REVERSAL,
     DPI,
     TRIGGER_LABEL,
@@ -31,6 +30,7 @@ from .figures import (
     saving,
     shade_window,
 )
+from ..sim import metrics
 
 Cols = Mapping[str, np.ndarray]
 

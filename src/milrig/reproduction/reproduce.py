@@ -15,7 +15,7 @@ EXTRA = ("robustness", "convergence")
 def check(what: str, seeds: int | None) -> tuple[str, ...]:
     """The paper's experiments that ``what`` names (``()`` for robustness and convergence); a
     UserError for an unknown name or more runs than one command makes."""
-    from . import paper
+    from . import experiments as paper
 
     if what != "all" and what not in paper.WHAT and what not in EXTRA:
         raise UserError(f"reproduce: unknown experiment {what!r} "
@@ -39,7 +39,7 @@ def run(what: str, cfg, root: str | Path, out: str | Path, seeds: int | None = N
     folder ``out``); returns the payload (``results.json``'s content for the paper's
     experiments). ``robustness``: a robustness map's summary to show beside the verdicts.
     The runs go to ``workers`` local processes or the Dask cluster at ``scheduler``."""
-    from . import paper
+    from . import experiments as paper
 
     chosen = check(what, seeds)
     if what == "robustness":

@@ -4,7 +4,7 @@ The plant - never the compensator - was calibrated against the observations of
 :data:`CALIBRATION_SET`: five of the rig *without* compensation, and two of *compensated*
 behaviour, which chose the current-loop bandwidth (two steps beat one) and the load-cell noise
 spectrum (the detector finds every sine spike). The paper's other observations are the
-*validation set*: the claims of :mod:`milrig.experiments.claims`, judged on a rig that was not
+*validation set*: the claims of :mod:`milrig.reproduction.claims`, judged on a rig that was not
 fitted to them. A claim whose evidence is one of the two compensated observations is marked
 "not independent" and not counted.
 
@@ -21,7 +21,7 @@ two steps against one       two steps better (Table 2)      motor.current_kp, cu
 ==========================  ==============================  ===============================
 
 :func:`check` measures every observation on the results of
-:func:`milrig.experiments.paper.run` (means over the seeds); :func:`signatures` measures the
+:func:`milrig.reproduction.experiments.run` (means over the seeds); :func:`signatures` measures the
 no-compensation signatures on one config (``milrig calibrate``, the figures of
 docs/calibration.md).
 """
@@ -36,7 +36,7 @@ import numpy as np
 
 from .. import config as config_mod
 from ..sim.run import simulate
-from . import paper
+from . import experiments as paper
 from .spikes import aligned_spikes, spike_shape  # noqa: F401  (part of this module's API)
 
 PAPER = {"rms_e2": 3.955, "rms_e1": 0.281, "spike_peak": 20.0, "duration_ms": 20.0,
@@ -177,8 +177,8 @@ def signatures(cfg, progress: Callable[[int, int], None] | None = None) -> dict:
 
 def figures(sig: dict, out_dir: str | Path) -> list[Path]:
     """The calibration figures: aligned spikes, and the no-motion error."""
-    from ..io import paper_figures
     from ..sim import build
+    from . import figures as paper_figures
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,7 @@
 
 A claim is the paper's sentence (quoted, with where it stands), a *criterion* written from that
 sentence before any number of ours was seen, and a judge that reduces the results of
-:func:`milrig.experiments.paper.run` to the criterion's inequalities. Each inequality ``a <= b``
+:func:`milrig.reproduction.experiments.run` to the criterion's inequalities. Each inequality ``a <= b``
 is measured by a *margin*, ``(b - a) / scale`` with the scale named in the judge (a relative
 margin: 0.05 = 5 % inside the criterion); the claim's margin is the smallest, and it holds when
 the margin is >= 0. The verdict is thus computed from the criterion and the numbers only; the
@@ -13,7 +13,7 @@ Claims are judged on the means over the seeds (each row's top-level numbers); :f
 judges them again on each seed alone, which the report shows as "holds on k of n seeds".
 
 *Independence.* The plant was calibrated to some of the paper's observations
-(:data:`milrig.experiments.calibration.CALIBRATION_SET`); two of those were observations of
+(:data:`milrig.reproduction.calibration.CALIBRATION_SET`); two of those were observations of
 *compensated* behaviour. A claim whose evidence is such an observation lists it in
 ``calibrated``; it is reported but marked "not independent" and not counted among the
 validation results.
@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import paper
+from . import experiments as paper
 
 
 class Claim(NamedTuple):

@@ -4,7 +4,7 @@ give (``milrig reproduce robustness``).
 The default rig fixes values the paper never states: the drive's current-loop bandwidth, the
 load cell's noise spectrum, the motor's force ripple, the friction level. Two of them were
 chosen while looking at compensated behaviour (docs/calibration.md). The map judges every claim
-of :mod:`milrig.experiments.claims` - with its fixed criterion - on a grid of those values:
+of :mod:`milrig.reproduction.claims` - with its fixed criterion - on a grid of those values:
 
 ==========================  =========================================  ======================
 axis                        values                                     config keys
@@ -25,7 +25,7 @@ friction factor).
 The runs go through :func:`milrig.sweeps.sweep.sweep`: one sweep per (bandwidth, friction
 level) pair, with a grid over the noise corner and the detent force and the seeds; one sweep
 run is one *grid point and seed*, whose job (:func:`point_job`) makes every experiment the claims
-need (Tables 1-2, Figs 10, 12-13, 17-19, :mod:`milrig.experiments.paper`) on that rig and
+need (Tables 1-2, Figs 10, 12-13, 17-19, :mod:`milrig.reproduction.experiments`) on that rig and
 returns their metrics. Each sweep lives in its own folder under ``DIR/sweeps`` and resumes
 there. The claims are then judged on every (point, seed) and on every point's mean over its
 seeds.
@@ -50,7 +50,7 @@ import numpy as np
 from .. import config as config_mod
 from ..errors import UserError
 from . import claims as claims_mod
-from . import paper
+from . import experiments as paper
 
 EXPERIMENTS = ("table1", "table2", "fig10", "sine", "twostep")
 
@@ -114,7 +114,7 @@ def point_job(cfg) -> dict:
 
 
 def results_of(point_rows: Sequence[dict], seeds: Sequence[int]) -> dict:
-    """The results of :func:`milrig.experiments.paper.run` rebuilt from the job outputs of one
+    """The results of :func:`milrig.reproduction.experiments.run` rebuilt from the job outputs of one
     grid point's seeds (``point_rows`` in the order of ``seeds``)."""
     out: dict[str, list[dict]] = {w: [] for w in EXPERIMENTS}
     for i, j in enumerate(_jobs()):
@@ -308,7 +308,7 @@ def closing_note(judged, per_seed: dict, summ: dict) -> list[str]:
 
 
 def figures(rows: list[dict], meta: dict, out: Path) -> list[Path]:
-    from ..io import paper_figures
+    from . import figures as paper_figures
 
     paths = []
     for key in dict.fromkeys(r["claim"] for r in rows):

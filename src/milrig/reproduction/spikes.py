@@ -1,8 +1,8 @@
 """The friction spike of a run: e2 aligned on the true reversals, and the spike's shape.
 
 Used by the calibration (the plant against the paper's no-compensation signatures,
-:mod:`milrig.experiments.calibration`) and by the paper's experiments
-(:mod:`milrig.experiments.paper`).
+:mod:`milrig.reproduction.calibration`) and by the paper's experiments
+(:mod:`milrig.reproduction.experiments`).
 """
 
 from __future__ import annotations

@@ -185,7 +185,7 @@ MEASURED["table2"] = MEASURED["table1"]
 
 def measure(cfg) -> dict:
     """One run's metrics, the detection figures of a sine test, and for a road run without
-    compensation the friction spike's shape (:func:`milrig.experiments.spikes.spike_shape`).
+    compensation the friction spike's shape (:func:`milrig.reproduction.spikes.spike_shape`).
     Module-level: it is sent to the worker processes."""
     from ..sim.run import simulate
 

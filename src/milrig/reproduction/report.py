@@ -22,12 +22,13 @@ import numpy as np
 from .. import config as config_mod
 from ..control import paper as cpaper
 from ..control import scoring
-from ..io import figures, paper_figures
+from ..io import figures
 from ..sim import build, metrics
 from ..sim.run import simulate
 from ..sweeps.batch import available_cores, run_many
 from . import claims as claims_mod
-from . import paper
+from . import experiments as paper
+from . import figures as paper_figures
 
 ROAD_NONE = ("compensator.kind=none",)
 ROAD_ONE = ("compensator.kind=complete", "compensator.steps=1")
@@ -454,7 +455,7 @@ def blocks(results: dict, judged: list, figs: list, meta: dict,
            robustness: dict | None = None, docs: str | None = None) -> list[tuple]:
     """The report as a list of blocks: ("h", level, text), ("p", text), ("table", head, rows),
     ("img", path, caption), ("toc",). Rendered to Markdown and to HTML. Every number in it comes
-    from ``results`` (ours) or from the paper's tables in :mod:`milrig.experiments.paper`.
+    from ``results`` (ours) or from the paper's tables in :mod:`milrig.reproduction.experiments`.
 
     ``figs`` are :class:`Drawn` figures (or plain paths): each goes right after the table of the
     first of its sections present, the rest at the end. ``docs``: the repository's docs folder
@@ -831,9 +832,9 @@ def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | N
               progress: Callable[[int, int], None] | None = None,
               seeds: tuple[int, ...] = paper.SEEDS, robustness: dict | None = None,
               report_dir: str | Path | None = None, scheduler: str | None = None) -> dict:
-    """Run ``what`` (experiments of :data:`milrig.experiments.paper.WHAT`) over ``seeds``,
+    """Run ``what`` (experiments of :data:`milrig.reproduction.experiments.WHAT`) over ``seeds``,
     write the report into ``out_dir``. ``robustness``: a summary of a robustness map
-    (:func:`milrig.experiments.robustness.summary`) to show beside the verdicts.
+    (:func:`milrig.reproduction.robustness.summary`) to show beside the verdicts.
     ``report_dir``: the folder the report ends up in (default ``out_dir``; a command that
     stages its outputs passes the final folder), from which its links to the docs are made.
     The runs go to ``workers`` local processes or the Dask cluster at ``scheduler``; the figures
