@@ -55,7 +55,7 @@ bench-startup: $(STAMP)
 # the compensator comparison in README.md and docs/compensator.md (about a minute on 2 cores)
 compare-docs: $(STAMP)
 	$(BIN)/milrig compare --out docs/compare
-	$(BIN)/python -c "from milrig.experiments.compare import embed_docs; embed_docs()"
+	$(BIN)/python -c "from milrig.comparison.compare import embed_docs; embed_docs()"
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -158,14 +158,14 @@ def test_a_bad_sweep_spec_is_one_line(text, expect, tmp_path):
 
 def _compare_runs(seeds):
     from milrig import config
-    from milrig.experiments import compare as cmp
+    from milrig.comparison import compare as cmp
 
     points = sum(len(g.points) for g in cmp.builtin_grids(config.load()))
     return f"{len(cmp.entries(None)) * seeds * (1 + points):,} runs"
 
 
 def _faults_runs(seeds):
-    from milrig.experiments import faults as fx
+    from milrig.comparison import fault_injection as fx
 
     return f"{len(fx.kinds()) * len(fx.FAULTS) * 3 * seeds:,} runs"
 

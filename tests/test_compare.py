@@ -12,9 +12,9 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
+from milrig.comparison import compare as cmp
 from milrig.control import registry
 from milrig.errors import UserError
-from milrig.experiments import compare as cmp
 from milrig.sweeps.batch import metrics_of
 
 SHORT = ["sim.duration=3", "sim.warmup=0.5"]

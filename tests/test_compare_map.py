@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
+from milrig.comparison import rig_map as cm
 from milrig.errors import UserError
-from milrig.experiments import compare_map as cm
 from milrig.sim import build
 
 

@@ -56,8 +56,8 @@ def test_no_citations_of_documents_the_repository_does_not_have():
 def test_compare_tables_in_the_docs_are_the_command_output():
     """README.md and docs/compensator.md embed docs/compare/compare.md (`make compare-docs`),
     and that result covers every compensator kind of the registry."""
+    from milrig.comparison import compare
     from milrig.control import registry
-    from milrig.experiments import compare
 
     result = (REPO / "docs" / "compare" / "compare.md").read_text()
     table = compare.summary(result)

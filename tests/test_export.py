@@ -26,7 +26,7 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
-from milrig.experiments.replay import replay_log
+from milrig.comparison.log_replay import replay_log
 from milrig.export import clib, cparams
 from milrig.export import fmu as fmu_mod
 from milrig.sim.run import simulate

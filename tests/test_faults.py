@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from milrig import config
+from milrig.comparison import fault_injection as fx
 from milrig.control import registry
 from milrig.errors import UserError
-from milrig.experiments import faults as fx
 from milrig.plant import faults as F
 from milrig.sim.run import run_chunks, simulate
 
@@ -363,7 +363,7 @@ def test_a_variant_the_config_cannot_take_is_named_with_the_option():
     base = config.load(overrides=["sim.duration=8", "compensator.paper.resync_delay=0"])
     with pytest.raises(UserError, match=r"^--kinds: complete-resync .*--kinds$"):
         fx.run(base, ["load-cell-nan"], seeds=1, workers=1)
-    from milrig.experiments import compare as cmp
+    from milrig.comparison import compare as cmp
 
     with pytest.raises(UserError, match=r"^--kinds: complete-resync "):
         cmp.compare(base, None, 1, [], workers=1)

@@ -21,16 +21,18 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 
 from milrig import config
+from milrig.comparison import compare as cmp
+from milrig.comparison import fault_figures, variants
+from milrig.comparison import fault_injection as fx
+from milrig.comparison import figures as compare_figures
+from milrig.comparison import rig_map as compare_map
 from milrig.control import registry
-from milrig.experiments import compare as cmp
-from milrig.experiments import compare_map, variants
-from milrig.experiments import faults as fx
 from milrig.identification import figures as identify_figures
 from milrig.identification import identify as idf
 from milrig.identification import report as identify_report
 from milrig.identification import validate as vm
 from milrig.identification import validate_figures
-from milrig.io import compare_figures, fault_figures, figures
+from milrig.io import figures
 from milrig.plant import faults as fault_plant
 from milrig.reproduction import calibration, report
 from milrig.reproduction import figures as paper_figures

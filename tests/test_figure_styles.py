@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from milrig.io import compare_figures, figures
+from milrig.comparison import figures as compare_figures
+from milrig.io import figures
 
 
 def test_no_two_kinds_share_a_style():

@@ -25,7 +25,8 @@ def test_control_alone_builds_any_kind_without_the_simulation():
         "    u = [comp.step(e, 0.001 * k) for k, e in enumerate([0.0, 5.0, -3.0, float('nan')])]\n"
         "    assert all(abs(x) <= 1.0 for x in u)\n"
         "bad = sorted(m for m in sys.modules if m.startswith(('milrig.sim', 'milrig.config',\n"
-        "             'milrig.experiments', 'milrig.io', 'milrig.cli')))\n"
+        "             'milrig.sweeps', 'milrig.identification', 'milrig.reproduction',\n"
+        "             'milrig.comparison', 'milrig.io', 'milrig.cli')))\n"
         "print(bad)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]

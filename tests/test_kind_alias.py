@@ -13,10 +13,10 @@ from typer.testing import CliRunner
 import milrig.control
 from milrig import config
 from milrig.cli import app
+from milrig.comparison import compare as cmp
+from milrig.comparison import fault_injection as fx
+from milrig.comparison import variants
 from milrig.control import registry
-from milrig.experiments import compare as cmp
-from milrig.experiments import faults as fx
-from milrig.experiments import variants
 from milrig.schema import SchemaError
 
 runner = CliRunner()

@@ -22,7 +22,7 @@ RANK = {
     "io": 5,                                     # formats, the single run's figures and views
     "sweeps": 6,                                 # the wings (one capability each) ...
     "identification": 7, "reproduction": 7,
-    "experiments": 8,
+    "comparison": 8,                             # ... over the wings it builds on
     "export": 9, "api": 9,
     "cli": 10,
     "": 11,                                      # milrig/__init__.py, __main__.py
@@ -80,3 +80,10 @@ def test_imports_go_down_the_layers_only():
 def test_the_reading_sees_a_known_import():
     # config.py imports the compensators' registry (relative, ``from .control import ...``)
     assert ("config", "control", "config.py") in _edges()
+
+
+def test_no_package_is_named_like_an_api_function():
+    # milrig.run, milrig.identify, ... are the API's functions, loaded on first use; importing a
+    # subpackage of the same name would put the module on the package in the function's place
+    names = {p.name if p.is_dir() else p.stem for p in SRC.iterdir()}
+    assert not names & set(milrig._API), names & set(milrig._API)

@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from milrig import cli, config
-from milrig.experiments.replay import ReplayError, replay_log
+from milrig.comparison.log_replay import ReplayError, replay_log
 from milrig.io import trace
 from milrig.sim.run import simulate
 

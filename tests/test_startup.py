@@ -203,7 +203,8 @@ def test_figures_choose_no_backend_and_import_no_pyplot(tmp_path):
         raw = lambda: repr(dict.__getitem__(matplotlib.rcParams, "backend"))
         before, env = raw(), dict(os.environ)
         import numpy as np
-        from milrig.io import compare_figures, figures
+        from milrig.comparison import figures as compare_figures
+        from milrig.io import figures
         from milrig.identification import figures as identify_figures
         from milrig.reproduction import figures as paper_figures
         with figures.saving(sys.argv[1], figsize=(2, 2)) as (fig, ax):

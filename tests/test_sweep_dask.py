@@ -117,7 +117,7 @@ def test_unreachable_scheduler_is_a_user_error(monkeypatch, spec_file):
 
 def test_compare_runs_on_a_dask_cluster_as_locally(cluster):
     from milrig import config
-    from milrig.experiments import compare as cmp
+    from milrig.comparison import compare as cmp
 
     base = config.load(overrides=["sim.duration=2", "sim.warmup=0.5"])
     jobs = [("compensator.kind=none", "sim.seed=0"), ("compensator.kind=complete", "sim.seed=1"),

@@ -664,7 +664,7 @@ class CompareResult(_Result):
 
     def markdown(self) -> str:
         """The table ``milrig compare`` prints (Markdown)."""
-        from .experiments import compare as cmp
+        from .comparison import compare as cmp
 
         return cmp.markdown(self.payload)
 
@@ -725,8 +725,8 @@ class CompareResult(_Result):
         --------
         >>> milrig.compare(seeds=2).plot("robustness")  # doctest: +SKIP
         """
-        from .experiments import compare as cmp
-        from .io import compare_figures
+        from .comparison import compare as cmp
+        from .comparison import figures as compare_figures
 
         name = "e2_velocity" if which is None else which
         if name == "e2_velocity":
@@ -757,7 +757,7 @@ class CompareResult(_Result):
         --------
         >>> milrig.compare(seeds=2).save("out/compare")  # doctest: +SKIP
         """
-        from .experiments import compare as cmp
+        from .comparison import compare as cmp
         from .io import outputs
 
         with outputs.staged(out, "milrig compare") as stage:
@@ -799,7 +799,7 @@ def compare(config=None, *, kinds=None, seeds: int = 10, vary: str | None = "bui
     ...                    sim={"duration": 6})            # doctest: +SKIP
     >>> c.to_pandas()[["rms_total", "share"]]   # doctest: +SKIP
     """
-    from .experiments import compare as cmp
+    from .comparison import compare as cmp
 
     cfg = load_config(config, set, overrides, "milrig.compare()")
     if isinstance(kinds, str):

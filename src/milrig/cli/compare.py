@@ -81,14 +81,14 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
       milrig compare --vary motor.gain_error=-0.1,0,0.1 --out out/gain
       milrig compare --robustness --out out/map
     """
-    from ..experiments import compare as cmp
+    from ..comparison import compare as cmp
     from ..io import outputs
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set_)
     names = kind_list(kinds)
     if robustness:
-        from ..experiments import compare_map as cm
+        from ..comparison import rig_map as cm
         from ..io.console import wrote
 
         plan = cm.options(vary, design, kind_list(classes, "--classes"), map_duration, names,

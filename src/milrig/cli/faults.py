@@ -61,8 +61,9 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
       milrig faults --start 6.3 --every 3.7 --set sim.seed=10 --seeds 5
     """
     from .. import config as config_mod
-    from ..experiments import faults as fx
-    from ..io import fault_figures, outputs
+    from ..comparison import fault_figures
+    from ..comparison import fault_injection as fx
+    from ..io import outputs
     from ..io.console import wrote
     from ..plant import faults as fault_plant
     from ..sim.run import simulate

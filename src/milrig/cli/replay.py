@@ -85,7 +85,7 @@ def replay(log: Annotated[Path, typer.Argument(
       milrig replay out/run/trace.parquet --set compensator.force_threshold=2
       milrig replay log.csv -s compensator.kind=complete -o out/r --window 120:122
     """
-    from ..experiments.replay import fault_warnings, log_reversals, replay_log
+    from ..comparison.log_replay import fault_warnings, log_reversals, replay_log
     from ..io import figures, logs, outputs, trace, views
     from ..io import window as window_mod
 

@@ -2,7 +2,7 @@
 
 The log is read as ``milrig replay`` reads it (:func:`milrig.io.logs.read_log`: formats,
 ``--column``, ``--units``, resampling to ``sim.rate``), replayed through the export's config by
-the Python kernels (:func:`milrig.experiments.replay.replay_log`), and the same samples are run
+the Python kernels (:func:`milrig.comparison.log_replay.replay_log`), and the same samples are run
 through the artefact: the C example compiled with the system C compiler from the exported
 folder, or the FMU simulated with FMPy. Their u_c must agree to :data:`TOLERANCE`; in one
 process the two are bit-equal (docs/deploy.md), so the tolerance only absorbs a libm that
@@ -56,8 +56,8 @@ def read(log: Path, cfg, mapping: dict | None = None, units: dict | None = None)
 def replay_columns(cols: dict, cfg, source: str = "log") -> dict:
     """``milrig replay``'s columns for ``cols`` (with detect: replay leaves it out, the example
     prints it)."""
+    from ..comparison.log_replay import replay_log
     from ..control import registry, streaming
-    from ..experiments.replay import replay_log
     from ..sim.build import start_sample
 
     rep = dict(replay_log(cols, cfg, source=source).columns)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .compare_figures import kind_styles
-from .figures import _figure, _finish, _mark_reversals, _title, _within
+from ..io.figures import _figure, _finish, _mark_reversals, _title, _within
+from .figures import kind_styles
 
 Cols = Mapping[str, np.ndarray]
 

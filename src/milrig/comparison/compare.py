@@ -252,7 +252,8 @@ def write(stage, payload: dict, seed: int, rate: float) -> str:
     """Write what ``milrig compare --out`` writes into a :func:`milrig.io.outputs.staged`
     stage: compare.md, compare.json, the figures and view.html (``seed``: the first seed, whose
     e2 clouds the payload holds; ``rate``: the control rate, Hz). Returns the Markdown table."""
-    from ..io import compare_figures, views
+    from ..io import views
+    from . import figures as compare_figures
 
     table = markdown(payload)
     stage.write("compare.md", "# milrig compare\n\n" + table)

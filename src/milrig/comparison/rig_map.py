@@ -41,7 +41,7 @@ Every run lasts ``duration`` (default :data:`DURATION`: the 10 s road period aft
 second) on seeds s0 .. s0 + n - 1. The share of the removable error, (none - it) / (none -
 floor), is computed seed by seed on each rig, the floor being the frictionless rig with the
 same sensors and drive; the worst case against none is max over rigs and seeds of
-(it - none) / none. Runs go through :func:`milrig.experiments.compare.evaluate`.
+(it - none) / none. Runs go through :func:`milrig.comparison.compare.evaluate`.
 """
 
 from __future__ import annotations
@@ -280,7 +280,7 @@ def write(stage, payload: dict) -> None:
     """robustness.md, robustness.json and ``robustness_<kind>.png`` per kind, into ``stage``."""
     import json
 
-    from ..io import compare_figures
+    from . import figures as compare_figures
 
     stage.write("robustness.md", "# milrig compare --robustness\n\n" + markdown(payload))
     stage.write("robustness.json", json.dumps(payload, indent=1) + "\n")

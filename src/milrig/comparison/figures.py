@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from .figures import WIDTH, legend_below, saving
+from ..io.figures import WIDTH, legend_below, saving
 
 NCOLS = 4
 

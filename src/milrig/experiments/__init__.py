@@ -1,1 +1,0 @@
-"""Experiments on the rig: calibration signatures, and (later) the paper's tables and figures."""
