@@ -18,7 +18,7 @@ def around_fault(variants: Mapping[str, Cols], window: tuple[float, float], faul
     """e2 (N) and u_c (V) of several runs with the same fault, around one fault window (shaded).
 
     ``variants`` maps a compensator kind (the first: the reference, usually ``none``) to its
-    run; every kind has its own colour and line style (:func:`.compare_figures.kind_styles`,
+    run; every kind has its own colour and line style (:func:`.figures.kind_styles`,
     as in the other figures of kinds)."""
     a, b = window
     lo, hi = a - before, b + after

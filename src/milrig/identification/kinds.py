@@ -2,7 +2,7 @@
 plant fitted to the log, and the choice of ``milrig identify``.
 
 * :func:`compensator_table`: the whole ``[compensator]`` table - the kind, the identified facts
-  (:mod:`.identify_facts`) as the shared tables of :mod:`milrig.control.facts`, from which every
+  (:mod:`.facts`) as the shared tables of :mod:`milrig.control.facts`, from which every
   kind derives its parameters by the rule of its own module, the paper's table as identify
   tuned it (F_T, envelope, horizon, steps: the tuning of ``complete``, by :mod:`.prediction`
   over the log), and what the other kinds take from it (:func:`kind_tables`); no kind is tuned

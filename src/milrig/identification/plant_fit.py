@@ -11,7 +11,7 @@ closed loop, what compensation will do on their rig before running it there:
   the computation delay and the zero-order hold), the PI gains and the feedforward
   K_ff K_f G_a as fitted;
 * **friction** (``[friction]``, LuGre): F_c, F_s, v_s and the viscous term from the drive fit
-  (where the log supports a direction asymmetry r, :func:`.identify_facts.levels`,
+  (where the log supports a direction asymmetry r, :func:`.facts.levels`,
   ``friction.asymmetry`` = r and the levels those for v > 0, 2 / (1 + r) x the drive fit's,
   which are the mean of the two directions');
   the bristle stiffness sigma_0 by matching the median friction spike of the fitted plant,

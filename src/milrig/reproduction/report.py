@@ -782,17 +782,70 @@ def render_markdown(bl: list[tuple], out_dir: Path) -> str:
     return "\n".join(lines)
 
 
-def _inline_md(text: str) -> str:
-    """One line of the report's Markdown (links, bold, italic, code) as HTML, by markdown-it
-    (CommonMark; raw HTML in the text is escaped, not passed)."""
-    return _markdown().renderInline(text)
-
-
 @functools.cache
 def _markdown():
+    """The report's Markdown as HTML, by markdown-it (CommonMark and its GFM tables; raw HTML in
+    the text is escaped, not passed), with three rules of the report's own: a heading carries
+    its anchor (:func:`slug`, so the Markdown's ``(#anchor)`` links work in the HTML too), an
+    image and the caption paragraph under it are one ``<figure>`` whose PNG is embedded (the
+    page is self-contained), and the contents line is a ``<nav>``."""
     from markdown_it import MarkdownIt
 
-    return MarkdownIt("commonmark", {"html": False})
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+    md.core.ruler.push("report_blocks", _figures_and_nav)
+    md.add_render_rule("heading_open", _with_id)
+    md.add_render_rule("figure_open", _with_id)
+    md.add_render_rule("image", _image)
+    return md
+
+
+def _only(tok, kind: str) -> bool:
+    """Whether the inline token ``tok`` is one image, or (``kind`` "em") one emphasis."""
+    ch = [c for c in (tok.children or []) if not (c.type == "text" and not c.content)]
+    if kind == "image":
+        return len(ch) == 1 and ch[0].type == "image"
+    return len(ch) >= 2 and ch[0].type == "em_open" and ch[-1].type == "em_close" \
+        and not any(c.type.startswith("em_") for c in ch[1:-1])
+
+
+def _figures_and_nav(state) -> None:
+    from markdown_it.token import Token
+
+    t, out, i = state.tokens, [], 0
+    while i < len(t):
+        if (t[i].type == "paragraph_open" and i + 5 < len(t) and _only(t[i + 1], "image")
+                and t[i + 3].type == "paragraph_open" and _only(t[i + 4], "em")):
+            fig = Token("figure_open", "figure", 1)
+            fig.attrSet("id", Path(t[i + 1].children[0].attrGet("src") or "").stem)
+            fig.block = True
+            caption = t[i + 4]
+            caption.children = caption.children[1:-1]
+            out += [fig, t[i + 1], Token("figcaption_open", "figcaption", 1), caption,
+                    Token("figcaption_close", "figcaption", -1), Token("figure_close", "figure", -1)]
+            out[-1].block = True
+            i += 6
+            continue
+        if t[i].type == "paragraph_open" and t[i + 1].content.startswith("Contents: "):
+            t[i].tag = t[i + 2].tag = "nav"
+        out.append(t[i])
+        i += 1
+    state.tokens = out
+
+
+def _with_id(self, tokens, idx, options, env) -> str:
+    """A heading (its anchor) or a figure (its image's name) with its id."""
+    tok = tokens[idx]
+    anchor = tok.attrGet("id") if tok.type == "figure_open" else slug(tokens[idx + 1].content)
+    return f"<{tok.tag} id='{html.escape(anchor)}'>"
+
+
+def _image(self, tokens, idx, options, env) -> str:
+    """The PNG embedded (``env["dir"]``: the folder the Markdown's image links start from)."""
+    tok = tokens[idx]
+    path = Path(env["dir"]) / (tok.attrGet("src") or "")
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    alt = self.renderInlineAsText(tok.children or [], options, env)
+    return f"<img alt='{html.escape(alt)}' src='data:image/png;base64,{data}'>"
 
 
 STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
@@ -802,30 +855,13 @@ STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0
          "nav{background:#f6f6f6;padding:0.5em 1em;border-radius:4px}")
 
 
-def render_html(bl: list[tuple], title: str = "milrig reproduce") -> str:
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-             f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>"]
-    for blk in bl:
-        kind = blk[0]
-        if kind == "h":
-            parts.append(f"<h{blk[1]} id='{slug(blk[2])}'>{_inline_md(blk[2])}</h{blk[1]}>")
-        elif kind == "p":
-            parts.append(f"<p>{_inline_md(blk[1])}</p>")
-        elif kind == "toc":
-            items = " · ".join(f"<a href='#{a}'>{_inline_md(t)}</a>" for t, a in _toc(bl))
-            parts.append(f"<nav>Contents: {items}</nav>")
-        elif kind == "table":
-            head = "".join(f"<th>{_inline_md(h)}</th>" for h in blk[1])
-            rows = "".join("<tr>" + "".join(f"<td>{_inline_md(c)}</td>" for c in r) + "</tr>"
-                           for r in blk[2])
-            parts.append(f"<table><tr>{head}</tr>{rows}</table>")
-        elif kind == "img":
-            data = base64.b64encode(Path(blk[1]).read_bytes()).decode("ascii")
-            parts.append(f"<figure id='{html.escape(Path(blk[1]).stem)}'><img "
-                         f"alt='{html.escape(Path(blk[1]).stem)}' src='data:image/png;base64,"
-                         f"{data}'><figcaption>{_inline_md(blk[2])}</figcaption></figure>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+def render_html(bl: list[tuple], out_dir: Path, title: str = "milrig reproduce") -> str:
+    """The report as one self-contained HTML page: the Markdown of :func:`render_markdown`,
+    rendered by markdown-it (:func:`_markdown`)."""
+    body = _markdown().render(render_markdown(bl, Path(out_dir)), {"dir": str(out_dir)})
+    return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>\n"
+            f"{body}</body></html>\n")
 
 
 def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | None = None,
@@ -889,5 +925,5 @@ def reproduce(what: tuple[str, ...], base, out_dir: str | Path, workers: int | N
     bl = blocks(results, judged, figs, meta, calib, per_seed, robustness,
                 docs=docs_folder(report_dir if report_dir is not None else out))
     (out / "report.md").write_text(render_markdown(bl, out))
-    (out / "report.html").write_text(render_html(bl))
+    (out / "report.html").write_text(render_html(bl, out))
     return payload

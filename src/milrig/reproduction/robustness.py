@@ -355,6 +355,6 @@ def write_report(out: Path, judged, per_seed, summ, figs, meta, closing) -> None
                              "down each panel; a tick where it holds, colour the margin (blue "
                              "holds, red fails), the default rig outlined."))
     (out / "robustness.md").write_text(report.render_markdown(bl, out))
-    (out / "robustness.html").write_text(report.render_html(bl))
+    (out / "robustness.html").write_text(report.render_html(bl, out))
     (out / "robustness.json").write_text(json.dumps({"meta": meta, "summary": summ,
                                                      "closing": closing}, indent=2) + "\n")
