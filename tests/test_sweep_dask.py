@@ -17,10 +17,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from milrig.sweeps import (
-    batch,  # noqa: E402
-    results,  # noqa: E402
-)
+from milrig.sweeps import batch, results  # noqa: E402
 from milrig.sweeps import sweep as sw  # noqa: E402
 
 BIN = Path(sys.executable).parent
