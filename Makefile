@@ -55,7 +55,7 @@ bench-startup: $(STAMP)
 # the compensator comparison in README.md and docs/compensator.md (about a minute on 2 cores)
 compare-docs: $(STAMP)
 	$(BIN)/milrig compare --out docs/compare
-	$(BIN)/python -c "from milrig.experiments.compare import embed_docs; embed_docs()"
+	$(BIN)/python -c "from milrig.comparison.compare import embed_docs; embed_docs()"
 
 # the C library's structs and functions (src/milrig/csrc/milrig_kinds.h), generated from their
 # description in src/milrig/export/cparams.py: after changing it (a test holds the two equal)

@@ -26,8 +26,8 @@ from typer.testing import CliRunner
 
 from milrig import config
 from milrig.cli import app
+from milrig.comparison.log_replay import replay_log
 from milrig.control import cstructs
-from milrig.experiments.replay import replay_log
 from milrig.export import clib, cparams
 from milrig.export import fmu as fmu_mod
 from milrig.sim.run import simulate

@@ -21,24 +21,24 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 
 from milrig import config
+from milrig.comparison import compare as cmp
+from milrig.comparison import fault_figures, variants
+from milrig.comparison import fault_injection as fx
+from milrig.comparison import figures as compare_figures
+from milrig.comparison import rig_map as compare_map
 from milrig.control import registry
-from milrig.experiments import calibration, compare_map, identify_report, report, variants
-from milrig.experiments import compare as cmp
-from milrig.experiments import faults as fx
-from milrig.experiments import identify as idf
-from milrig.experiments import sweep as sw
-from milrig.experiments import validate as vm
-from milrig.io import (
-    compare_figures,
-    fault_figures,
-    figures,
-    identify_figures,
-    paper_figures,
-    sweep_figures,
-    validate_figures,
-)
+from milrig.identification import figures as identify_figures
+from milrig.identification import identify as idf
+from milrig.identification import report as identify_report
+from milrig.identification import validate as vm
+from milrig.identification import validate_figures
+from milrig.io import figures
 from milrig.plant import faults as fault_plant
+from milrig.reproduction import calibration, report
+from milrig.reproduction import figures as paper_figures
 from milrig.sim.run import simulate
+from milrig.sweeps import figures as sweep_figures
+from milrig.sweeps import sweep as sw
 
 KINDS = {*registry.KIND_NAMES, *variants.PAPER, "floor"}
 TOLERANCE = 1.0   # px

@@ -19,11 +19,13 @@ RANK = {
     "plant": 2, "models": 2, "control": 2,       # the rig's parts: each on its own
     "config": 3,                                 # the schema of every part, loading
     "sim": 4,                                    # the loop, runs, the run engine
-    "io": 5,                                     # formats, figures, outputs
-    "experiments": 6,
-    "export": 7, "api": 7,
-    "cli": 8,
-    "": 9,                                       # milrig/__init__.py, __main__.py
+    "io": 5,                                     # formats, the single run's figures and views
+    "sweeps": 6,                                 # the wings (one capability each) ...
+    "identification": 7, "reproduction": 7,
+    "comparison": 8,                             # ... over the wings it builds on
+    "export": 9, "api": 9,
+    "cli": 10,
+    "": 11,                                      # milrig/__init__.py, __main__.py
 }
 
 
@@ -71,10 +73,17 @@ def test_imports_go_down_the_layers_only():
     edges = _edges()
     assert len(edges) > 200   # the walk reads the imports (relative, absolute, in functions)
     up = [(f, s, t) for s, t, f in edges
-          if t != s and (RANK[t] > RANK[s] or (RANK[t] == RANK[s] and 2 <= RANK[s] < 9))]
+          if t != s and (RANK[t] > RANK[s] or (RANK[t] == RANK[s] and 2 <= RANK[s] < RANK[""]))]
     assert not up, up
 
 
 def test_the_reading_sees_a_known_import():
     # config.py imports the compensators' registry (relative, ``from .control import ...``)
     assert ("config", "control", "config.py") in _edges()
+
+
+def test_no_package_is_named_like_an_api_function():
+    # milrig.run, milrig.identify, ... are the API's functions, loaded on first use; importing a
+    # subpackage of the same name would put the module on the package in the function's place
+    names = {p.name if p.is_dir() else p.stem for p in SRC.iterdir()}
+    assert not names & set(milrig._API), names & set(milrig._API)

@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 
 from milrig import _jit, _process
 from milrig.cli import app
-from milrig.sim.batch import run_many
+from milrig.sweeps.batch import run_many
 
 BLAS = _process.BLAS_THREAD_VARIABLES
 
@@ -43,7 +43,7 @@ def test_import_and_simulate_leave_environment_unchanged():
     out = child("""
         import json, os
         before = dict(os.environ)
-        import milrig, milrig.cli, milrig.sim.batch
+        import milrig, milrig.cli, milrig.sweeps.batch
         from milrig import config
         from milrig.sim.run import simulate
         simulate(config.load(overrides=["sim.duration=1.5"]))
@@ -203,7 +203,10 @@ def test_figures_choose_no_backend_and_import_no_pyplot(tmp_path):
         raw = lambda: repr(dict.__getitem__(matplotlib.rcParams, "backend"))
         before, env = raw(), dict(os.environ)
         import numpy as np
-        from milrig.io import compare_figures, figures, identify_figures, paper_figures
+        from milrig.comparison import figures as compare_figures
+        from milrig.io import figures
+        from milrig.identification import figures as identify_figures
+        from milrig.reproduction import figures as paper_figures
         with figures.saving(sys.argv[1], figsize=(2, 2)) as (fig, ax):
             ax.plot([0, 1], [1, 0])
         print(json.dumps({"pyplot": "matplotlib.pyplot" in sys.modules,

@@ -17,9 +17,8 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from milrig.experiments import sweep as sw  # noqa: E402
-from milrig.io import results  # noqa: E402
-from milrig.sim import batch  # noqa: E402
+from milrig.sweeps import batch, results  # noqa: E402
+from milrig.sweeps import sweep as sw  # noqa: E402
 
 BIN = Path(sys.executable).parent
 STUDY = """
@@ -115,7 +114,7 @@ def test_unreachable_scheduler_is_a_user_error(monkeypatch, spec_file):
 
 def test_compare_runs_on_a_dask_cluster_as_locally(cluster):
     from milrig import config
-    from milrig.experiments import compare as cmp
+    from milrig.comparison import compare as cmp
 
     base = config.load(overrides=["sim.duration=2", "sim.warmup=0.5"])
     jobs = [("compensator.kind=none", "sim.seed=0"), ("compensator.kind=complete", "sim.seed=1"),
@@ -134,9 +133,9 @@ def _strip_wall(rows):
 
 
 def test_run_many_on_a_dask_cluster_as_locally(cluster):
-    """The one engine (milrig.sim.batch.run_many) behind reproduce, faults and calibrate."""
+    """The one engine (milrig.sweeps.batch.run_many) behind reproduce, faults and calibrate."""
     from milrig import config
-    from milrig.experiments import paper
+    from milrig.reproduction import experiments as paper
 
     base = config.load(overrides=["sim.duration=2", "sim.warmup=0.5"])
     cfgs = [config.replace(base, sim__seed=s, compensator__kind=k)

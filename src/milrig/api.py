@@ -519,7 +519,7 @@ class IdentifyResult(_Result):
         >>> milrig.identify("out/log/trace.parquet", plant=False).plot("spikes")  # doctest: +SKIP
         """
         if self._figures is None:
-            from .experiments import identify_report as report
+            from .identification import report
 
             names: dict = {}
             figs = _drawn(lambda: names.update(report.figures(self._res.ident, "figures")))
@@ -544,7 +544,7 @@ class IdentifyResult(_Result):
         --------
         >>> res.save("out/ident")  # doctest: +SKIP
         """
-        from .experiments import identify_log
+        from .identification import from_log as identify_log
         from .io import outputs
 
         with outputs.staged(out, "milrig identify") as stage:
@@ -594,7 +594,7 @@ def identify(log, *, columns=None, units=None, rate: float | None = None, plant:
     >>> ident = milrig.identify(log, plant=False)                     # doctest: +SKIP
     >>> milrig.run(compensator=ident.compensator).summary()           # doctest: +SKIP
     """
-    from .experiments import identify_log
+    from .identification import from_log as identify_log
 
     if isinstance(log, RunResult):
         from .io import outputs, trace
@@ -664,7 +664,7 @@ class CompareResult(_Result):
 
     def markdown(self) -> str:
         """The table ``milrig compare`` prints (Markdown)."""
-        from .experiments import compare as cmp
+        from .comparison import compare as cmp
 
         return cmp.markdown(self.payload)
 
@@ -725,8 +725,8 @@ class CompareResult(_Result):
         --------
         >>> milrig.compare(seeds=2).plot("robustness")  # doctest: +SKIP
         """
-        from .experiments import compare as cmp
-        from .io import compare_figures
+        from .comparison import compare as cmp
+        from .comparison import figures as compare_figures
 
         name = "e2_velocity" if which is None else which
         if name == "e2_velocity":
@@ -757,7 +757,7 @@ class CompareResult(_Result):
         --------
         >>> milrig.compare(seeds=2).save("out/compare")  # doctest: +SKIP
         """
-        from .experiments import compare as cmp
+        from .comparison import compare as cmp
         from .io import outputs
 
         with outputs.staged(out, "milrig compare") as stage:
@@ -799,7 +799,7 @@ def compare(config=None, *, kinds=None, seeds: int = 10, vary: str | None = "bui
     ...                    sim={"duration": 6})            # doctest: +SKIP
     >>> c.to_pandas()[["rms_total", "share"]]   # doctest: +SKIP
     """
-    from .experiments import compare as cmp
+    from .comparison import compare as cmp
 
     cfg = load_config(config, set, overrides, "milrig.compare()")
     if isinstance(kinds, str):
@@ -820,7 +820,7 @@ class SweepResult(_Result):
     table : pyarrow.Table
         ``results.parquet``: one row per run (run id, seed, the swept keys, the metrics of
         ``milrig run --json``, wall time, error).
-    spec : milrig.experiments.sweep.Spec
+    spec : milrig.sweeps.sweep.Spec
         The spec as run (``spec.base``: the base config).
     runs, failed, resumed : int
         Runs in the spec, runs whose row has an error, runs found finished in ``out``.
@@ -873,7 +873,7 @@ class SweepResult(_Result):
 
     def markdown(self) -> str:
         """``summary.md``: the settings' means, the extremes and the effects (Markdown)."""
-        from .io import sweep_figures
+        from .sweeps import figures as sweep_figures
 
         return sweep_figures.summary(self.table, self.spec, self.wall_s, figure=None)
 
@@ -911,7 +911,7 @@ class SweepResult(_Result):
         --------
         >>> milrig.sweep(spec).plot()  # doctest: +SKIP
         """
-        from .io import sweep_figures
+        from .sweeps import figures as sweep_figures
 
         if which not in (None, "sweep"):
             raise UserError(f"SweepResult.plot: no figure {which!r} (one: sweep)")
@@ -959,7 +959,7 @@ def sweep(spec, config=None, *, out: str | Path | None = None, workers: int | No
     """
     import dataclasses
 
-    from .experiments import sweep as sweep_mod
+    from .sweeps import sweep as sweep_mod
 
     if isinstance(spec, str | Path):
         parsed = sweep_mod.load(spec)
@@ -1027,7 +1027,7 @@ class ReproduceResult(_Result):
 
     def verdicts(self) -> list[str]:
         """The lines ``milrig reproduce`` prints at the end (every claim's verdict)."""
-        from .experiments import reproduction
+        from .reproduction import reproduce as reproduction
 
         return reproduction.closing(self.payload)
 
@@ -1048,7 +1048,7 @@ class ReproduceResult(_Result):
         """
         import pandas as pd
 
-        from .experiments import paper
+        from .reproduction import experiments as paper
 
         rows = []
         for exp in (w for w in paper.WHAT if w in self.payload):
@@ -1081,7 +1081,7 @@ class ReproduceResult(_Result):
         --------
         >>> milrig.reproduce("table2", seeds=2).plot()  # doctest: +SKIP
         """
-        from .io import paper_figures
+        from .reproduction import figures as paper_figures
 
         tables = [t for t in ("table1", "table2") if t in self.payload]
         name = which if which is not None else (tables[0] if tables else None)
@@ -1129,14 +1129,14 @@ def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
     >>> rep = milrig.reproduce("table2", seeds=2)   # doctest: +SKIP
     >>> print("\\n".join(rep.verdicts()))           # doctest: +SKIP
     """
-    from .experiments import reproduction
     from .io import outputs
+    from .reproduction import reproduce as reproduction
 
     if what in reproduction.EXTRA:
         raise UserError(f"milrig.reproduce(): {what!r} is the command's (milrig reproduce {what} "
                         "--out DIR); here: all or one of the paper's experiments")
     reproduction.check(what, None)
-    from .sim.batch import check_pool
+    from .sweeps.batch import check_pool
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set, overrides, "milrig.reproduce()")
