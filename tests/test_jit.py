@@ -268,14 +268,16 @@ RATES_CHILD = textwrap.dedent("""
 @pytest.mark.slow
 def test_no_rate_compiles_anew(tmp_path):
     """Windows and histories are arrays (milrig.control.ring), typed by numba without their
-    length: a child with an empty cache runs the rig's loop (``complete``) and replays every
-    kind at 1 kHz, then at 2.5 and 4 kHz (windows 2.5 and 4 times as long) - the rig's loop
-    and the replay loop gain no specialisation after the first rate."""
+    length: a child runs the rig's loop (``complete``) and replays every kind at 1 kHz, then at
+    2.5 and 4 kHz (windows 2.5 and 4 times as long) - the rig's loop and the replay loop gain
+    no specialisation after the first rate. The child shares the suite's on-disk cache: a
+    dispatcher's overloads are the signatures it was called with, whether each was compiled
+    or loaded from the cache (numba loads only the signature called), so a new specialisation
+    per rate is counted either way."""
     if not _jit.JIT_ENABLED:
         pytest.skip("MILRIG_JIT=0: nothing is compiled")
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache"))
     proc = subprocess.run([sys.executable, "-P", "-c", RATES_CHILD, str(tmp_path / "counts.json")],
-                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=1800)
+                          cwd=tmp_path, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-4000:]
     counts = json.loads((tmp_path / "counts.json").read_text())
     assert counts[0] == [1, len(registry.MODULES)]   # one replay loop per params type
