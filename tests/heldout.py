@@ -192,6 +192,28 @@ def identify_cli(path: Path, opts: list[str], out: Path) -> dict:
     return json.loads((out / "identify.json").read_text())
 
 
+def identify_library(path: Path, opts: list[str], out: Path) -> dict:
+    """What :func:`identify_cli` computes, through the library (``identify_log``, the function
+    the command calls) with the same ``--column`` / ``--units`` / ``--plant`` options: writes
+    only compensator.toml and identify.json (as the command writes them), not the report's
+    figures, view and report.md, which the held-out criteria do not read."""
+    from milrig.experiments import identify_log
+
+    column, units, plant, it = [], [], True, iter(opts)
+    for opt in it:
+        if opt in ("--column", "--units"):
+            (column if opt == "--column" else units).append(next(it))
+        elif opt in ("--plant", "--no-plant"):
+            plant = opt == "--plant"
+        else:
+            raise ValueError(f"identify_library: option {opt} not handled")
+    res = identify_log.identify_log(path, column, units, plant=plant)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "compensator.toml").write_text(res.toml)
+    (out / "identify.json").write_text(json.dumps(res.summary, indent=2) + "\n")
+    return json.loads((out / "identify.json").read_text())
+
+
 def evaluate(cfg, rig_toml: Path, comp_toml: Path, seeds=SEEDS) -> np.ndarray:
     """Rows (seed, total RMS none, total RMS compensated) on the rig."""
     comp = config.load([rig_toml, comp_toml])
@@ -217,8 +239,10 @@ def truth(cfg) -> dict:
 
 
 def run(name: str, folder: Path, seeds=SEEDS, rigs: dict | None = None,
-        plant: bool = False, ripple: bool | None = None) -> dict:
-    """The whole pipeline for one rig; returns the truth, the identification and the RMS."""
+        plant: bool = False, ripple: bool | None = None, cli: bool = True) -> dict:
+    """The whole pipeline for one rig; returns the truth, the identification and the RMS.
+    ``cli=False``: step 3 through the library (:func:`identify_library`), the same
+    identification without the report's files."""
     rigs = RIGS if rigs is None else rigs
     folder.mkdir(parents=True, exist_ok=True)
     cfg = rig_config(name, rigs, ripple)
@@ -226,7 +250,8 @@ def run(name: str, folder: Path, seeds=SEEDS, rigs: dict | None = None,
     rig_toml.write_text(config.to_toml(cfg))
     log = no_compensation_log(cfg)
     path, opts = export(log, cfg, name, rigs[name][1], folder)
-    summary = identify_cli(path, opts + (["--plant"] if plant else []), folder / name)
+    summary = (identify_cli if cli else identify_library)(
+        path, opts + (["--plant"] if plant else []), folder / name)
     rows = evaluate(cfg, rig_toml, folder / name / "compensator.toml", seeds)
     return {"name": name, "cfg": cfg, "summary": summary, "rows": rows, "rig_toml": rig_toml,
             "comp_toml": folder / name / "compensator.toml", "true": truth(cfg)}

@@ -24,10 +24,17 @@ PLANTS = {"no-ripple": False, "default-plant": True}
 _RUNS: dict[bool, dict] = {}
 
 
+# The command itself (``milrig identify LOG --column ... --units ... --out DIR``, in-process)
+# on this rig of the default plant; the other nine identifications call the library function it
+# calls with the same options (heldout.identify_library), without writing the report's figures.
+CLI_RIG = (True, next(iter(heldout.RIGS)))
+
+
 def _results(ripple: bool, tmp_path_factory) -> dict:
     if ripple not in _RUNS:
         folder = tmp_path_factory.mktemp("heldout-ripple" if ripple else "heldout")
-        _RUNS[ripple] = {name: heldout.run(name, folder / name, ripple=ripple)
+        _RUNS[ripple] = {name: heldout.run(name, folder / name, ripple=ripple,
+                                           cli=(ripple, name) == CLI_RIG)
                          for name in heldout.RIGS}
     return _RUNS[ripple]
 
@@ -88,3 +95,12 @@ def test_the_chosen_number_of_steps_is_not_worse_than_the_other(results_no_rippl
         alt = np.mean([simulate(config.replace(other, sim__seed=s)).metrics()["rms_total"]
                        for s in STEPS_SEEDS])
         assert chosen <= 1.02 * alt, (name, comp.compensator.paper.steps, chosen, alt)
+
+
+def test_one_rig_is_identified_by_the_command(results):
+    """CLI_RIG's identification is the command's (its report.md written), the others the
+    library's."""
+    ripple = next(iter(results.values()))["cfg"].ripple.enabled
+    by_command = {name for name, r in results.items()
+                  if (r["comp_toml"].parent / "report.md").is_file()}
+    assert by_command == ({CLI_RIG[1]} if ripple == CLI_RIG[0] else set())
