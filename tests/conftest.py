@@ -80,7 +80,8 @@ LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_
 # that take more than about 2 s of CPU each; what is left is ~3900 tests in about a minute
 SLOW_MODULES = {*LONGEST_FIRST, "test_identify_levels.py", "test_improvements.py",
                 "test_robustness.py", "test_jit.py", "test_export.py", "test_startup.py",
-                "test_browser.py", "test_convergence.py", "test_notebook.py"}
+                "test_browser.py", "test_convergence.py", "test_notebook.py", "test_paper.py",
+                "test_deploy.py", "test_views.py", "test_figure_audit.py"}
 SLOW_TESTS = {
     "test_api.py::test_identify_from_a_run_is_identify_of_its_trace",
     "test_api.py::test_reproduce_table2_judges_the_claims",
@@ -106,6 +107,48 @@ SLOW_TESTS = {
     "test_outputs.py::test_a_folder_where_a_result_file_goes_leaves_the_previous_result_and_names_the_file",
     "test_views.py::test_identify_writes_the_view_with_its_prediction",
     "test_views.py::test_compare_writes_every_kinds_e2",
+    # measured 2026-12-24 in `make test-fast` (2 cores, shared): seconds of CPU each
+    "test_compare_map.py::test_identified_tuning_runs_the_pipeline",
+    "test_compare_map.py::test_tiny_map_writes_its_files",
+    "test_console.py::test_a_cold_numba_cache_is_said_and_the_wait_counted",
+    "test_console.py::test_a_resumed_sweep_in_a_log_says_what_it_found",
+    "test_structure.py::test_a_flexible_structure_changes_the_run_and_stays_bounded",
+    "test_structure.py::test_chunked_run_equals_the_whole_run_with_a_flexible_structure",
+    "test_structure.py::test_emulated_structure_is_the_rig_loops_emulated_system",
+    "test_structure.py::test_run_out_draws_the_structure_figure_for_a_flexible_structure",
+    "test_rig.py::test_chunked_simulate_equals_whole_run",
+    "test_compensator.py::test_output_always_finite_and_bounded",
+    "test_kinds.py::test_chunked_replay_equals_one_replay",
+    "test_replay.py::test_cli_uses_the_config_recorded_in_the_log",
+    "test_ctarget.py::test_fault_streams_bit_equal",
+    "test_api.py::test_run_plot_draws_the_figures_of_run_out_and_save_writes_them",
+    "test_friction_models.py::test_general_kernel_is_the_classic_kernel_at_neutral_levels",
+    "test_shown.py::test_run_without_e1_leaves_it_out_everywhere",
+    "test_shown.py::test_compensated_run_with_out_prints_change_against_none",
+    "test_hostile.py::test_a_damaged_part_is_made_again_and_said",
+    "test_hostile.py::test_a_folder_holding_another_commands_result_is_refused_and_kept",
+    "test_hostile.py::test_the_same_command_replaces_its_own_result",
+    "test_hostile.py::test_an_unwritable_home_adds_no_line_to_commands_that_draw",
+    "test_hostile.py::test_a_sweep_resumed_with_a_wider_grid_runs_only_the_new_points",
+    "test_hostile.py::test_a_sweep_resumed_with_other_workers_gives_the_same_table",
+    "test_hostile.py::test_a_multi_rate_tdms_log_replays_as_the_loop_whatever_the_hash_order",
+    "test_hostile.py::test_a_folder_where_a_part_goes_is_named",
+    "test_hostile.py::test_two_sweeps_into_one_folder_at_once_give_the_lone_sweeps_table",
+    "test_hostile.py::test_two_runs_into_one_folder_at_once_leave_one_whole_result",
+    "test_hostile.py::test_a_large_nul_padded_log_costs_the_memory_of_its_text",
+    "test_hostile.py::test_every_output_file_honours_the_umask",
+    "test_hostile.py::test_a_plain_c_locale_and_a_non_ascii_output_folder",
+    "test_hostile.py::test_stdout_on_a_full_device",
+    "test_hostile.py::test_a_removed_current_folder",
+    "test_hostile.py::test_a_reader_that_stops_early",
+}
+
+
+# single tests (no shared fixture) that take half a minute or more of one worker in `make test`
+LONG_SINGLE = {
+    "test_readme.py::test_every_readme_command_works_as_written_from_another_folder",
+    "test_compare_map.py::test_identified_tuning_runs_the_pipeline",
+    "test_console.py::test_a_cold_numba_cache_is_said_and_the_wait_counted",
 }
 
 
@@ -137,8 +180,14 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(group))
             groups[item] = group
     # grouped tests first (their module's rank in LONGEST_FIRST, then the rest), each group's
-    # tests in their order; then every other test in its order
+    # tests in their order; then the long single tests (LONG_SINGLE), so that none is left for
+    # the end; then every other test in its order
     rank = {m: i for i, m in enumerate(LONGEST_FIRST)}
     order = {item: i for i, item in enumerate(items)}
-    items.sort(key=lambda it: (it not in groups, rank.get(it.path.name, len(rank)),
-                               groups.get(it, ""), order[it]))
+
+    def key(it):
+        if it in groups:
+            return (0, rank.get(it.path.name, len(rank)), groups[it], order[it])
+        return (1 if f"{it.path.name}::{it.originalname}" in LONG_SINGLE else 2, 0, "", order[it])
+
+    items.sort(key=key)

@@ -17,7 +17,7 @@ def _functions(module: str) -> set[str]:
 
 
 def test_every_slow_test_and_module_exists():
-    for entry in conftest.SLOW_TESTS:
+    for entry in (*conftest.SLOW_TESTS, *conftest.LONG_SINGLE):
         module, name = entry.split("::")
         assert name in _functions(module), entry
     for module in (*conftest.SLOW_MODULES, *conftest.LONGEST_FIRST, *conftest.SPLIT, *conftest.CHEAP):
