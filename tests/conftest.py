@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 
 import pytest
+import typer.testing
 from hypothesis import settings
 
 from milrig import config
@@ -24,6 +25,30 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # compiles, which on a cold numba cache is whichever test comes first); the tests of progress
 # itself (test_console.py) remove this.
 os.environ.setdefault("MILRIG_PROGRESS", "0")
+
+# typer's CliRunner builds the click command from the app on every invoke (~25 ms of CPU, most of
+# an in-process command's time: 2300 invokes in test_config.py alone); a process running milrig
+# builds it once. Built once per app here too, and again whenever a callback of the app changed
+# (a test that replaces a command's function gets a command built from it).
+_typer_get_command = typer.testing._get_command
+_built: dict = {}
+
+
+def _callbacks(app) -> tuple:
+    cb = app.registered_callback
+    return (id(app), id(cb.callback) if cb is not None else None,
+            tuple(id(c.callback) for c in app.registered_commands),
+            tuple((id(g.callback), _callbacks(g.typer_instance)) for g in app.registered_groups))
+
+
+def _get_command_once(app):
+    key = _callbacks(app)
+    if key not in _built:
+        _built[key] = _typer_get_command(app)
+    return _built[key]
+
+
+typer.testing._get_command = _get_command_once
 
 # 12 s covers one full 10 s road period after the 1 s warm-up and takes ~40 ms once compiled.
 SHORT_DURATION = 12.0
