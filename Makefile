@@ -19,15 +19,19 @@ demo: $(STAMP)
 	$(BIN)/milrig reproduce all --out out/
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
-# worker, long groups first (tests/conftest.py).
+# worker, long groups first (tests/conftest.py). Measured 2026-12-24 on 2 cores shared with other
+# jobs, numba's on-disk cache warm: 5118 tests, 26 CPU-minutes (user + sys, before the CLI
+# command cache of tests/conftest.py), so at least 13 minutes of wall on 2 cores; 44 minutes
+# while the machine was loaded by other jobs. A cold cache (a clean clone, as CI) compiles more.
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
 
 test: $(STAMP) browser
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
 
-# The inner loop, about a minute on 2 cores: every test but those marked slow (the long
-# identification, reproduce and sweep modules; tests/conftest.py). make test runs them all.
+# The inner loop: every test but those marked slow (the long identification, reproduce and sweep
+# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4497 of
+# 5118 tests; measured 2026-12-24 on 2 cores, cache warm: 46 s wall, 88 CPU-s. make test runs all.
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL) -m "not slow"

@@ -11,7 +11,9 @@ load-cell noise level and spectrum and road; one runs at 2 kHz. The pipeline, pe
 2. export it as a rig's data logger would: other column names, a clock that does not start at
    0, the stroke in mm, one rig's forces in kN, in five formats written by their own libraries
    (CSV with ';', Parquet, MATLAB MAT v5, NI TDMS, ASAM MDF4);
-3. ``milrig identify LOG --column ... --units ... --out DIR`` (no number typed in);
+3. ``milrig identify LOG --column ... --units ... --out DIR`` (no number typed in; the suite
+   runs the command on one rig and the library function it calls, with the same options, on
+   the others: :func:`identify_library`);
 4. ``milrig run``'s config: the rig's own TOML, then the identified ``compensator.toml``
    (``config.load([rig, compensator])``), over evaluation seeds 0..19, against the same rig and
    seed with no compensation.
