@@ -20,9 +20,8 @@ demo: $(STAMP)
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
 # worker, long groups first (tests/conftest.py). Measured 2026-12-24 on 2 cores shared with other
-# jobs, numba's on-disk cache warm: 5118 tests, 26 CPU-minutes (user + sys, before the CLI
-# command cache of tests/conftest.py), so at least 13 minutes of wall on 2 cores; 44 minutes
-# while the machine was loaded by other jobs. A cold cache (a clean clone, as CI) compiles more.
+# jobs, numba's on-disk cache warm: 5118 tests in 9.9 minutes of wall, 18.8 CPU-minutes (user +
+# sys). A cold cache (a clean clone, as CI) compiles the kernels first, which adds minutes.
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
 
 test: $(STAMP) browser
