@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 
 import pytest
+import typer.testing
 from hypothesis import settings
 
 from milrig import config
@@ -24,6 +25,30 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # compiles, which on a cold numba cache is whichever test comes first); the tests of progress
 # itself (test_console.py) remove this.
 os.environ.setdefault("MILRIG_PROGRESS", "0")
+
+# typer's CliRunner builds the click command from the app on every invoke (~25 ms of CPU, most of
+# an in-process command's time: 2300 invokes in test_config.py alone); a process running milrig
+# builds it once. Built once per app here too, and again whenever a callback of the app changed
+# (a test that replaces a command's function gets a command built from it).
+_typer_get_command = typer.testing._get_command
+_built: dict = {}
+
+
+def _callbacks(app) -> tuple:
+    cb = app.registered_callback
+    return (id(app), id(cb.callback) if cb is not None else None,
+            tuple(id(c.callback) for c in app.registered_commands),
+            tuple((id(g.callback), _callbacks(g.typer_instance)) for g in app.registered_groups))
+
+
+def _get_command_once(app):
+    key = _callbacks(app)
+    if key not in _built:
+        _built[key] = _typer_get_command(app)
+    return _built[key]
+
+
+typer.testing._get_command = _get_command_once
 
 # 12 s covers one full 10 s road period after the 1 s warm-up and takes ~40 ms once compiled.
 SHORT_DURATION = 12.0
@@ -80,7 +105,8 @@ LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_
 # that take more than about 2 s of CPU each; what is left is ~3900 tests in about a minute
 SLOW_MODULES = {*LONGEST_FIRST, "test_identify_levels.py", "test_improvements.py",
                 "test_robustness.py", "test_jit.py", "test_export.py", "test_startup.py",
-                "test_browser.py", "test_convergence.py", "test_notebook.py"}
+                "test_browser.py", "test_convergence.py", "test_notebook.py", "test_paper.py",
+                "test_deploy.py", "test_views.py", "test_figure_audit.py", "test_hostile.py"}
 SLOW_TESTS = {
     "test_api.py::test_identify_from_a_run_is_identify_of_its_trace",
     "test_api.py::test_reproduce_table2_judges_the_claims",
@@ -106,6 +132,51 @@ SLOW_TESTS = {
     "test_outputs.py::test_a_folder_where_a_result_file_goes_leaves_the_previous_result_and_names_the_file",
     "test_views.py::test_identify_writes_the_view_with_its_prediction",
     "test_views.py::test_compare_writes_every_kinds_e2",
+    # measured 2026-12-24 in `make test-fast` (2 cores, shared): seconds of CPU each
+    "test_compare_map.py::test_identified_tuning_runs_the_pipeline",
+    "test_compare_map.py::test_tiny_map_writes_its_files",
+    "test_console.py::test_a_cold_numba_cache_is_said_and_the_wait_counted",
+    "test_console.py::test_a_resumed_sweep_in_a_log_says_what_it_found",
+    "test_structure.py::test_a_flexible_structure_changes_the_run_and_stays_bounded",
+    "test_structure.py::test_chunked_run_equals_the_whole_run_with_a_flexible_structure",
+    "test_structure.py::test_emulated_structure_is_the_rig_loops_emulated_system",
+    "test_structure.py::test_run_out_draws_the_structure_figure_for_a_flexible_structure",
+    "test_rig.py::test_chunked_simulate_equals_whole_run",
+    "test_compensator.py::test_output_always_finite_and_bounded",
+    "test_kinds.py::test_chunked_replay_equals_one_replay",
+    "test_replay.py::test_cli_uses_the_config_recorded_in_the_log",
+    "test_ctarget.py::test_fault_streams_bit_equal",
+    "test_api.py::test_run_plot_draws_the_figures_of_run_out_and_save_writes_them",
+    "test_friction_models.py::test_general_kernel_is_the_classic_kernel_at_neutral_levels",
+    "test_shown.py::test_run_without_e1_leaves_it_out_everywhere",
+    "test_shown.py::test_compensated_run_with_out_prints_change_against_none",
+    "test_calibration.py::test_calibrate_sensitivity_writes_the_table_and_figure",
+    "test_calibration.py::test_the_sensitivity_tables_hold_every_setting_and_each_number",
+    "test_design.py::test_discretize_matches_scipy_expm",
+    "test_rest.py::test_identify_refuses_a_milrig_run_log_without_rest",
+    "test_api.py::test_compare_equals_the_command",
+    "test_plant_replay.py::test_replay_without_the_jit_is_the_same",
+    "test_console.py::test_plain_progress_says_that_the_command_started",
+    "test_compare.py::test_compare_command_writes_table_json_and_figures",
+    "test_shaped.py::test_profile_learns_in_the_direction_of_the_error_and_by_at_most_the_gain",
+    "test_batch.py::test_ctrl_c_stops_the_workers_at_once",
+    "test_interface.py::test_control_alone_builds_any_kind_without_the_simulation",
+    "test_io.py::test_run_figures",
+    "test_corpus.py::test_a_real_process_prints_one_line",
+    "test_outputs.py::test_stdout_closed_from_the_start_is_not_a_traceback",
+    "test_outputs.py::test_a_pipe_closed_before_the_output_is_not_an_error",
+    "test_harm.py::test_jit_equals_no_jit",
+    "test_ctarget.py::test_bit_equal_at_other_optimisation_levels",
+    "test_plant.py::test_passive_load_cell_never_gains_energy",
+    "test_structure.py::test_flexible_rig_jit_equals_nojit",
+}
+
+
+# single tests (no shared fixture) that take half a minute or more of one worker in `make test`
+LONG_SINGLE = {
+    "test_readme.py::test_every_readme_command_works_as_written_from_another_folder",
+    "test_compare_map.py::test_identified_tuning_runs_the_pipeline",
+    "test_console.py::test_a_cold_numba_cache_is_said_and_the_wait_counted",
 }
 
 
@@ -137,8 +208,14 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(group))
             groups[item] = group
     # grouped tests first (their module's rank in LONGEST_FIRST, then the rest), each group's
-    # tests in their order; then every other test in its order
+    # tests in their order; then the long single tests (LONG_SINGLE), so that none is left for
+    # the end; then every other test in its order
     rank = {m: i for i, m in enumerate(LONGEST_FIRST)}
     order = {item: i for i, item in enumerate(items)}
-    items.sort(key=lambda it: (it not in groups, rank.get(it.path.name, len(rank)),
-                               groups.get(it, ""), order[it]))
+
+    def key(it):
+        if it in groups:
+            return (0, rank.get(it.path.name, len(rank)), groups[it], order[it])
+        return (1 if f"{it.path.name}::{it.originalname}" in LONG_SINGLE else 2, 0, "", order[it])
+
+    items.sort(key=key)
