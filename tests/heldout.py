@@ -199,7 +199,7 @@ def identify_library(path: Path, opts: list[str], out: Path) -> dict:
     the command calls) with the same ``--column`` / ``--units`` / ``--plant`` options: writes
     only compensator.toml and identify.json (as the command writes them), not the report's
     figures, view and report.md, which the held-out criteria do not read."""
-    from milrig.experiments import identify_log
+    from milrig.identification import from_log as identify_log
 
     column, units, plant, it = [], [], True, iter(opts)
     for opt in it:
