@@ -268,6 +268,14 @@ def state(cname: str, *members) -> Spec:
     return Spec(cname, tuple(m if isinstance(m, M) else M(*m) for m in members))
 
 
+# the state of the drive's force model (control/drive.force_model_step; milrig__force_model),
+# shared by shaped and predictive
+DRIVE_MODEL_STATE = (
+    M("fm", f64, "motor force model F_m_hat(t_k) (N)"),
+    M("line_head", i32, "ring of the commands u[k-1] .. u[k-1-d]"),
+    M("line", cap(f64, "DELAY", 1)),
+)
+
 # the paper's fault rules (the velocity reset), shared by the paper's kinds and shaped
 RESYNC = (
     M("resync", i32, "after a fault: samples of contradiction before the direction is reset",

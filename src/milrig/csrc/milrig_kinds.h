@@ -272,8 +272,8 @@ typedef struct {
     double fm;                  /* motor force model F_m_hat(t_k) (N) */
     int32_t line_head;          /* ring of the commands u[k-1] .. u[k-1-d] */
     double line[MILRIG_MAX_DELAY + 1];
-    double th1;                 /* RLS: Coulomb level (N), offset (N) */
-    double th0;                 /* RLS: Coulomb level (N), offset (N) */
+    double th1;                 /* RLS: Coulomb level (N) */
+    double th0;                 /* RLS: offset (N) */
     double p11;                 /* RLS covariance */
     double p10;                 /* RLS covariance */
     double p00;                 /* RLS covariance */
