@@ -106,3 +106,14 @@ def test_a_module_lacking_a_part_of_a_kind_is_refused_by_name():
     fake.NEEDS = paper.NEEDS
     with pytest.raises(TypeError, match="Params is defined in another module"):
         interface.check_kind_module(fake)
+
+
+@pytest.mark.parametrize("reference", ["oracle", "ideal"])
+def test_a_run_with_a_simulation_only_reference_writes_its_trace(tmp_path, reference):
+    """The compensator slot of a reference's run holds the paper's compensator (kind none): its
+    signals are the trace's, and the file is written."""
+    r = simulate(config.load(overrides=[f"compensator.kind={reference}", *SHORT]))
+    p = trace.write(tmp_path / "trace.parquet", r)
+    fields = {f.name: f.metadata or {} for f in pq.read_schema(p)}
+    assert fields["accel_lpf"][trace.SIGNAL_KEY] == b"accel_lpf"
+    assert r.units() == trace_units(config.load(overrides=["compensator.kind=none"]))

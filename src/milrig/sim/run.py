@@ -35,8 +35,9 @@ OUTPUT_COLUMNS = ("trigger", "fault", "window", "detect", "velocity", "accel_pre
 def trace_signals(cfg) -> dict:
     """What each trace column of :data:`OUTPUT_COLUMNS` carries in a run of ``cfg``: the
     compensator kind's :class:`~milrig.control.interface.Signal`, or None where the kind leaves
-    the slot at 0."""
-    signals = registry.output_signals(cfg.compensator.kind)
+    the slot at 0 (with a simulation-only reference, the kind in the compensator slot:
+    :func:`milrig.sim.references.compensator_kind`)."""
+    signals = registry.output_signals(references.compensator_kind(cfg.compensator.kind))
     return {c: signals[c] for c in OUTPUT_COLUMNS}
 
 
