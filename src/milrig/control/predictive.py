@@ -283,7 +283,7 @@ def _fits_step(p, s, buf):
 def _bank_step(p, s, yh, learn):
     """Each model's Dahl state, its Coulomb level and residual, in place; returns the new
     ``hist_head``."""
-    h = p.drv.delay + 1
+    h = p.drv.delay + 1   # drive.horizon (a plain function, not callable from the kernel)
     old = s.hist_head    # the rings' slot of the oldest prediction, overwritten by the newest
     head = (old if old > 0 else h) - 1
     new_oldest = head + h - 1 if head + h - 1 < h else head - 1
