@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Annotated
@@ -68,29 +69,32 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
     """
     from ..io import outputs
     from ..reproduction import calibration
+    from ..sweeps import resume
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set_)
     if out is not None:   # before the runs: a folder holding another command's result
         outputs.check_not_another_result(out, CALIBRATE_COMMAND)
-    with progress("calibrating", "runs") as update:
-        sig = calibration.signatures(cfg, progress=update)
-    report = {"paper": calibration.PAPER, "measured": sig["measured"]}
-    if sensitivity:
-        with progress("sensitivity", "runs") as update:
-            report["sensitivity"] = calibration.standard_sweeps(cfg, seed_range(cfg, seeds),
-                                                                workers=workers,
-                                                                progress=update,
-                                                                scheduler=scheduler)
-    if out is not None:
-        with outputs.staged(out, CALIBRATE_COMMAND) as stage:
-            calibration.figures(sig, stage.root)
-            stage.write("calibration.json", json.dumps(report, indent=2) + "\n")
-            if sensitivity:
-                stage.write("sensitivity.md", "# milrig calibrate --sensitivity\n\n"
-                            + calibration.sensitivity_markdown(report["sensitivity"]))
-                calibration.sensitivity_figure(report["sensitivity"],
-                                               stage.path("sensitivity.png"))
+    # with --out, an interrupted calibration resumes (its runs kept until the result is written)
+    with resume.kept(out) if out is not None else contextlib.nullcontext() as kept:
+        with progress("calibrating", "runs") as update:
+            sig = calibration.signatures(cfg, progress=update)
+        report = {"paper": calibration.PAPER, "measured": sig["measured"]}
+        if sensitivity:
+            with progress("sensitivity", "runs") as update:
+                report["sensitivity"] = calibration.standard_sweeps(cfg, seed_range(cfg, seeds),
+                                                                    workers=workers,
+                                                                    progress=update,
+                                                                    scheduler=scheduler)
+        if out is not None:
+            with outputs.staged(out, CALIBRATE_COMMAND) as stage:
+                calibration.figures(sig, stage.root)
+                stage.write("calibration.json", json.dumps(report, indent=2) + "\n")
+                if sensitivity:
+                    stage.write("sensitivity.md", "# milrig calibrate --sensitivity\n\n"
+                                + calibration.sensitivity_markdown(report["sensitivity"]))
+                    calibration.sensitivity_figure(report["sensitivity"],
+                                                   stage.path("sensitivity.png"))
     if json_:
         print(json.dumps(report))
     else:
@@ -107,4 +111,4 @@ def calibrate(config: ConfigOpt = None, set_: SetOpt = None, json_: JsonOpt = Fa
     if out is not None:
         from ..io.console import wrote
 
-        err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+        err.print(wrote(out, stage.manifest, kept.resumed), highlight=False, markup=False, soft_wrap=True)

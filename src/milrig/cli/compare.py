@@ -83,6 +83,7 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
     """
     from ..comparison import compare as cmp
     from ..io import outputs
+    from ..sweeps import resume
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set_)
@@ -93,20 +94,21 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
 
         plan = cm.options(vary, design, kind_list(classes, "--classes"), map_duration, names,
                           cfg)
-        with outputs.staged(out, "milrig compare --robustness") as stage, \
+        with resume.kept(out) as kept, outputs.staged(out, "milrig compare --robustness") as stage, \
                 progress("mapping", "runs") as update:
             payload = cm.run_map(cfg, names, seeds, *plan, identified=identify, workers=workers,
                                  scheduler=scheduler, progress=update)
             cm.write(stage, payload)
         print(cm.markdown(payload), end="")
         err.print(f"{payload['meta']['runs']} runs in {payload['meta']['wall_s']:.1f} s; "
-                  + wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+                  + wrote(out, stage.manifest, kept.resumed), highlight=False, markup=False, soft_wrap=True)
         return
     for opt, v in (("--design", design), ("--classes", classes), ("--map-duration", map_duration)):
         if v is not None:
             raise cmp.CompareError(f"{opt}: only with --robustness")
     grids = cmp.parse_vary(vary, cfg)
-    with outputs.staged(out, "milrig compare") as stage, progress("comparing", "runs") as update:
+    with resume.kept(out) as kept, outputs.staged(out, "milrig compare") as stage, \
+            progress("comparing", "runs") as update:
         payload = cmp.compare(cfg, names, seeds, grids, workers, progress=update,
                               scheduler=scheduler)
         table = cmp.write(stage, payload, cfg.sim.seed, cfg.sim.rate)
@@ -114,4 +116,4 @@ def compare(config: ConfigOpt = None, set_: SetOpt = None,
 
     print(table, end="")
     err.print(f"{payload['meta']['runs']} runs in {payload['meta']['wall_s']:.1f} s; "
-              + wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+              + wrote(out, stage.manifest, kept.resumed), highlight=False, markup=False, soft_wrap=True)

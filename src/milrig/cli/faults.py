@@ -67,6 +67,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     from ..io.console import wrote
     from ..plant import faults as fault_plant
     from ..sim.run import simulate
+    from ..sweeps import resume
 
     check_pool(workers, scheduler)
     cfg = load_config(config, set_)
@@ -81,7 +82,7 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
     n_kinds = len(names or fx.kinds())   # three runs a case: faulty, no compensation, no fault
     check_run_count(3 * len(fx.FAULTS) * n_kinds * seeds,
                     f"--seeds {seeds} x {n_kinds} compensators x {len(fx.FAULTS)} faults x 3")
-    with outputs.staged(out, "milrig faults") as stage:
+    with resume.kept(out) as kept, outputs.staged(out, "milrig faults") as stage:
         with progress("injecting faults", "runs") as update:
             rows = fx.run(cfg, kind_names=names, seeds=seeds, workers=workers, progress=update,
                           schedule=schedule, scheduler=scheduler)
@@ -103,4 +104,4 @@ def faults(config: ConfigOpt = None, set_: SetOpt = None,
                 if wins:
                     fault_figures.around_fault(variants, wins[0], f, stage.path(f"fault_{f}.png"))
     print(table, end="")
-    err.print(wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+    err.print(wrote(out, stage.manifest, kept.resumed), highlight=False, markup=False, soft_wrap=True)

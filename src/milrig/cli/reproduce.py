@@ -64,6 +64,7 @@ def reproduce(what: Annotated[str, typer.Argument(
     from ..io import outputs
     from ..io.console import wrote
     from ..reproduction import reproduce as reproduction
+    from ..sweeps import resume
 
     reproduction.check(what, None)   # an unknown experiment before a bad config
     check_pool(workers, scheduler)
@@ -74,7 +75,7 @@ def reproduce(what: Annotated[str, typer.Argument(
         from ..reproduction import robustness as rb
 
         summary = rb.summary(rb.read(robustness))
-    with outputs.staged(out, f"milrig reproduce {what}") as stage, \
+    with resume.kept(out) as kept, outputs.staged(out, f"milrig reproduce {what}") as stage, \
             progress(f"reproducing {what}", "runs") as update:
         res = reproduction.run(what, cfg, stage.root, out, seeds=seeds, workers=workers,
                                scheduler=scheduler, robustness=summary, progress=update)
@@ -83,4 +84,4 @@ def reproduce(what: Annotated[str, typer.Argument(
     meta = res["meta"]
     runs = f"{meta['runs']} runs in " if "runs" in meta else ""
     err.print(f"{runs}{meta['wall_s']:.1f} s; report: {out / res.get('report', 'report.md')}; "
-              + wrote(out, stage.manifest), highlight=False, markup=False, soft_wrap=True)
+              + wrote(out, stage.manifest, kept.resumed), highlight=False, markup=False, soft_wrap=True)

@@ -152,7 +152,8 @@ def evaluate(base, jobs: Sequence[Sequence[str]], workers: int | None = None,
     from ..sweeps.sweep import run_configs
 
     cfgs = [config_mod.apply_overrides(base, list(j)) for j in jobs]
-    return run_configs(base, cfgs, fn, workers=workers, scheduler=scheduler, progress=progress)
+    return run_configs(base, cfgs, fn, workers=workers, scheduler=scheduler, progress=progress,
+                       resumable=True)   # every job here is a pure function of its config
 
 
 def n_distinct(base, jobs: Sequence[Sequence[str]]) -> int:

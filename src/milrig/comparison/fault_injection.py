@@ -254,7 +254,8 @@ def run(base, fault_names: Sequence[str] | None = None, kind_names: Sequence[str
                              config_mod.apply_overrides(base, ("compensator.kind=none", *sched, *seed)),
                              config_mod.apply_overrides(base, (*comp, *seed))))
                 keys.append({"fault": f, "kind": kname, "seed": base.sim.seed + s})
-    results = run_many(jobs, fn=_job, workers=workers, progress=progress, scheduler=scheduler)
+    results = run_many(jobs, fn=_job, workers=workers, progress=progress, scheduler=scheduler,
+                       resumable=True)
     return [{**k, **r} for k, r in zip(keys, results, strict=True)]
 
 

@@ -270,7 +270,8 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
                 index.append((kind, label, s))
     if progress is not None:
         progress(0, len(cfgs))
-    rows = sweep.run_configs(base, cfgs, metrics_of, workers=workers, progress=progress)
+    rows = sweep.run_configs(base, cfgs, metrics_of, workers=workers, progress=progress,
+                             resumable=True)
     total = {key: r["rms_total"] for key, r in zip(index, rows, strict=True)}
     for (kind, label), same in alias.items():
         for s in seeds:

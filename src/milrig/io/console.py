@@ -42,10 +42,13 @@ def metric_lines(metrics: Mapping, units: Mapping[str, str], width: int = 16,
     return lines
 
 
-def wrote(out_dir: str | Path, manifest: Mapping | None) -> str:
-    """The closing line of a command that wrote a folder: where, and what."""
+def wrote(out_dir: str | Path, manifest: Mapping | None, resumed: int = 0) -> str:
+    """The closing line of a command that wrote a folder: where, and what (and how many runs
+    it took from the interrupted command before it, :mod:`milrig.sweeps.resume`)."""
     files = list(manifest.get("files", [])) if manifest else []
     figures = [f for f in files if f.endswith(".png")]
     others = [f for f in files if not f.endswith(".png")]
     parts = others + ([f"{len(figures)} figure{'s' if len(figures) != 1 else ''}"] if figures else [])
-    return f"wrote {out_dir}/: " + ", ".join(parts) + " (listed in manifest.json)"
+    again = (f"; {resumed} run{'s' if resumed != 1 else ''} resumed (kept by the interrupted "
+             "command before)") if resumed else ""
+    return f"wrote {out_dir}/: " + ", ".join(parts) + " (listed in manifest.json)" + again

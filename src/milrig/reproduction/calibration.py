@@ -224,7 +224,7 @@ def sensitivity(cfg, changes: list[dict], seeds=(0,), workers: int | None = None
     if progress is not None:
         progress(0, len(cfgs))
     res = dict(zip(keys, run_many(cfgs, fn=paper.measure, workers=workers, progress=progress,
-                                     scheduler=scheduler),
+                                     scheduler=scheduler, resumable=True),
                    strict=True))
 
     def mean(n, name, key):

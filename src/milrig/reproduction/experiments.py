@@ -255,7 +255,8 @@ def run(what: tuple[str, ...], base, seeds: Sequence[int] = SEEDS, workers: int 
         keys.append(row_keys)
     order = list(unique)
     measured = dict(zip(order, run_many([unique[k] for k in order], fn=measure, workers=workers,
-                                        progress=progress, scheduler=scheduler), strict=True))
+                                        progress=progress, scheduler=scheduler,
+                                        resumable=True), strict=True))
     out: dict[str, list[dict]] = {w: [] for w in what}
     for j, row_keys in zip(all_jobs, keys, strict=True):
         out[j.experiment].append(aggregate(j, [measured[k] for k in row_keys], seeds))

@@ -7,7 +7,8 @@ every result is identical to its single run and independent of the number and ki
 (tested). ``milrig sweep`` and ``milrig compare`` drive the same pools with batches of runs
 (:func:`drive`, :func:`start_pool`); ``reproduce``, ``faults``, ``calibrate`` and the report's
 figures go through :func:`run_many`. So ``--workers`` and ``--scheduler`` mean one thing on every
-command.
+command, and every command resumes: ``sweep`` from its part files, the others from the runs kept
+by :mod:`milrig.sweeps.resume`.
 
 The pools:
 
@@ -274,32 +275,58 @@ def apply_batch(fn: Callable, items: list) -> list:
 
 def run_many(items: Sequence, fn: Callable = metrics_of, workers: int | None = None,
              progress: Callable[[int, int], None] | None = None,
-             scheduler: str | None = None) -> list:
+             scheduler: str | None = None, resumable: bool = False) -> list:
     """``[fn(item) for item in items]``, on ``workers`` local processes (default: all cores) or
     the Dask cluster at ``scheduler``. ``fn`` must be a module-level function (it is sent to
     the workers by reference). An item whose ``fn`` raises raises that exception here, once
-    every other item is done; a worker lost twice on one item raises :class:`RuntimeError`."""
+    every other item is done; a worker lost twice on one item raises :class:`RuntimeError`.
+
+    ``resumable``: ``fn`` is a pure function of its item, so inside
+    :func:`milrig.sweeps.resume.kept` each result is kept as it comes and an item whose result
+    is kept is not run again (``progress`` starts at their number)."""
+    from . import resume
+
     check_pool(workers, scheduler)
     n = len(items)
     results: list[Any] = [None] * n
     if n == 0:
         return results
-    if scheduler is None and max(1, min(workers or available_cores(), n)) == 1:
-        for i, item in enumerate(items):   # in this process: nothing to start
-            results[i] = fn(item)
-            if progress is not None:
-                progress(i + 1, n)
-        return results
+    kept = resume.store(fn, resumable)
+    keys = [kept.key(item) for item in items] if kept is not None else []
+    todo = []
+    for i in range(n):
+        found, value = kept.load(keys[i]) if kept is not None else (False, None)
+        if found:
+            results[i] = value
+        else:
+            todo.append(i)
+    resumed = n - len(todo)
+    if progress is not None and resumed:
+        progress(resumed, n)
 
     def sink(idx: list, rows: list) -> None:
         for i, r in zip(idx, rows, strict=True):
             results[i] = r
+            if kept is not None and not isinstance(r, _Failed):
+                kept.save(keys[i], r)
 
-    pool = start_pool(n, workers, scheduler)
+    def counted(done: int, _total: int) -> None:
+        if progress is not None:
+            progress(resumed + done, n)
+
+    if not todo:
+        return results
+    if scheduler is None and max(1, min(workers or available_cores(), len(todo))) == 1:
+        for k, i in enumerate(todo):   # in this process: nothing to start
+            sink([i], [fn(items[i])])
+            counted(k + 1, len(todo))
+        return results
+
+    pool = start_pool(len(todo), workers, scheduler)
     done = False
     try:
-        drive(pool, range(n), lambda idx: (apply_batch, fn, [items[i] for i in idx]),
-              lambda idx, why: [_Failed(RuntimeError(why)) for _ in idx], sink, progress, most=1)
+        drive(pool, todo, lambda idx: (apply_batch, fn, [items[i] for i in idx]),
+              lambda idx, why: [_Failed(RuntimeError(why)) for _ in idx], sink, counted, most=1)
         done = True
     finally:
         pool.close(used=done)   # interrupted (Ctrl-C, SIGTERM): the workers are stopped at once

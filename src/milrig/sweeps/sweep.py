@@ -540,12 +540,18 @@ def _drive(base, work: Callable[[int], tuple[str, dict]], pending: list[int], po
 
 def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: int | None = None,
                 scheduler: str | None = None,
-                progress: Callable[[int, int], None] | None = None) -> list[dict]:
+                progress: Callable[[int, int], None] | None = None,
+                resumable: bool = False) -> list[dict]:
     """``[job(cfg) for cfg in cfgs]`` on the sweep's workers (local, or a Dask cluster): the
     engine for runs that are a list rather than a grid (``milrig compare``). Each config is sent
     as its differences from ``base``; identical configs run once; nothing is written. A run that
-    fails raises :class:`RuntimeError` with its error once the others are done."""
+    fails raises :class:`RuntimeError` with its error once the others are done.
+
+    ``resumable``: ``job`` is a pure function of its config, so inside
+    :func:`milrig.sweeps.resume.kept` each run's row is kept as it comes and a run whose row is
+    kept is not made again (``progress`` starts at their number)."""
     from ..sim import memory
+    from . import resume
 
     base_flat = config_mod.to_flat(base)
     ids, values, first = [], {}, {}
@@ -561,17 +567,32 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
         pickle.dumps(job)
     order = list(first)
     rows: dict[str, dict] = {}
+    kept = resume.store(job or batch.metrics_of, resumable)
+    for rid in order:
+        found, row = kept.load(kept.key(rid)) if kept is not None else (False, None)
+        if found and isinstance(row, dict) and row.get("run_id") == rid:
+            rows[rid] = row
+    todo = [i for i, rid in enumerate(order) if rid not in rows]
+    resumed = len(order) - len(todo)
+    if progress is not None and resumed:
+        progress(resumed, len(order))
 
     def sink(batch: list[dict]) -> None:
         for r in batch:
             rows[r["run_id"]] = r
+            if kept is not None and not r.get("error"):
+                kept.save(kept.key(r["run_id"]), r)
 
-    if order:
-        pool = batch.start_pool(len(order), workers, scheduler, warm=(warm_up, (base,)))
+    def counted(done: int, _total: int) -> None:
+        if progress is not None:
+            progress(resumed + done, len(order))
+
+    if todo:
+        pool = batch.start_pool(len(todo), workers, scheduler, warm=(warm_up, (base,)))
         done = False
         try:
-            _drive(base, lambda i: (order[i], values[order[i]]), list(range(len(order))), pool,
-                   job, sink, progress)
+            _drive(base, lambda i: (order[i], values[order[i]]), todo, pool, job, sink,
+                   counted)
             done = True
         finally:
             pool.close(used=done)   # interrupted: the workers are stopped at once
