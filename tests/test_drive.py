@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from milrig import config
-from milrig.control import drive
+from milrig.control import drive, ring
 from milrig.plant import motor
 from milrig.sim import build
 
@@ -21,7 +21,7 @@ RATE = 1000.0
 
 def model_run(p, u):
     """The drive model's force F(t_k), k = 0..n-1, for commands u[k] (computed at k)."""
-    f, line, out = 0.0, (0.0,) * (p.delay + 1), []
+    f, line, out = 0.0, drive.line(p), []
     prev = 0.0
     for uk in u:
         f, line = drive.force_model_step(p, f, line, prev)   # sample k sees u[k-1]
@@ -96,8 +96,10 @@ def test_force_model_matches_the_simulated_motor():
 
 def test_force_model_holds_its_line_on_a_bad_command():
     p = drive.drive_params(150.0, 30.0, 1, RATE)
-    f, line = drive.force_model_step(p, 10.0, (0.1, 0.1), math.nan)
-    assert line == (0.1, 0.1) and math.isfinite(f)
+    held = ring.Ring(np.array([0.1, 0.2]), 1)
+    f, line = drive.force_model_step(p, 10.0, held, math.nan)
+    assert line == ring.Ring(np.array([0.1, 0.2]), 1) and math.isfinite(f)
+    assert f == p.a * 10.0 + (1.0 - p.a) * p.k * 0.1   # the line's oldest: u[k-1-d]
 
 
 def test_rls_finds_level_and_offset():

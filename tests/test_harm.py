@@ -136,7 +136,7 @@ def test_bounded_and_finite_for_any_input(e2, target, h, faults):
         assert 0.0 <= harm.trust(p, s) <= 1.0
         for name in ("c_prev", "ch", "cz1", "cz2", "ez1", "ez2", "rec", "rcc", "lam"):
             assert math.isfinite(getattr(s, name)), name
-        assert len(s.hist) == h
+        assert s.hist.buf.size == h and 0 <= s.hist.head < h
 
 
 @pytest.mark.parametrize("kind", ["shaped", "predictive"])

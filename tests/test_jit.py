@@ -253,13 +253,17 @@ RATES_CHILD = textwrap.dedent("""
     from milrig.sim.run import simulate
 
     counts = []
-    for rate in (1000.0, 2500.0, 4000.0):
-        simulate(config.load(overrides=["sim.duration=0.3", "sim.warmup=0.1", f"sim.rate={rate}",
-                                        "compensator.kind=complete", "compensator.steps=2"]))
+    for rate, delay in ((1000.0, 1), (2500.0, 1), (4000.0, 1), (1000.0, 3), (1000.0, 5)):
+        for kind in ("complete", "predictive"):
+            simulate(config.load(overrides=[
+                "sim.duration=0.3", "sim.warmup=0.1", f"sim.rate={rate}", "compensator.steps=2",
+                f"compensator.kind={kind}", f"compensator.drive.delay={delay}",
+                f"controller.delay={delay}"]))
         t = np.arange(int(0.2 * rate)) / rate
         pos, e2 = 0.01 * np.sin(2 * np.pi * 5 * t), np.zeros(t.size)
         for kind in registry.KINDS:
-            streaming.replay(registry.from_table({"kind": kind}, rate), e2, pos, armed_from=10)
+            streaming.replay(registry.from_table({"kind": kind, "drive": {"delay": delay}}, rate),
+                             e2, pos, armed_from=10)
         counts.append([len(rig.run_chunk.overloads), len(streaming.run.overloads)])
     json.dump(counts, open(sys.argv[1], "w"))
 """)
@@ -268,9 +272,11 @@ RATES_CHILD = textwrap.dedent("""
 @pytest.mark.slow
 def test_no_rate_compiles_anew(tmp_path):
     """Windows and histories are arrays (milrig.control.ring), typed by numba without their
-    length: a child runs the rig's loop (``complete``) and replays every kind at 1 kHz, then at
-    2.5 and 4 kHz (windows 2.5 and 4 times as long) - the rig's loop and the replay loop gain
-    no specialisation after the first rate. The child shares the suite's on-disk cache: a
+    length: a child runs the rig's loop (``complete``, ``predictive``) and replays every kind at
+    1 kHz, then at 2.5 and 4 kHz (windows 2.5 and 4 times as long), then at 1 kHz with a
+    computation delay of 3 and 5 samples (the drive's and the compensators' delay lines 2 and 3
+    times as long) - the rig's loop and the replay loop gain no specialisation after the
+    first. The child shares the suite's on-disk cache: a
     dispatcher's overloads are the signatures it was called with, whether each was compiled
     or loaded from the cache (numba loads only the signature called), so a new specialisation
     per rate is counted either way."""
@@ -280,8 +286,8 @@ def test_no_rate_compiles_anew(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-4000:]
     counts = json.loads((tmp_path / "counts.json").read_text())
-    assert counts[0] == [1, len(registry.MODULES)]   # one replay loop per params type
-    assert counts[1] == counts[0] and counts[2] == counts[0]
+    assert counts[0] == [2, len(registry.MODULES)]   # one loop per params type
+    assert all(c == counts[0] for c in counts[1:]), counts
 
 
 

@@ -122,9 +122,10 @@ def test_delivered_force_tracks_the_friction_it_predicts():
     lg, ff, _ = synthetic_log()
     p, _, rt = run_log(lg)
     g, f = 0.0, []     # the force the drive model delivers from the compensator's u_c
-    line = (0.0,) * (p.drv.delay + 1)
-    prev = 0.0
     from milrig.control import drive
+
+    line = drive.line(p.drv)
+    prev = 0.0
     for u in rt.u_c:
         g, line = drive.force_model_step(p.drv, g, line, prev)
         f.append(g)

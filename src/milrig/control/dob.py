@@ -58,6 +58,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import cstructs as cs
+from . import ring
 from .facts import MAX_DELAY, Facts  # noqa: F401  (MAX_DELAY: the delay line this kind holds)
 from .interface import Guard, Output, clamp, sane
 
@@ -90,8 +91,9 @@ class State(NamedTuple):
     xn: float         # nominal force x_n (N)
     q1: float
     dhat: float       # d_hat (N)
-    hist: tuple       # Observation.u[k], ..., Observation.u[k-D] (V)
+    hist: ring.Ring   # Observation.u[k], ..., Observation.u[k-D] (V), newest first
     u: float          # last output (V)
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # an array: compare by value
 
 
 def check(t, f: Facts, rate: float) -> None:
@@ -108,7 +110,7 @@ def params(t, f: Facts, g: Guard, rate: float) -> Params:
 
 
 def initial_state(p: Params) -> State:
-    return State(0, 0.0, 0.0, 0.0, (0.0,) * (p.delay + 1), 0.0)
+    return State(0, 0.0, 0.0, 0.0, ring.ring(p.delay + 1), 0.0)
 
 
 @kernel
@@ -124,9 +126,9 @@ def step(p, s, obs):
     if not usable(p, obs):
         st = State(0, s.xn, s.q1, s.dhat, s.hist, s.u)
         return st, Output(s.u, 0, 1, 0, 0, 0.0, 0.0, 0.0)
-    hist = (obs.u,) + s.hist[:-1]
+    hist = ring.push(s.hist, obs.u)
     if s.primed != 0:
-        xn = p.a * s.xn + (1.0 - p.a) * p.gain * hist[p.delay]
+        xn = p.a * s.xn + (1.0 - p.a) * p.gain * ring.oldest(hist)   # u[k-D]
     else:  # start-up or after a fault: continue at the last estimate
         xn = obs.x + s.dhat
     d = xn - obs.x

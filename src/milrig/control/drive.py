@@ -49,6 +49,7 @@ from typing import NamedTuple
 
 from .._jit import kernel
 from ..schema import Key
+from . import ring
 
 
 def adapt_key(section: str) -> Key:
@@ -93,11 +94,18 @@ def inverse_step(p, g, target, limit):
 def force_model_step(p, f, line, u_prev):
     """Motor force model at the next sample from the command line.
 
-    ``line`` holds u[k-1], ..., u[k-1-d] (newest first), ``u_prev`` = u[k-1] of this sample's
-    observation (a non-finite command holds the line). Returns ``(F_m(t_k), line')``."""
+    ``line`` (a :class:`~milrig.control.ring.Ring` of d + 1 entries, :func:`line`) holds
+    u[k-1], ..., u[k-1-d] (newest first), ``u_prev`` = u[k-1] of this sample's observation (a
+    non-finite command holds the line). Returns ``(F_m(t_k), line')``."""
     if math.isfinite(u_prev):
-        line = (u_prev,) + line[:-1]
-    return p.a * f + (1.0 - p.a) * p.k * line[-1], line
+        line = ring.push(line, u_prev)
+    return p.a * f + (1.0 - p.a) * p.k * ring.oldest(line), line
+
+
+def line(p: DriveParams) -> ring.Ring:
+    """The command line of :func:`force_model_step` at start-up: d + 1 zeros (an array, so
+    that no computation delay needs a kernel of its own)."""
+    return ring.ring(p.delay + 1)
 
 
 RLS_PRIOR = (25.0, 100.0)  # prior variances of the Coulomb level and of the offset (N^2)

@@ -86,6 +86,7 @@ import math
 from typing import NamedTuple
 
 from .._jit import kernel
+from . import ring
 from .estimation import Biquad, biquad_step, butter_lowpass
 
 HIGHPASS = 20.0   # Hz: the regressor's sensitivity S as a high-pass (~ the loop's crossover)
@@ -105,7 +106,7 @@ class HarmParams(NamedTuple):
 
 
 class HarmState(NamedTuple):
-    hist: tuple    # the last H targets F*, newest first (hist[-1]: the force meant for t_k)
+    hist: ring.Ring  # the last H targets F*, newest first (the oldest: the force meant for t_k)
     c_prev: float  # c of the last sample (N)
     ch: float      # c high-passed (N)
     cz1: float     # the low-pass's states on c_h
@@ -116,6 +117,7 @@ class HarmState(NamedTuple):
     rcc: float     # R_cc (N^2)
     lam: float     # the gain lambda in [0, 1]
     primed: int    # 0: the high-pass restarts from the next sample
+    __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # an array: compare by value
 
 
 def params(rate: float, on: bool = True) -> HarmParams:
@@ -127,7 +129,7 @@ def params(rate: float, on: bool = True) -> HarmParams:
 
 def initial_state(horizon: int) -> HarmState:
     """At start-up: full gain, nothing correlated; ``horizon`` = H = d + 1 samples."""
-    return HarmState((0.0,) * horizon, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0)
+    return HarmState(ring.ring(horizon), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0)
 
 
 @kernel
@@ -150,8 +152,8 @@ def step(p, s, e2, target):
     it."""
     if not (math.isfinite(e2) and math.isfinite(target)):
         return s
-    c = s.hist[-1]
-    hist = (target,) + s.hist[:-1]
+    c = ring.oldest(s.hist)
+    hist = ring.push(s.hist, target)   # (in place: the oldest, c, is read first)
     ch = p.a * (s.ch + c - s.c_prev) if s.primed != 0 else 0.0
     cl, cz1, cz2 = biquad_step(p.lp, s.cz1, s.cz2, ch)
     el, ez1, ez2 = biquad_step(p.lp, s.ez1, s.ez2, e2)

@@ -169,12 +169,12 @@ class State(NamedTuple):
     best: int        # the chosen model
     g: float         # own force model at t_{k+H-1} (N)
     fm: float        # motor force model F_m_hat(t_k) (N)
-    line: tuple      # commands u[k-1] .. u[k-1-d]
+    line: ring.Ring  # commands u[k-1] .. u[k-1-d] (drive.line)
     direction: int
     u: float
     v: float
     a: float
-    harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
+    harm: harm.HarmState  # the harm guard's state (:mod:`.harm`)
     __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
@@ -249,7 +249,7 @@ def initial_state(p: Params) -> State:
                  fit_dpi=np.zeros(len(p.fits)), ph=np.zeros(m), hist_head=0,
                  hist=np.zeros(m * h), hp=np.zeros(m), th1=np.full(m, float(p.fc0)),
                  p11=np.full(m, drive.RLS_PRIOR[0]), res=np.zeros(m), y=0.0, yh=0.0,
-                 best=p.first, g=0.0, fm=0.0, line=(0.0,) * (p.drv.delay + 1), direction=0,
+                 best=p.first, g=0.0, fm=0.0, line=drive.line(p.drv), direction=0,
                  u=0.0, v=0.0, a=0.0, harm=harm.initial_state(h))
 
 

@@ -157,7 +157,7 @@ class State(NamedTuple):
     primed: int
     ys: Ring         # force observer y of the last c + 1 samples, newest first
     fm: float
-    line: tuple
+    line: Ring       # commands u[k-1] .. u[k-1-d] (drive.line)
     th1: float       # Coulomb level (N)
     th0: float
     p11: float
@@ -173,9 +173,9 @@ class State(NamedTuple):
     v: float
     a_pred: float
     a_lpf: float
-    after_fault: int = -1  # samples sane since a fault (the resync check runs), -1: not running
-    contradicted: int = 0  # samples the clear velocity estimate has contradicted the direction
-    harm: harm.HarmState = harm.initial_state(2)  # the harm guard's state (:mod:`.harm`)
+    after_fault: int   # samples sane since a fault (the resync check runs), -1: not running
+    contradicted: int  # samples the clear velocity estimate has contradicted the direction
+    harm: harm.HarmState  # the harm guard's state (:mod:`.harm`)
     __eq__, __ne__, __hash__ = ring.eq, ring.ne, None   # arrays: compare by value
 
 
@@ -246,7 +246,7 @@ def initial_state(p: Params) -> State:
     n = len(p.wc)
     return State(estimation.initial_state(p.est), window.initial_state(),
                  detector.initial_state(p.det), 0, p.buffer, ring.ring(n), 0,
-                 ring.ring(n // 2 + 1), 0.0, (0.0,) * (p.drv.delay + 1), p.fc0, 0.0,
+                 ring.ring(n // 2 + 1), 0.0, drive.line(p.drv), p.fc0, 0.0,
                  drive.RLS_PRIOR[0], 0.0, drive.RLS_PRIOR[1], 0.0, p.prof0.copy(),
                  np.zeros(len(p.prof0)), len(p.prof0) + drive.horizon(p.drv), 0.0, 0.0, 0.0, 0.0,
                  0.0, 0.0, -1, 0, harm.initial_state(drive.horizon(p.drv)))
