@@ -44,7 +44,7 @@ from milrig.sim.run import simulate
 
 FIELDS = cparams.OUT_DTYPE.names  # u_c, trigger, fault, window, detect, velocity, accel_pred, accel_lpf
 C_KINDS = cparams.C_KINDS
-PAPER_KINDS = tuple(k for k in C_KINDS if registry.KINDS[k].module is paper)
+PAPER_KINDS = tuple(k for k in C_KINDS if registry.KINDS[k].kind is paper.KIND)
 OTHER_KINDS = tuple(k for k in C_KINDS if k not in PAPER_KINDS)
 DURATION = 12.0
 NO_TRIGGER = ("dob", "dither")   # kinds that never change an estimated friction direction
@@ -169,7 +169,7 @@ def test_the_header_renders_each_member_with_its_capacity_and_doc():
 
 def test_every_real_time_kind_has_a_c_twin():
     assert set(C_KINDS) == set(registry.KINDS)
-    assert {k.module for k in cparams.CKINDS} == set(registry.MODULES)
+    assert {k.kind for k in cparams.CKINDS} == set(registry.RECORDS)
     for name in C_KINDS:
         k = cparams.ckind(name)
         assert (cstructs.csrc() / k.source).is_file()

@@ -47,8 +47,9 @@ def mine(tmp_path_factory):
 
 def test_the_documented_kind_declares_what_the_registry_and_the_c_library_need(mine):
     assert mine.TABLE == "mine" and mine.C_TWIN.name == "mine"
+    assert interface.kind_of(mine.Params) is mine.KIND and mine.KIND.c_twin is mine.C_TWIN
     assert interface.kernel_for(mine.Params) is mine.step
-    signals = interface.output_signals(mine)
+    signals = mine.KIND.outputs
     assert signals["u_c"].unit == "V" and signals["accel_lpf"] is None
     p = mine.params(SimpleNamespace(gain=0.02), None, interface.Guard(50.0, 0.1, 5.0, 1), 1e3)
     assert set(mine.C_TWIN.values(p)) == {e.name for e in mine.C_TWIN.params.entries()}
@@ -56,7 +57,7 @@ def test_the_documented_kind_declares_what_the_registry_and_the_c_library_need(m
 
 def test_the_documented_kind_and_its_c_file_are_bit_equal(mine, tmp_path):
     _, c_source = example()
-    k = cparams.CKind(mine.C_TWIN.name, mine, mine.C_TWIN.params, mine.C_TWIN.state,
+    k = cparams.CKind(mine.C_TWIN.name, mine.KIND, mine.C_TWIN.params, mine.C_TWIN.state,
                       mine.C_TWIN.values, mine.C_TWIN.title)
     build = tmp_path / "build"
     clib.copy_sources(build, ())          # the library's headers

@@ -125,5 +125,5 @@ def test_the_facts_tables_are_the_only_home_of_the_drive_and_friction_facts():
                   "delay", "coulomb", "coulomb_step", "static_ratio", "spike_sign", "asymmetry",
                   "level_trend", "level_sin", "level_cos", "level_start", "level_span",
                   "transition", "position_noise"}
-    for m in registry.MODULES:
-        assert not fact_names & {k.name for k in m.KEYS}, m.TABLE
+    for r in registry.RECORDS:
+        assert not fact_names & {k.name for k in r.keys}, r.table

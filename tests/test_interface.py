@@ -34,13 +34,13 @@ def test_control_alone_builds_any_kind_without_the_simulation():
 
 
 def test_every_kind_has_the_interface():
-    for name, kind in registry.KINDS.items():
-        m = kind.module
-        for attr in ("TABLE", "KEYS", "NEEDS", "Params", "State", "initial_state", "step",
+    for name, entry in registry.KINDS.items():
+        m = entry.kind
+        for attr in ("table", "keys", "needs", "Params", "State", "initial_state", "step",
                      "params", "check"):
-            assert hasattr(m, attr), (name, attr)
-        assert all(k.section == f"compensator.{m.TABLE}" for k in m.KEYS), name
-        assert set(m.NEEDS) <= set(Observation._fields), name
+            assert getattr(m, attr) is not None, (name, attr)
+        assert all(k.section == f"compensator.{m.table}" for k in m.keys), name
+        assert set(m.needs) <= set(Observation._fields), name
         assert interface.kernel_for(m.Params) is m.step
 
 

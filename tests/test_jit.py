@@ -280,7 +280,7 @@ def test_no_rate_compiles_anew(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-4000:]
     counts = json.loads((tmp_path / "counts.json").read_text())
-    assert counts[0] == [1, len(registry.MODULES)]   # one replay loop per params type
+    assert counts[0] == [1, len(registry.RECORDS)]   # one replay loop per params type
     assert counts[1] == counts[0] and counts[2] == counts[0]
 
 

@@ -89,4 +89,4 @@ def test_apply_false_and_unarmed_output_nothing(kind, log):
 @pytest.mark.parametrize("kind", KINDS)
 def test_default_table_builds_at_every_rate(kind, rate):
     p = registry.from_table({"kind": kind}, rate)
-    assert type(p) is registry.KINDS[kind].module.Params
+    assert type(p) is registry.KINDS[kind].kind.Params

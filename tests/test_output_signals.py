@@ -1,6 +1,6 @@
 """What each compensator kind puts in the Output slots (its module's ``OUTPUTS``), and that the
 trace carries it: names and units in trace.parquet's field metadata and in ``to_pandas``, and
-each declaration true of the kind's own runs; and what a module needs to be a kind."""
+each declaration true of the kind's own runs; and what a kind's record must hold."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def test_a_slot_that_is_not_an_output_is_refused():
         __name__ = "made_up"
         OUTPUTS = {"acceleration": None}
     with pytest.raises(ValueError, match="acceleration"):
-        interface.output_signals(Module)
+        interface.output_signals(Module.OUTPUTS)
 
 
 @pytest.fixture(scope="module")
@@ -86,26 +86,25 @@ def test_to_pandas_gives_the_kinds_units():
     assert df.attrs["units"]["accel_lpf"] == "N" and df.attrs["units"]["e2"] == "N"
 
 
-def test_a_module_lacking_a_part_of_a_kind_is_refused_by_name():
-    import types
-
+def test_a_record_lacking_a_part_of_a_kind_is_refused_by_name():
     from milrig.control import paper
 
-    for kind in registry.MODULES:
-        interface.check_kind_module(kind)
-    fake = types.ModuleType("fake_kind")
-    for name in interface.KIND_ATTRIBUTES:
-        setattr(fake, name, getattr(paper, name))
-    del fake.step
+    def record(**change):
+        return interface.kind(**{**vars(paper.KIND), "table": "fake_kind",
+                                 "keys": (), **change})
+
+    for kind in registry.RECORDS:
+        interface.kind(**vars(kind))   # every kind's record checks again
+    record()
     with pytest.raises(TypeError, match="fake_kind .* lacks step"):
-        interface.check_kind_module(fake)
-    fake.step = paper.step
-    fake.NEEDS = ("e2", "velocity")
+        record(step=None)
     with pytest.raises(TypeError, match="velocity"):
-        interface.check_kind_module(fake)
-    fake.NEEDS = paper.NEEDS
+        record(needs=("e2", "velocity"))
+
+    def step(p, s, obs):   # a step of this module with the paper's Params
+        return paper.step(p, s, obs)
     with pytest.raises(TypeError, match="Params is defined in another module"):
-        interface.check_kind_module(fake)
+        record(step=step)
 
 
 @pytest.mark.parametrize("reference", ["oracle", "ideal"])

@@ -85,7 +85,7 @@ import numpy as np
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import cstructs as cs
-from . import estimation
+from . import estimation, interface
 from .facts import Facts
 from .interface import Guard, Output, clamp, sane
 
@@ -278,3 +278,11 @@ def c_values(p: Params) -> dict:
 
 
 C_TWIN = cs.CTwin("dither", C_PARAMS, C_STATE, c_values, "a periodic dither command")
+
+
+# --- the kind's record (interface.Kind): what the registry, the loop and the C library take
+
+KIND = interface.kind(
+    table=TABLE, keys=KEYS, needs=NEEDS, Params=Params, State=State, params=params,
+    check=check, initial_state=initial_state, step=step, outputs=OUTPUTS, c_twin=C_TWIN,
+    doc="a periodic command of fixed frequency and amplitude")

@@ -58,6 +58,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import cstructs as cs
+from . import interface
 from .facts import MAX_DELAY, Facts  # noqa: F401  (MAX_DELAY: the delay line this kind holds)
 from .interface import Guard, Output, clamp, sane
 
@@ -169,3 +170,11 @@ def c_values(p: Params) -> dict:
 
 
 C_TWIN = cs.CTwin("dob", C_PARAMS, C_STATE, c_values, "disturbance observer")
+
+
+# --- the kind's record (interface.Kind): what the registry, the loop and the C library take
+
+KIND = interface.kind(
+    table=TABLE, keys=KEYS, needs=NEEDS, Params=Params, State=State, params=params,
+    check=check, initial_state=initial_state, step=step, outputs=OUTPUTS, c_twin=C_TWIN,
+    doc="a disturbance observer on the force loop: Q-filtered inverse nominal plant")

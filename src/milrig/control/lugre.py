@@ -62,7 +62,7 @@ from typing import NamedTuple
 from .._jit import kernel
 from ..schema import Key
 from . import cstructs as cs
-from . import estimation
+from . import estimation, interface
 from .facts import Facts, level_multiplier
 from .interface import Guard, Output, clamp, sane
 
@@ -231,3 +231,11 @@ def c_values(p: Params) -> dict:
 
 
 C_TWIN = cs.CTwin("lugre", C_PARAMS, C_STATE, c_values, "LuGre observer feed-forward")
+
+
+# --- the kind's record (interface.Kind): what the registry, the loop and the C library take
+
+KIND = interface.kind(
+    table=TABLE, keys=KEYS, needs=NEEDS, Params=Params, State=State, params=params,
+    check=check, initial_state=initial_state, step=step, outputs=OUTPUTS, c_twin=C_TWIN,
+    doc="the LuGre model run as a friction observer, its force fed forward")

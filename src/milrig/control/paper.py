@@ -58,7 +58,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import compensation, detector, estimation, facts, ring, window
+from . import compensation, detector, estimation, facts, interface, ring, window
 from . import cstructs as cs
 from .facts import Facts
 from .interface import Guard, Output, position_sane, sane
@@ -394,3 +394,11 @@ def c_values(p: Params) -> dict:
 
 
 C_TWIN = cs.CTwin("paper", C_PARAMS, C_STATE, c_values, "the paper's compensator")
+
+
+# --- the kind's record (interface.Kind): what the registry, the loop and the C library take
+
+KIND = interface.kind(
+    table=TABLE, keys=KEYS, needs=NEEDS, Params=Params, State=State, params=params,
+    check=check, check_guard=check_guard, initial_state=initial_state, step=step, c_twin=C_TWIN,
+    doc="the paper's compensator: estimation, Rule 1 window, Rule 2 detection, Coulomb step")

@@ -81,7 +81,7 @@ import numpy as np
 from .._jit import kernel
 from ..schema import Key, SchemaError
 from . import cstructs as cs
-from . import drive, harm, ring
+from . import drive, harm, interface, ring
 from .facts import Facts
 from .interface import Guard, Output, Signal, clamp, sane
 from .ring import Ring
@@ -457,3 +457,11 @@ def c_capacities(values: dict) -> dict:
 C_TWIN = cs.CTwin("predictive", C_PARAMS, C_STATE, c_values,
                   "predicted Dahl friction, a bank of models, the drive's inverse",
                   c_capacities)
+
+
+# --- the kind's record (interface.Kind): what the registry, the loop and the C library take
+
+KIND = interface.kind(
+    table=TABLE, keys=KEYS, needs=NEEDS, Params=Params, State=State, params=params,
+    check=check, initial_state=initial_state, step=step, outputs=OUTPUTS, c_twin=C_TWIN,
+    doc="the friction H samples ahead from the position, through the drive's inverse")

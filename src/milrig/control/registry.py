@@ -1,13 +1,16 @@
 """Every compensator kind, one line each, and building one from its config table.
 
-A kind is a compensator module (see :mod:`milrig.control.interface`) and, for modules with
-variants, the variant's name. Adding a compensator is its own module and one line in
-:data:`KINDS`. The ``[compensator]`` table holds ``kind`` and the common :data:`COMMON_KEYS`
-(the fault bounds and output limit of :class:`~milrig.control.interface.Guard`), the rig
-facts every kind is built from (``[compensator.drive]``, ``[compensator.friction]``,
-``[compensator.noise]``: :mod:`.facts`), and for each module a sub-table of its own design
-knobs (``[compensator.paper]``, ...), declared by its ``KEYS``. A module's
-``params(table, facts, guard, rate)`` derives the kernel's params from its table and the facts.
+A kind is the record a compensator module defines (``KIND``, a
+:class:`milrig.control.interface.Kind`, checked where it is built) and, for a record with
+variants, the variant's arguments. Adding a compensator is its own module and one line in
+:data:`KINDS`; importing this module registers nothing and checks nothing (each record was
+checked by its own module). The ``[compensator]`` table holds ``kind`` and the common
+:data:`COMMON_KEYS` (the fault bounds and output limit of
+:class:`~milrig.control.interface.Guard`), the rig facts every kind is built from
+(``[compensator.drive]``, ``[compensator.friction]``, ``[compensator.noise]``: :mod:`.facts`),
+and for each record a sub-table of its own design knobs (``[compensator.paper]``, ...),
+declared by its ``keys``. A record's ``params(table, facts, guard, rate)`` derives the
+kernel's params from its table and the facts.
 
 :func:`build` makes the kernel's params from a validated table and the control rate;
 :func:`from_table` does the same from a plain mapping (a TOML ``[compensator]`` table), with
@@ -18,7 +21,6 @@ validation - all without the rest of milrig's configuration, so a real-time loop
 from __future__ import annotations
 
 from collections.abc import Mapping
-from types import ModuleType
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -27,23 +29,27 @@ from ..schema import Key, SchemaError, plain, suggest, table_class, validate_tab
 from . import coulomb, dither, dob, facts, interface, lugre, paper, predictive, shaped
 
 
-class Kind(NamedTuple):
-    module: ModuleType
+class Entry(NamedTuple):
+    """One kind name: the record it builds from and the arguments its ``params`` takes."""
+    kind: interface.Kind
     variant: dict
 
 
-KINDS: dict[str, Kind] = {
-    "none": Kind(paper, {"mode": "none"}),
-    "complete": Kind(paper, {"mode": "complete"}),
-    "profile-only": Kind(paper, {"mode": "profile-only"}),
-    "threshold-only": Kind(paper, {"mode": "threshold-only"}),
-    "coulomb": Kind(coulomb, {}),
-    "lugre": Kind(lugre, {}),
-    "dob": Kind(dob, {}),
-    "shaped": Kind(shaped, {}),
-    "predictive": Kind(predictive, {}),
-    "dither": Kind(dither, {}),
+KINDS: dict[str, Entry] = {
+    "none": Entry(paper.KIND, {"mode": "none"}),
+    "complete": Entry(paper.KIND, {"mode": "complete"}),
+    "profile-only": Entry(paper.KIND, {"mode": "profile-only"}),
+    "threshold-only": Entry(paper.KIND, {"mode": "threshold-only"}),
+    "coulomb": Entry(coulomb.KIND, {}),
+    "lugre": Entry(lugre.KIND, {}),
+    "dob": Entry(dob.KIND, {}),
+    "shaped": Entry(shaped.KIND, {}),
+    "predictive": Entry(predictive.KIND, {}),
+    "dither": Entry(dither.KIND, {}),
 }
+
+# every record behind the kinds, once each, in the order of KINDS
+RECORDS: tuple[interface.Kind, ...] = tuple(dict.fromkeys(e.kind for e in KINDS.values()))
 
 # Kind names that are a kind with some of its design knobs set: the paper's two-step variant
 # (section 7) and milrig's velocity check at every sample. Each is resolved where a table is
@@ -97,15 +103,11 @@ def resolve_kind(flat: dict[str, Any], given: Mapping[str, Any] | None = None,
     return out
 
 
-MODULES: tuple[ModuleType, ...] = tuple(dict.fromkeys(k.module for k in KINDS.values()))
-for _m in MODULES:
-    interface.check_kind_module(_m)   # a new kind's module lacking a part fails here, by name
-
 _C = "compensator"
 
 # Short names that the project's first contract gave four [compensator.paper] keys: "steps" in
 # the [compensator] table means "paper.steps" (milrig.config takes the same names).
-ALIASES: dict[str, tuple[str, str]] = {n: (paper.TABLE, n)
+ALIASES: dict[str, tuple[str, str]] = {n: (paper.KIND.table, n)
                                        for n in ("steps", "force_threshold", "horizon", "buffer")}
 
 # The kinds and [compensator] sub-tables of the simulation-only references
@@ -144,8 +146,8 @@ COMMON_KEYS: tuple[Key, ...] = (
 
 
 def table_keys() -> tuple[Key, ...]:
-    """The keys of the rig facts' tables and of every compensator module's own table."""
-    return (*facts.KEYS, *(k for m in MODULES for k in m.KEYS))
+    """The keys of the rig facts' tables and of every kind's own table."""
+    return (*facts.KEYS, *(k for r in RECORDS for k in r.keys))
 
 
 def guard(section) -> interface.Guard:
@@ -156,8 +158,8 @@ def guard(section) -> interface.Guard:
 def build(section, rate: float):
     """The params of the compensator that a validated ``[compensator]`` table selects.
 
-    ``section`` has the common keys as attributes and each module's table as an attribute
-    named by the module's ``TABLE``.
+    ``section`` has the common keys as attributes and each kind's table as an attribute
+    named by its record's ``table``.
     """
     return build_kind(section.kind, section, rate)
 
@@ -167,47 +169,47 @@ def build_kind(name: str, section, rate: float):
     if name not in KINDS:
         raise SchemaError(f"compensator.kind: {name!r} is not a real-time compensator "
                           f"(one of {', '.join(KINDS)})")
-    kind = KINDS[name]
-    table = getattr(section, kind.module.TABLE)
-    return kind.module.params(table, facts.of(section), guard(section), rate, **kind.variant)
+    entry = KINDS[name]
+    table = getattr(section, entry.kind.table)
+    return entry.kind.params(table, facts.of(section), guard(section), rate, **entry.variant)
 
 
 def check(section, rate: float) -> None:
-    """Validate the facts and every module's table at ``rate`` (cross-key rules), whatever
+    """Validate the facts and every kind's table at ``rate`` (cross-key rules), whatever
     kind is chosen; the output limit against what the chosen kind asks for (the facts are
     shared, so another kind's step may need more than this kind's limit)."""
     g = guard(section)
     f = facts.of(section)
-    chosen = KINDS[section.kind].module if section.kind in KINDS else None
-    for m in MODULES:
-        t = getattr(section, m.TABLE)
-        m.check(t, f, rate)
-        if m is chosen and hasattr(m, "check_guard"):
-            m.check_guard(t, f, g)
+    chosen = KINDS[section.kind].kind if section.kind in KINDS else None
+    for r in RECORDS:
+        t = getattr(section, r.table)
+        r.check(t, f, rate)
+        if r is chosen and r.check_guard is not None:
+            r.check_guard(t, f, g)
 
 
 def needs(kind: str) -> tuple[str, ...]:
     """Observation fields the kind uses (a log replayed through it must provide them)."""
-    return KINDS[kind].module.NEEDS
+    return KINDS[kind].kind.needs
 
 
-def output_signals(kind: str) -> dict[str, interface.Signal | None]:
+def output_signals(kind: str) -> Mapping[str, interface.Signal | None]:
     """What each Output slot (and so each diagnostic column of a run's trace) carries for
-    ``kind``: :func:`milrig.control.interface.output_signals` of its module."""
-    return interface.output_signals(KINDS[KIND_ALIASES.get(kind, (kind,))[0]].module)
+    ``kind`` (an alias: its kind's): its record's ``outputs``."""
+    return KINDS[KIND_ALIASES.get(kind, (kind,))[0]].kind.outputs
 
 
 def initial_state(p):
-    """The start-up state of the compensator whose params are ``p`` (its module found from their
-    type: :func:`milrig.control.interface.module_of`)."""
-    return interface.module_of(type(p)).initial_state(p)
+    """The start-up state of the compensator whose params are ``p`` (its record found from their
+    type: :func:`milrig.control.interface.kind_of`)."""
+    return interface.kind_of(type(p)).initial_state(p)
 
 
 # --- tables from plain mappings (no milrig.config needed) -----------------------------------
 
 KINDS_TABLE_KEYS = {**{t: tuple(k for k in facts.KEYS if k.section == f"{_C}.{t}")
                        for t in facts.TABLES},
-                    **{m.TABLE: m.KEYS for m in MODULES}}
+                    **{r.table: r.keys for r in RECORDS}}
 
 _TableClasses = {name: table_class(f"{name.capitalize()}Table", keys, module=__name__)
                  for name, keys in KINDS_TABLE_KEYS.items()}

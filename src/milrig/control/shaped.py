@@ -79,7 +79,18 @@ import numpy as np
 
 from .._jit import kernel
 from ..schema import Key, SchemaError
-from . import compensation, detector, drive, estimation, harm, paper, predictive, ring, window
+from . import (
+    compensation,
+    detector,
+    drive,
+    estimation,
+    harm,
+    interface,
+    paper,
+    predictive,
+    ring,
+    window,
+)
 from . import cstructs as cs
 from .facts import Facts
 from .interface import Guard, Output, Signal, clamp, position_sane, sane
@@ -457,3 +468,11 @@ def c_capacities(values: dict) -> dict:
 C_TWIN = cs.CTwin("shaped", C_PARAMS, C_STATE, c_values,
                   "the paper's trigger, a learnt step shaped for the drive",
                   c_capacities)
+
+
+# --- the kind's record (interface.Kind): what the registry, the loop and the C library take
+
+KIND = interface.kind(
+    table=TABLE, keys=KEYS, needs=NEEDS, Params=Params, State=State, params=params,
+    check=check, initial_state=initial_state, step=step, outputs=OUTPUTS, c_twin=C_TWIN,
+    doc="the paper's trigger, then a Coulomb step shaped for the drive, learnt online")

@@ -43,10 +43,10 @@ class Compensator:
     def __init__(self, params, armed: bool = True):
         self.params = params
         self.armed = bool(armed)
-        self._module = interface.module_of(type(params))
+        self._kind = interface.kind_of(type(params))
         self.reset()
         example = Observation(0.0, 0.0, 0.0, 0.0, 0.0, 1)
-        self._step = entry_point(self._module.step, params, self._state, example)
+        self._step = entry_point(self._kind.step, params, self._state, example)
 
     @classmethod
     def from_table(cls, table: Mapping[str, Any], rate: float, armed: bool = True) -> Compensator:
@@ -73,7 +73,7 @@ class Compensator:
         self._state = copied(value)
 
     def reset(self) -> None:
-        self._state = self._module.initial_state(self.params)
+        self._state = self._kind.initial_state(self.params)
         self.diagnostics = Output(0.0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
 
     def observe(self, obs: Observation) -> Output:

@@ -1,9 +1,9 @@
 """The compensators of the C library as seen from Python: the registry's kinds with a C twin,
 the params of a config as C values, and the C text made from their descriptions.
 
-Each compensator module with a C twin describes its structs and reads its params' values
-(``C_TWIN``, :mod:`milrig.control.cstructs`); here they are gathered (:data:`CKINDS`, in the
-registry's order) and turned into the header csrc/milrig_kinds.h (:func:`render_header`), the
+Each compensator kind with a C twin describes its structs and reads its params' values
+(its record's ``c_twin``, :mod:`milrig.control.cstructs`); here they are gathered (:data:`CKINDS`,
+in the registry's order) and turned into the header csrc/milrig_kinds.h (:func:`render_header`), the
 C99 initialiser ``milrig export c`` writes (:func:`render_params`), the capacity checks of a
 generated config and the numpy record dtypes of the observation and output. The FMU's
 parameters (:mod:`.fmu`) come from the same descriptions. A config the C library cannot carry
@@ -15,12 +15,11 @@ from __future__ import annotations
 import ctypes
 import math
 from collections.abc import Callable
-from types import ModuleType
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..control import detector, dither, registry
+from ..control import detector, dither, interface, registry
 from ..control.cstructs import (
     BIQUAD,
     DET_STATE,
@@ -45,7 +44,7 @@ from ..errors import ExportError
 class CKind(NamedTuple):
     """One compensator of the C library: its source, structs and the values of its params."""
     name: str                 # C name: milrig_<name>_init / _step / _run, csrc/<name>.c
-    module: ModuleType        # the Python kernel it twins
+    kind: interface.Kind      # the record of the Python kernel it twins
     params: Spec
     state: Spec
     values: Callable[[Any], dict]
@@ -58,18 +57,18 @@ class CKind(NamedTuple):
 
     @property
     def table(self) -> str:
-        return f"compensator.{self.module.TABLE}"
+        return f"compensator.{self.kind.table}"
 
 
-# every compensator of the registry with a C twin (its module's C_TWIN), in the registry's order
+# every compensator of the registry with a C twin (its record's c_twin), in the registry's order
 CKINDS: tuple[CKind, ...] = tuple(
-    CKind(m.C_TWIN.name, m, m.C_TWIN.params, m.C_TWIN.state, m.C_TWIN.values, m.C_TWIN.title,
-          m.C_TWIN.capacities)
-    for m in registry.MODULES if hasattr(m, "C_TWIN"))
-_BY_MODULE = {k.module: k for k in CKINDS}
+    CKind(r.c_twin.name, r, r.c_twin.params, r.c_twin.state, r.c_twin.values, r.c_twin.title,
+          r.c_twin.capacities)
+    for r in registry.RECORDS if r.c_twin is not None)
+_BY_KIND = {k.kind: k for k in CKINDS}
 
 # the kinds (config names) the C library carries: every real-time compensator with a C twin
-C_KINDS = tuple(name for name, k in registry.KINDS.items() if k.module in _BY_MODULE)
+C_KINDS = tuple(name for name, e in registry.KINDS.items() if e.kind in _BY_KIND)
 
 
 def ckind(kind: str) -> CKind:
@@ -79,13 +78,13 @@ def ckind(kind: str) -> CKind:
                 else "has no C implementation yet")
         raise ExportError(f"compensator.kind: {kind!r} {what}; the C library has "
                           f"{', '.join(C_KINDS)}")
-    return _BY_MODULE[registry.KINDS[kind].module]
+    return _BY_KIND[registry.KINDS[kind].kind]
 
 
 def ckind_of(p) -> CKind:
     """The C compensator of the Python kernel's params ``p``."""
     for k in CKINDS:
-        if isinstance(p, k.module.Params):
+        if isinstance(p, k.kind.Params):
             return k
     raise ExportError(f"compensator.kind: {type(p).__name__} has no C implementation; the C "
                       f"library has {', '.join(C_KINDS)}")

@@ -21,7 +21,7 @@ Variables (SI units):
     outputs     u_c (V), trigger, fault, window, detect, velocity (m/s),
                 accel_pred, accel_lpf (m/s2)                                  - milrig_out
                 (a kind whose slot carries something else says so, with its unit: the
-                kind module's OUTPUTS, milrig.control.interface.output_signals)
+                kind's record's outputs, milrig.control.interface.Kind)
     parameters  the derived params of the config (milrig_<name>_params, less the members that
                 size or select code), defaults = the config's; use_zx: true computes
                 e2 = z - x inside the FMU instead of reading input e2
@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _children
-from ..control import cstructs, interface
+from ..control import cstructs
 from ..errors import UserError
 from . import c as c_export
 from . import check as check_mod
@@ -79,7 +79,7 @@ UNITS = {"N": {"kg": "1", "m": "1", "s": "-2"}, "m": {"m": "1"},
          "m/s": {"m": "1", "s": "-1"}, "m/s2": {"m": "1", "s": "-2"}}
 
 # the outputs (milrig_out): their FMI types; what each carries for a kind is the kind's own
-# (milrig.control.interface.output_signals)
+# (its record's outputs, milrig.control.interface.Kind)
 OUTPUT_TYPES = {"u_c": "Float64", "trigger": "Int32", "fault": "Int32", "window": "Int32",
                 "detect": "Int32", "velocity": "Float64", "accel_pred": "Float64",
                 "accel_lpf": "Float64"}
@@ -100,7 +100,7 @@ def variables(k: cparams.CKind, values: dict) -> list[Var]:
                       unit=unit, description=doc))
     vs.append(Var("armed", 6, "Boolean", "input", "discrete", "V->obs.armed", start=True,
                   description="true: the compensator may act; false: observe only (warm-up)"))
-    signals = interface.output_signals(k.module)
+    signals = k.kind.outputs
     for i, (name, t) in enumerate(OUTPUT_TYPES.items()):
         sig = signals[name]
         unit = None if sig is None or sig.unit == "-" else sig.unit.replace("^", "")

@@ -28,7 +28,7 @@ TRACE_UNITS = {"t": "s", "road": "m", "x_s": "m", "stroke": "m", "position": "m"
 
 
 # the trace columns written from the compensator's Output slots: what each carries is the kind's
-# (milrig.control.interface.output_signals; TRACE_UNITS gives the paper's meaning)
+# (its record's outputs, milrig.control.interface.Kind; TRACE_UNITS gives the paper's meaning)
 OUTPUT_COLUMNS = ("trigger", "fault", "window", "detect", "velocity", "accel_pred", "accel_lpf")
 
 
