@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -221,3 +222,109 @@ def test_masked_samples_of_a_masked_array_are_missing_not_data():
     assert masked.fault[mask].all() and not masked.fault[~mask].any()
     with pytest.raises(ValueError, match="e2 must be real numbers"):
         streaming.replay(p, np.ma.array(["a"] * 10), pos[:10])
+
+
+# --- the kind record (interface.Kind) ----------------------------------------------------------
+
+class _P(NamedTuple):
+    gain: float
+
+
+class _S(NamedTuple):
+    u: float
+
+
+def _step(p, s, obs):
+    return s, Output(0.0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+
+
+def _record(**change):
+    parts = dict(table="made_up", keys=(), needs=("e2",), Params=_P, State=_S,
+                 params=lambda t, f, g, rate: _P(0.0), check=lambda t, f, rate: None,
+                 initial_state=lambda p: _S(0.0), step=_step, doc="a made-up kind")
+    return interface.kind(**{**parts, **change})
+
+
+def test_a_record_is_built_and_checked_where_it_is_defined():
+    r = _record(outputs={"window": None})
+    assert isinstance(r, interface.Kind) and r.step is _step and r.c_twin is None
+    assert tuple(r.outputs) == Output._fields and r.outputs["window"] is None
+    assert r.outputs["u_c"] == interface.OUTPUT_SIGNALS["u_c"]
+    for entry in registry.KINDS.values():   # each kind module's KIND is its own names'
+        m = sys.modules[entry.kind.Params.__module__]
+        assert m.KIND is entry.kind and m.KIND.step is m.step and m.KIND.keys is m.KEYS
+        assert m.KIND.needs == m.NEEDS and m.KIND.c_twin is m.C_TWIN
+        assert m.KIND.outputs == interface.output_signals(getattr(m, "OUTPUTS", {}))
+
+
+def test_a_record_needing_a_field_that_is_no_observation_field_is_refused_naming_it():
+    with pytest.raises(TypeError, match=r"NEEDS.*'stroke'"):
+        _record(needs=("e2", "stroke"))
+    with pytest.raises(TypeError, match=r"NEEDS.*'position_mm'"):
+        interface.kind(**{**vars(registry.KINDS["coulomb"].kind), "needs": ("position_mm",)})
+
+
+def test_a_record_naming_an_output_slot_that_is_none_is_refused_naming_it():
+    with pytest.raises(TypeError, match=r"OUTPUTS.*'acceleration'"):
+        _record(outputs={"window": None, "acceleration": None})
+    with pytest.raises(TypeError, match="OUTPUTS"):
+        _record(outputs={"window": "the window"})   # a Signal or None
+
+
+def test_a_record_of_parts_from_two_modules_or_lacking_one_is_refused():
+    from milrig.control import paper
+
+    with pytest.raises(TypeError, match="Params is defined in another module"):
+        _record(Params=paper.Params)
+    with pytest.raises(TypeError, match="lacks initial_state"):
+        _record(initial_state=None)
+    with pytest.raises(TypeError, match="keys"):
+        _record(keys=paper.KEYS)   # keys of another table
+
+
+def test_every_kinds_record_steps_with_the_kernel_that_dispatch_selects():
+    """For every registry entry, interface.step (the rig loop's, replay's) runs its record's
+    step: the kernel found from its params' type is the record's, and stepping through
+    interface.step equals calling the record's step."""
+    obs = [interface.observation(z, 0.0, 1e-3 * k) for k, z in enumerate([0.0, 3.0, -5.0, 8.0])]
+    for name, entry in registry.KINDS.items():
+        p = registry.from_table({"kind": name}, 1000.0)
+        assert type(p) is entry.kind.Params, name
+        assert interface.kernel_for(type(p)) is entry.kind.step, name
+        assert interface.kind_of(type(p)) is entry.kind, name
+        a = b = None
+        sa, sb = entry.kind.initial_state(p), entry.kind.initial_state(p)
+        for o in obs:
+            sa, a = interface.step(p, sa, o)
+            sb, b = entry.kind.step(p, sb, o)
+            assert a == b, name
+    assert len({r.table for r in registry.RECORDS}) == len(registry.RECORDS)
+    with pytest.raises(TypeError, match="not the Params of a compensator kind"):
+        interface.kind_of(_P)   # no KIND in its module
+
+
+def test_importing_the_registry_registers_nothing():
+    """The records are made by their own modules; the registry only lists them: importing it
+    after the kind modules changes nothing in interface (no global filled, no cache primed),
+    and with no registry imported every kind is whole (its record found from its type)."""
+    code = (
+        "import sys, types\n"
+        "from milrig.control import interface\n"
+        "from milrig.control import coulomb, dither, dob, lugre, paper, predictive, shaped\n"
+        "assert 'milrig.control.registry' not in sys.modules\n"
+        "def snapshot():\n"
+        "    return {n: repr(v) for n, v in vars(interface).items()\n"
+        "            if not n.startswith('__') and not isinstance(v, types.ModuleType)}\n"
+        "before = snapshot()\n"
+        "assert interface._find.cache_info().currsize == 0\n"
+        "held = [n for n, v in vars(interface).items() if isinstance(v, dict | list | set)\n"
+        "        and any(isinstance(x, interface.Kind) for x in (*v, *getattr(v, 'values', list)()))]\n"
+        "assert not held, held\n"
+        "from milrig.control import registry\n"
+        "assert snapshot() == before\n"
+        "assert interface._find.cache_info().currsize == 0\n"
+        "assert [r.table for r in registry.RECORDS] == [m.KIND.table for m in (paper, coulomb,\n"
+        "        lugre, dob, shaped, predictive, dither)]\n"
+        "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]
