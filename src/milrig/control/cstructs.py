@@ -3,7 +3,8 @@ parts of that description the compensators share.
 
 Each compensator with a C twin (csrc/<name>.c) describes its params and state structs in its
 own module (``C_PARAMS``, ``C_STATE``), with ``c_values(p)``, the members' values read from the
-Python kernel's params, in a :class:`CTwin` (``C_TWIN``). From these descriptions come the
+Python kernel's params, in a :class:`CTwin` (``C_TWIN``, which the kind's record holds:
+:attr:`milrig.control.interface.Kind.c_twin`). From these descriptions come the
 header csrc/milrig_kinds.h (:func:`milrig.export.cparams.render_header`), the ctypes mirror
 (:attr:`Spec.ctype`, checked against the compiled header offset by offset by a test), the C99
 initialiser ``milrig export c`` writes and the FMU's parameters (:mod:`milrig.export`). A
