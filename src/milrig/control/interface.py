@@ -204,8 +204,9 @@ def kind(*, table: str, keys: tuple[Key, ...], needs: tuple[str, ...], Params: t
     if bad_keys:
         raise TypeError(f"{where}: keys must be a tuple of the Keys of [{section}], not "
                         f"{bad_keys}")
-    if isinstance(needs, str) or not set(needs) <= set(Observation._fields):
-        unknown = [needs] if isinstance(needs, str) else sorted(set(needs) - set(Observation._fields))
+    fields = set(Observation._fields)
+    if isinstance(needs, str) or not set(needs) <= fields:
+        unknown = [needs] if isinstance(needs, str) else sorted(set(needs) - fields)
         raise TypeError(f"{where}: NEEDS: no Observation field {unknown}")
     try:
         signals = output_signals(outputs or {})

@@ -2,10 +2,11 @@
 the params of a config as C values, and the C text made from their descriptions.
 
 Each compensator kind with a C twin describes its structs and reads its params' values
-(its record's ``c_twin``, :mod:`milrig.control.cstructs`); here they are gathered (:data:`CKINDS`,
-in the registry's order) and turned into the header csrc/milrig_kinds.h (:func:`render_header`), the
-C99 initialiser ``milrig export c`` writes (:func:`render_params`), the capacity checks of a
-generated config and the numpy record dtypes of the observation and output. The FMU's
+(its record's ``c_twin``, :mod:`milrig.control.cstructs`); here they are gathered
+(:data:`CKINDS`, in the registry's order) and turned into the header csrc/milrig_kinds.h
+(:func:`render_header`), the C99 initialiser ``milrig export c`` writes (:func:`render_params`),
+the capacity checks of a generated config and the numpy record dtypes of the observation and
+output. The FMU's
 parameters (:mod:`.fmu`) come from the same descriptions. A config the C library cannot carry
 raises :class:`~milrig.errors.ExportError` naming the key.
 """
