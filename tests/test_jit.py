@@ -286,7 +286,7 @@ def test_no_rate_compiles_anew(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-4000:]
     counts = json.loads((tmp_path / "counts.json").read_text())
-    assert counts[0] == [2, len(registry.MODULES)]   # one loop per params type
+    assert counts[0] == [2, len(registry.RECORDS)]   # one loop per params type
     assert all(c == counts[0] for c in counts[1:]), counts
 
 
