@@ -291,7 +291,8 @@ def paper_csv(paper_log, tmp_path_factory):
 
 
 def test_cli_prints_a_compensator_that_run_and_replay_take(paper_csv, tmp_path):
-    res = RUNNER.invoke(cli.app, ["identify", str(paper_csv)])
+    # without the plant fit (printing does not depend on it; the fitted default: paper_out)
+    res = RUNNER.invoke(cli.app, ["identify", str(paper_csv), "--no-plant"])
     assert res.exit_code == 0, res.output
     comp = tmp_path / "compensator.toml"
     comp.write_text(res.stdout)

@@ -5,8 +5,9 @@ example) runs in a fresh temporary folder, in the README's order, with the insta
 on the PATH, as a reader who followed the Quick start would run it, and must exit 0. A line
 ``$ COMMAND`` followed by a line of output is an example of a mistake: it must exit 2 and print
 that line. ``make demo``, ``make test`` and ``make test-fast`` are what the suite itself runs, so
-they are not run here; the few commands that take minutes (:data:`LONG`) are parsed against the
-command line (every option and argument must exist), not run. ``rig_log.csv`` - the reader's own rig log in
+they are not run here; the few commands that take minutes, and ``faults``, which another test
+runs (:data:`LONG`), are parsed against the command line (every option and argument must
+exist), not run. ``rig_log.csv`` - the reader's own rig log in
 the README - is made here: a simulated rig at rest, then running, stroke logged in mm.
 """
 
@@ -29,9 +30,11 @@ from milrig.cli import app
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-# commands that take minutes: parsed, not run (prefixes of the words after "milrig")
+# commands that take minutes, or tens of seconds and run to completion in another test: parsed,
+# not run (prefixes of the words after "milrig"; faults: tests/test_sweep_dask.py runs the
+# command, locally and on a cluster)
 LONG = ("reproduce all", "reproduce table1", "reproduce robustness", "reproduce convergence",
-        "calibrate --sensitivity", "compare")
+        "calibrate --sensitivity", "compare", "faults")
 SKIPPED_MAKE = ("make demo", "make test", "make test-fast")
 
 
