@@ -31,6 +31,7 @@ workers before it needs them.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import threading
@@ -112,7 +113,11 @@ class LocalPool:
         load_numba()
         self.slots, self.warm = workers, warm
         self.pool = None
-        self.executor()
+        try:
+            self.executor()
+        except BaseException:   # interrupted as the workers start: none of them is left behind
+            self.close(used=False)
+            raise
 
     def executor(self):
         if self.pool is None:
@@ -198,6 +203,20 @@ def start_pool(items: int, workers: int | None, scheduler: str | None, warm: War
     if scheduler is not None:
         return DaskPool(scheduler, warm)
     return LocalPool(max(1, min(workers or available_cores(), items)), warm)
+
+
+@contextlib.contextmanager
+def pooled(items: int, workers: int | None, scheduler: str | None, warm: Warm = None):
+    """:func:`start_pool` for the block: closed when it ends, and when it ends by an error or
+    an interruption (Ctrl-C, SIGTERM) its workers are stopped at once, in the middle of their
+    runs (a local worker left running would hold the interpreter's exit until its run ends)."""
+    pool = start_pool(items, workers, scheduler, warm)
+    done = False
+    try:
+        yield pool
+        done = True
+    finally:
+        pool.close(used=done)
 
 
 # --- the driver ---------------------------------------------------------------------------------
@@ -322,14 +341,9 @@ def run_many(items: Sequence, fn: Callable = metrics_of, workers: int | None = N
             counted(k + 1, len(todo))
         return results
 
-    pool = start_pool(len(todo), workers, scheduler)
-    done = False
-    try:
+    with pooled(len(todo), workers, scheduler) as pool:
         drive(pool, todo, lambda idx: (apply_batch, fn, [items[i] for i in idx]),
               lambda idx, why: [_Failed(RuntimeError(why)) for _ in idx], sink, counted, most=1)
-        done = True
-    finally:
-        pool.close(used=done)   # interrupted (Ctrl-C, SIGTERM): the workers are stopped at once
     failed = [r.error for r in results if isinstance(r, _Failed)]
     if failed:
         raise failed[0]

@@ -588,14 +588,9 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
             progress(resumed + done, len(order))
 
     if todo:
-        pool = batch.start_pool(len(todo), workers, scheduler, warm=(warm_up, (base,)))
-        done = False
-        try:
+        with batch.pooled(len(todo), workers, scheduler, warm=(warm_up, (base,))) as pool:
             _drive(base, lambda i: (order[i], values[order[i]]), todo, pool, job, sink,
                    counted)
-            done = True
-        finally:
-            pool.close(used=done)   # interrupted: the workers are stopped at once
     bad = [r["error"] for r in rows.values() if r.get("error")]
     if bad:
         raise RuntimeError(f"{len(bad)} of {len(order)} runs failed, e.g. {bad[0]}")
