@@ -170,10 +170,18 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
 
     here = str(Path(__file__).parent)
     code = (f"import sys; sys.path.insert(0, {here!r})\n"
+            "import faulthandler, signal\n"
+            "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+            "print('SIGINT at start:', signal.getsignal(signal.SIGINT), "
+            "signal.pthread_sigmask(signal.SIG_BLOCK, []), file=sys.stderr, flush=True)\n"
             "from test_batch import sleep_long\n"
             "from milrig.sweeps.batch import run_many\n"
             "run_many([0, 1, 2, 3], fn=sleep_long, workers=2)\n")
-    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)
+    log = tmp_path / "stderr.txt"
+    # Ctrl-C as a terminal gives it: a suite started in the background (``make test &``) hands
+    # its children SIGINT ignored, and a program started so never sees Ctrl-C
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=log.open("w"),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     me = psutil.Process(proc.pid)
     deadline = time.monotonic() + 120
     workers = []
@@ -184,6 +192,13 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
     time.sleep(1.0)                  # in their jobs now
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=30)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:   # where it hangs: its threads' stacks, then end it
+        proc.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        for p in (*workers, proc):
+            p.kill()
+        raise AssertionError("not ended 30 s after Ctrl-C:\n" + log.read_text()) from None
     _, alive = psutil.wait_procs(workers, timeout=5)
     assert not alive and time.monotonic() - t0 < 20, (alive, time.monotonic() - t0)

@@ -406,6 +406,15 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "o.fmu"
+    # SIGINT as a terminal's Ctrl-C gives it: a suite started in the background (``make test &``)
+    # hands its children SIGINT ignored, and a program started so never sees Ctrl-C
+    proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--set",
+                             "compensator.kind=complete", "--out", str(out)],
+                            env={**os.environ, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    me = psutil.Process(proc.pid)
+    tree: dict[int, psutil.Process] = {}
 
     def running(p):   # a zombie has ended (only its parent, or init, has not reaped it yet)
         try:
@@ -413,33 +422,22 @@ def test_an_interrupted_fmu_export_ends_its_build_and_leaves_no_temporary_folder
         except psutil.NoSuchProcess:
             return False
 
-    for _attempt in range(3):   # a signal sent as the build ends finds the export complete
-        proc = subprocess.Popen([sys.executable, "-m", "milrig", "export", "fmu", "--set",
-                                 "compensator.kind=complete", "--out", str(out)],
-                                env={**os.environ, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE)
-        me = psutil.Process(proc.pid)
-        tree: dict[int, psutil.Process] = {}
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                kids = me.children(recursive=True)
-            except psutil.NoSuchProcess:
-                break
-            tree.update({k.pid: k for k in kids})
-            # the build's Python and cmake (or make, cc) under it, still running: on a busy
-            # machine the first look can come after the build, when only their zombies are left
-            if sum(running(k) for k in kids) >= 2:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None and len(tree) >= 2, "the build was not caught running"
-        proc.send_signal(getattr(signal, sig))
-        proc.communicate(timeout=60)
-        if proc.returncode != 0:
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            kids = me.children(recursive=True)
+        except psutil.NoSuchProcess:
             break
-        assert out.exists()   # it ended before the signal came: a whole FMU, and again
-        out.unlink()
-    assert proc.returncode != 0, "the export ended before the signal, three times"
+        tree.update({k.pid: k for k in kids})
+        # the build's Python and cmake (or make, cc) under it, still running: on a busy machine
+        # the first look can come after the build, when only their zombies are left
+        if sum(running(k) for k in kids) >= 2:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None and len(tree) >= 2, "the build was not caught running"
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0, err
     # ended with milrig; after SIGKILL by the build itself, a second after it saw milrig die
     _, alive = psutil.wait_procs(list(tree.values()), timeout=5.0 if sig == "SIGKILL" else 1.0)
 
