@@ -15,6 +15,8 @@ encoder, a laser vibrometer). Either way:
 
 from __future__ import annotations
 
+import bisect
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -42,16 +44,21 @@ def reversals(t: np.ndarray, v: np.ndarray) -> Reversals:
 
 
 def match_triggers(trig_t: np.ndarray, trig_dir: np.ndarray, rev: Reversals):
-    """Returns (matched reversal index per trigger or -1, lags of matched triggers)."""
-    used = np.zeros(rev.t.size, bool)
+    """Returns (matched reversal index per trigger or -1, lags of matched triggers).
+
+    Each trigger in time order takes the nearest unused reversal of its direction within
+    [t - MATCH_AFTER, t + MATCH_BEFORE]. A greedy pass, one trigger after the other, over
+    Python floats (the same doubles as the arrays, a bisection for ``np.searchsorted``): numpy's
+    scalar indexing would cost a microsecond per look."""
+    rt, rd = rev.t.tolist(), rev.direction.tolist()
+    used = [False] * len(rt)
     match = np.full(trig_t.size, -1)
-    for i, (tt, d) in enumerate(zip(trig_t, trig_dir, strict=True)):
-        lo = np.searchsorted(rev.t, tt - MATCH_AFTER)
-        hi = np.searchsorted(rev.t, tt + MATCH_BEFORE, side="right")
-        best, best_dt = -1, np.inf
-        for j in range(lo, hi):
-            if not used[j] and rev.direction[j] == d and abs(tt - rev.t[j]) < best_dt:
-                best, best_dt = j, abs(tt - rev.t[j])
+    for i, (tt, d) in enumerate(zip(trig_t.tolist(), trig_dir.tolist(), strict=True)):
+        best, best_dt = -1, math.inf
+        for j in range(bisect.bisect_left(rt, tt - MATCH_AFTER),
+                       bisect.bisect_right(rt, tt + MATCH_BEFORE)):
+            if not used[j] and rd[j] == d and abs(tt - rt[j]) < best_dt:
+                best, best_dt = j, abs(tt - rt[j])
         if best >= 0:
             used[best] = True
             match[i] = best

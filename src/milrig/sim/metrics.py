@@ -42,7 +42,14 @@ def spike_peak(t: np.ndarray, e2: np.ndarray, rev_t: np.ndarray) -> float:
     rate = 1.0 / (t[1] - t[0])
     half = int(round(SPIKE_HALF_WIDTH * rate))
     centers = np.searchsorted(t, rev_t)
-    peaks = [np.max(np.abs(e2[max(c - half, 0): c + half + 1])) for c in centers]
+    # max |e2| over e2[max(c - half, 0) : c + half + 1] for every centre c at once: the even
+    # segments of one reduceat over the (start, end) pairs; the 0 appended lets an end fall on
+    # the last sample (the odd segments, between windows, are dropped)
+    a = np.append(np.abs(e2), 0.0)
+    bounds = np.empty(2 * centers.size, np.intp)
+    bounds[0::2] = np.maximum(centers - half, 0)
+    bounds[1::2] = np.minimum(centers + half + 1, e2.size)
+    peaks = np.maximum.reduceat(a, bounds)[0::2]
     return float(np.median(peaks))
 
 
