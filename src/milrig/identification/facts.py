@@ -180,11 +180,15 @@ def _blocks(index: np.ndarray, rate: float, block: float) -> np.ndarray:
 
 def _block_sums(a: np.ndarray, x: np.ndarray, labels: np.ndarray, nb: int):
     """Per block: A'A, A'x, x'x and the sample count."""
+    # np.bincount adds its weights into their bins in the samples' order, as np.add.at does
+    # (the same sums bit for bit), one entry of A'A at a time, and is ~20 times faster
     p = a.shape[1]
     gram = np.zeros((nb, p, p))
-    np.add.at(gram, labels, a[:, :, None] * a[:, None, :])
     hx = np.zeros((nb, p))
-    np.add.at(hx, labels, a * x[:, None])
+    for i in range(p):
+        for j in range(p):
+            gram[:, i, j] = np.bincount(labels, a[:, i] * a[:, j], minlength=nb)
+        hx[:, i] = np.bincount(labels, a[:, i] * x, minlength=nb)
     xx = np.bincount(labels, x * x, minlength=nb)
     return gram, hx, xx
 

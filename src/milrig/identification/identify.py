@@ -169,8 +169,8 @@ def steady_mask(m: Motion) -> np.ndarray:
     near = np.zeros(n + 1, int)
     b, a = int(round(EXCLUDE_BEFORE * m.rate)), int(round(EXCLUDE_AFTER * m.rate))
     idx = m.all_crossings
-    np.add.at(near, np.clip(idx - b, 0, n), 1)
-    np.add.at(near, np.clip(idx + a, 0, n), -1)
+    near += np.bincount(np.clip(idx - b, 0, n), minlength=n + 1)
+    near -= np.bincount(np.clip(idx + a, 0, n), minlength=n + 1)
     return (np.cumsum(near)[:n] == 0) & ~m.rest & (np.abs(m.v) >= REST_SPEED)
 
 
@@ -696,14 +696,13 @@ def spike_ensemble(e2: np.ndarray, m: Motion, span=SPIKE_SPAN, base=SPIKE_BASE):
     a, b = (int(round(x * rate)) for x in span)
     b0, b1 = (int(round(x * rate)) - a for x in base)
     lag = np.arange(a, b) / rate
-    rows, used = [], []
-    for k, (c, n) in enumerate(zip(m.rev_index, m.rev_dir, strict=True)):
-        if c + a < 0 or c + b > e2.size:
-            continue
-        row = -n * e2[c + a:c + b]
-        rows.append(row - np.median(row[b0:b1]))
-        used.append(k)
-    return lag, np.array(rows).reshape(-1, lag.size), np.array(used, int)
+    c = np.asarray(m.rev_index, np.int64)
+    used = np.flatnonzero((c + a >= 0) & (c + b <= e2.size))   # the whole span inside the log
+    rows = -np.asarray(m.rev_dir)[used, None] * e2[c[used, None] + np.arange(a, b)]
+    # each row's baseline, the median of its own base samples (row by row, as np.median of
+    # each row alone gives it)
+    rows = rows - np.median(rows[:, b0:b1], axis=1, keepdims=True)
+    return lag, rows.reshape(-1, lag.size), used
 
 
 def spike_sign(lag: np.ndarray, rows: np.ndarray) -> int:
