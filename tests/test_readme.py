@@ -5,10 +5,10 @@ example) runs in a fresh temporary folder, in the README's order, with the insta
 on the PATH, as a reader who followed the Quick start would run it, and must exit 0. A line
 ``$ COMMAND`` followed by a line of output is an example of a mistake: it must exit 2 and print
 that line. ``make demo``, ``make test`` and ``make test-fast`` are what the suite itself runs, so
-they are not run here; the few commands that take minutes, and ``faults``, which another test
-runs (:data:`LONG`), are parsed against the command line (every option and argument must
-exist), not run. ``rig_log.csv`` - the reader's own rig log in
-the README - is made here: a simulated rig at rest, then running, stroke logged in mm.
+they are not run here; the few commands that take minutes, and ``faults`` and ``identify
+--validate``, which other tests run (:data:`LONG`), are parsed against the command line (every
+option and argument must exist), not run. ``rig_log.csv`` - the reader's own rig log in the
+README - is made here: a simulated rig at rest, then running, stroke logged in mm.
 """
 
 from __future__ import annotations
@@ -32,9 +32,10 @@ REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 # commands that take minutes, or tens of seconds and run to completion in another test: parsed,
 # not run (prefixes of the words after "milrig"; faults: tests/test_sweep_dask.py runs the
-# command, locally and on a cluster)
+# command, locally and on a cluster; identify LOG --validate LOG2 --out DIR, 24 s:
+# tests/test_validate.py runs it on two logs of `milrig run --set scenario.rest=5`)
 LONG = ("reproduce all", "reproduce table1", "reproduce robustness", "reproduce convergence",
-        "calibrate --sensitivity", "compare", "faults")
+        "calibrate --sensitivity", "compare", "faults", "identify out/log/trace.parquet --validate")
 SKIPPED_MAKE = ("make demo", "make test", "make test-fast")
 
 
