@@ -263,11 +263,11 @@ def test_summary_is_json(paper_ident):
     assert json.loads(json.dumps(s))["compensator"] == paper_ident.table()
 
 
-def test_larger_force_noise_raises_the_band_and_threshold():
-    cfg = config.load()
+def test_larger_force_noise_raises_the_band_and_threshold(paper_ident, paper_log):
+    _, cfg = paper_log
     noisy = config.replace(cfg, sensors__force_noise=2.0 * cfg.sensors.force_noise)
-    a = idf.identify(heldout.no_compensation_log(cfg, seed=3), RATE)
-    b = idf.identify(heldout.no_compensation_log(noisy, seed=3), RATE)
+    a = paper_ident   # the same rig's log, same seed, with the noise as it is
+    b = idf.identify(heldout.no_compensation_log(noisy, seed=7), RATE)
     assert b.noise.band > 1.5 * a.noise.band
     assert min(c.force_threshold for c in b.candidates) > min(c.force_threshold for c in a.candidates)
 
