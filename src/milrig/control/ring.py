@@ -129,10 +129,14 @@ def dot(w, r):
     first = r.buf.size - r.head
     if first > m:
         first = m
+    # entries 0 .. first - 1 are buf[head:], the rest buf[0:]; over views indexed from 0 the
+    # compiled loops need no test for a negative index
+    newest = r.buf[r.head:]
     for j in range(first):
-        acc += w[j] * r.buf[r.head + j]
-    for j in range(first, m):
-        acc += w[j] * r.buf[j - first]
+        acc += w[j] * newest[j]
+    rest = w[first:]
+    for j in range(m - first):
+        acc += rest[j] * r.buf[j]
     return acc
 
 
