@@ -19,9 +19,9 @@ demo: $(STAMP)
 	$(BIN)/milrig reproduce all --out out/
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
-# worker, long groups first (tests/conftest.py). Measured 2026-12-24 (later) on 2 cores, otherwise
-# idle, numba's on-disk cache warm: 5152 tests in 11.1-12.2 minutes of wall, 20.9-23.6 CPU-minutes
-# (user + sys; two runs, the second in a slower phase of the machine).
+# worker, long groups first (tests/conftest.py). Measured 2026-12-24 (afternoon) on 2 cores,
+# otherwise idle, numba's on-disk cache warm: 5158 tests in 8.9 minutes of wall, 17.0 CPU-minutes
+# (user + sys; 11-12 minutes in slower phases of the machine).
 # A cold cache (a clean clone, as CI) compiles the kernels first, which adds minutes.
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
 
@@ -30,9 +30,9 @@ test: $(STAMP) browser
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
 
 # The inner loop: every test but those marked slow (the long identification, reproduce and sweep
-# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4528 of
-# 5152 tests; measured 2026-12-24 on 2 cores, cache warm: 60-82 s wall, 112-155 CPU-s (the
-# second in a slower phase of the machine). make test runs all.
+# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4534 of
+# 5158 tests; measured 2026-12-24 (afternoon) on 2 cores, cache warm: 54 s wall, 104 CPU-s
+# (60-82 s in slower phases of the machine). make test runs all.
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL) -m "not slow"
