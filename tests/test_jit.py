@@ -213,14 +213,19 @@ INLINE_CASES = ("complete,2", "shaped,1", "predictive,1")
 
 
 @pytest.fixture(scope="module")
-def not_inlined(tmp_path_factory, short_run):
+def not_inlined(request, tmp_path_factory, short_run):
     if not _jit.JIT_ENABLED or not _jit.INLINE_THRESHOLD:
         pytest.skip("this process does not inline (MILRIG_JIT=0 or MILRIG_INLINE=0)")
     out = tmp_path_factory.mktemp("not_inlined")
     inputs = replay_inputs(short_run)
     np.savez(out / "inputs.npz", **inputs)
-    # a fresh cache: numba's cache does not key on the inliner setting
-    env = dict(os.environ, MILRIG_INLINE="0", NUMBA_CACHE_DIR=str(out / "numba_cache"))
+    # a cache of its own: numba's cache does not key on the inliner setting. It is kept in
+    # pytest's cache folder (a clean clone, as CI, or `pytest --cache-clear` compiles anew; a
+    # kernel whose source changed is compiled anew by numba) so that a warm suite does not
+    # spend half a minute compiling the same build again; without pytest's cache, a fresh one
+    cache = getattr(request.config, "cache", None)
+    numba_dir = cache.mkdir("milrig-not-inlined-numba") if cache is not None else out / "numba_cache"
+    env = dict(os.environ, MILRIG_INLINE="0", NUMBA_CACHE_DIR=str(numba_dir))
     env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(__file__), env.get("PYTHONPATH", "")])
     proc = subprocess.run([sys.executable, "-P", "-c", INLINE_CHILD, str(out),
                            ";".join(SIM_OVERRIDES), ";".join(INLINE_CASES)],
