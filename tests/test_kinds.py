@@ -90,3 +90,37 @@ def test_apply_false_and_unarmed_output_nothing(kind, log):
 def test_default_table_builds_at_every_rate(kind, rate):
     p = registry.from_table({"kind": kind}, rate)
     assert type(p) is registry.KINDS[kind].kind.Params
+
+
+def _arrays(s, path="state"):
+    """(path, array) of every array in a nested state."""
+    if isinstance(s, np.ndarray):
+        yield path, s
+    elif isinstance(s, tuple):
+        names = getattr(s, "_fields", range(len(s)))
+        for name, item in zip(names, s, strict=True):
+            yield from _arrays(item, f"{path}.{name}")
+
+
+@pytest.mark.parametrize("rate", [1000.0, 4000.0])
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_step_writes_its_states_arrays_in_place(kind, rate, log):
+    """Kernels write a state's arrays in place and never replace them (milrig.control.ring):
+    the compiled loops give their result its arrays back from the state they were given
+    (``ring.rejoin``), so an array a step made anew would be lost between chunks. After steps
+    over a stretch of the road run, every array of the state returned is the memory of the
+    state given, and something in it has changed."""
+    p = registry.from_table({"kind": kind}, rate)
+    s0 = registry.initial_state(p)
+    before = {path: a.copy() for path, a in _arrays(s0)}
+    s = s0
+    for k in range(1000, 1400):
+        obs = interface.Observation(log["z"][k], log["x"][k], log["e2"][k], log["pos"][k],
+                                    log["u"][k], 1)
+        s, _ = interface.step(p, s, obs)
+    given, got = dict(_arrays(s0)), dict(_arrays(s))
+    assert given.keys() == got.keys(), kind
+    for path, a in got.items():
+        assert np.shares_memory(a, given[path]) and a.shape == given[path].shape, (kind, path)
+    if given:   # every kind with windows moves them
+        assert any(not np.array_equal(got[q], before[q]) for q in got), kind
