@@ -181,7 +181,8 @@ def _blocks(index: np.ndarray, rate: float, block: float) -> np.ndarray:
 def _block_sums(a: np.ndarray, x: np.ndarray, labels: np.ndarray, nb: int):
     """Per block: A'A, A'x, x'x and the sample count."""
     # np.bincount adds its weights into their bins in the samples' order, as np.add.at does
-    # (the same sums bit for bit), one entry of A'A at a time, and is ~20 times faster
+    # (the same sums bit for bit), one entry of A'A at a time: 0.66 -> 0.24 s over one held-out
+    # identification's 36 calls (cProfile)
     p = a.shape[1]
     gram = np.zeros((nb, p, p))
     hx = np.zeros((nb, p))
