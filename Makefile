@@ -20,7 +20,7 @@ demo: $(STAMP)
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
 # worker, long groups first (tests/conftest.py). Measured 2026-12-24 (afternoon) on 2 cores,
-# otherwise idle, numba's on-disk cache warm: 5158 tests in 8.9 minutes of wall, 17.0 CPU-minutes
+# otherwise idle, numba's on-disk cache warm: 5178 tests in 8.9 minutes of wall, 17.1 CPU-minutes
 # (user + sys; 11-12 minutes in slower phases of the machine).
 # A cold cache (a clean clone, as CI) compiles the kernels first, which adds minutes.
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
