@@ -30,8 +30,8 @@ test: $(STAMP) browser
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
 
 # The inner loop: every test but those marked slow (the long identification, reproduce and sweep
-# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4534 of
-# 5158 tests; measured 2026-12-24 (afternoon) on 2 cores, cache warm: 54 s wall, 104 CPU-s
+# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4554 of
+# 5178 tests; measured 2026-12-24 (afternoon, then 4534) on 2 cores, cache warm: 54 s wall, 104 CPU-s
 # (60-82 s in slower phases of the machine). make test runs all.
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
