@@ -237,14 +237,18 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
 
     rate = ident.rate
     margin = safety_margin(fitted)
-    base = plant_fit.plant_config(ident, fitted.values)
+    defaults = config_mod.load()   # the plant's keys go on milrig's defaults, read once
+
+    def plant(extra: dict | None = None):
+        return plant_fit.plant_config(ident, fitted.values, defaults, extra)
+
+    base = plant()
     cases = [("as identified", facts), *perturbations(facts, rate)]
     cfgs, index = [], []
     for s in seeds:
-        cfgs.append(plant_fit.plant_config(ident, fitted.values, extra={"sim.seed": s}))
+        cfgs.append(plant({"sim.seed": s}))
         index.append(("none", None, s))
-        cfgs.append(plant_fit.plant_config(ident, fitted.values, extra={
-            "sim.seed": s, "friction.model": "none"}))
+        cfgs.append(plant({"sim.seed": s, "friction.model": "none"}))
         index.append(("floor", None, s))
     bad: dict[str, str] = {}
     alias: dict[tuple, str] = {}    # (kind, case) -> the case of the same params, run once
@@ -258,8 +262,7 @@ def predict(ident: idf.Identification, facts: RigFacts, fitted, seeds=SEEDS,
                     alias[(kind, label)] = seen[key]
                     continue
                 flat = config_mod.flatten_toml({"compensator": table}, "identify")
-                made = [plant_fit.plant_config(ident, fitted.values, extra={**flat, "sim.seed": s})
-                        for s in seeds]
+                made = [plant({**flat, "sim.seed": s}) for s in seeds]
             except (SchemaError, UserError) as exc:
                 where = "" if label == cases[0][0] else f" with {label}"
                 bad.setdefault(kind, f"cannot be configured{where} from the facts: {exc}")
