@@ -1,4 +1,4 @@
-"""Where the rig's loop spends its time, instruction by instruction, with Linux perf.
+"""Where the rig's loop, or a compensator's replay loop, spends its time, with Linux perf.
 
     perf record -e cpu-clock -F 10000 -o OUT/perf.data \\
         .venv/bin/python benchmarks/loop_profile.py run OUT [overrides...]
@@ -7,11 +7,6 @@
     perf record -e cpu-clock -F 10000 -o OUT/perf.data \\
         .venv/bin/python benchmarks/loop_profile.py replay OUT KIND RATE
     .venv/bin/python benchmarks/loop_profile.py report OUT [LO HI]
-
-``replay`` does the same for a compensator kind's compiled replay loop
-(``milrig.control.streaming.run``) over ``bench_kinds.py``'s recorded road run at RATE Hz.
-``report OUT LO HI`` also prints each instruction between the offsets LO and HI (hex) of the
-compiled function with its samples.
 
 ``run`` compiles ``milrig.sim.rig.run_chunk`` anew (an empty numba cache in OUT, so that its
 machine code can be read back), for the default config with ``sim.substeps=1`` (the per-sample
@@ -25,6 +20,12 @@ a memory operand, with a stack operand (``(%rsp)``/``(%rbp)``), and with one abo
 (the caller's area: params and states passed by value, read again where registers run out),
 and the hottest instructions. Sampling skid moves a sample to a neighbouring instruction, so the
 shares are approximate.
+
+``replay`` does the same for a compensator kind's compiled replay loop
+(``milrig.control.streaming.run``) over ``bench_kinds.py``'s recorded road run at RATE Hz.
+``report OUT LO HI`` also prints each instruction between the offsets LO and HI (hex) of the
+compiled function with its samples.
+
 Needs ``perf`` and ``objdump`` (binutils); sampling works without hardware counters.
 """
 
