@@ -26,6 +26,13 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # itself (test_console.py) remove this.
 os.environ.setdefault("MILRIG_PROGRESS", "0")
 
+# Under pytest-xdist every core already runs a test worker: the commands and functions the tests
+# run without --workers run their runs in the worker's own process (milrig.sweeps.batch
+# .default_workers), which keeps the kernels it loaded for the next test, instead of forking a
+# pool per call that loads them again. The tests of the pools pass --workers or clear this.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("MILRIG_WORKERS", "1")
+
 # typer's CliRunner builds the click command from the app on every invoke (~25 ms of CPU, most of
 # an in-process command's time: 2300 invokes in test_config.py alone); a process running milrig
 # builds it once. Built once per app here too, and again whenever a callback of the app changed

@@ -202,3 +202,65 @@ def test_ctrl_c_stops_the_workers_at_once(tmp_path):
         raise AssertionError("not ended 30 s after Ctrl-C:\n" + log.read_text()) from None
     _, alive = psutil.wait_procs(workers, timeout=5)
     assert not alive and time.monotonic() - t0 < 20, (alive, time.monotonic() - t0)
+
+
+# --- the default number of local workers (MILRIG_WORKERS) ---------------------------------------
+
+@pytest.mark.parametrize("value, expected", [(None, "cores"), ("", "cores"), ("1", 1), (" 3 ", 3)])
+def test_default_workers_are_every_core_unless_milrig_workers_says(monkeypatch, value, expected):
+    from milrig.sweeps import batch
+
+    if value is None:
+        monkeypatch.delenv(batch.WORKERS_ENV, raising=False)
+    else:
+        monkeypatch.setenv(batch.WORKERS_ENV, value)
+    want = batch.available_cores() if expected == "cores" else expected
+    assert batch.default_workers() == want
+    assert batch.local_slots(None, 100) == want and batch.local_slots(2, 100) == 2
+    assert batch.local_slots(None, 1) == 1   # never more than there are items
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", "too many"])
+def test_a_bad_milrig_workers_is_named(monkeypatch, cfgs, value):
+    from milrig.sweeps import batch
+
+    if value == "too many":   # as --workers: at most WORKERS_PER_CORE per core
+        value = str(batch.WORKERS_PER_CORE * batch.available_cores() + 1)
+    monkeypatch.setenv(batch.WORKERS_ENV, value)
+    with pytest.raises(batch.PoolError, match=rf"MILRIG_WORKERS='{value}' in the environment"):
+        run_many(cfgs, fn=boom_on_seed_2)
+    assert run_many(cfgs[1:3], fn=tagged_rms, workers=1)   # --workers given: not read
+
+
+def test_a_bad_milrig_workers_is_one_line_of_the_command(tmp_path):
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MILRIG_WORKERS": "many"}
+    proc = subprocess.run([sys.executable, "-m", "milrig", "faults", "--kinds", "complete",
+                           "--seeds", "1", "--set", "sim.duration=7", "--out", str(tmp_path / "o")],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "MILRIG_WORKERS='many'" in lines[0], proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_one_default_worker_runs_in_this_process_as_the_pool_would(monkeypatch, cfgs):
+    """MILRIG_WORKERS=1: run_many and run_configs start no process, and give the rows of two
+    workers."""
+    from milrig.sweeps import batch, sweep
+
+    two = run_many(cfgs[1:4], fn=tagged_rms, workers=2)
+    rows_two = sweep.run_configs(cfgs[1], cfgs[1:4], workers=2)
+    monkeypatch.setenv(batch.WORKERS_ENV, "1")
+
+    def no_pool(*_a, **_kw):
+        raise AssertionError("a pool was started")
+
+    monkeypatch.setattr(batch, "LocalPool", no_pool)
+    one = run_many(cfgs[1:4], fn=tagged_rms)
+    rows_one = sweep.run_configs(cfgs[1], cfgs[1:4])
+    assert [r[:4] for r in one] == [r[:4] for r in two]
+    assert {r[4] for r in one} == {os.getpid()} and os.getpid() not in {r[4] for r in two}
+    assert [_without_wall(r) for r in rows_one] == [_without_wall(r) for r in rows_two]

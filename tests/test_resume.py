@@ -150,15 +150,15 @@ def test_run_configs_resumes_the_runs_it_finished(tmp_path, monkeypatch):
     with resume.kept(tmp_path) as k:
         first = sweep.run_configs(base, cfgs[:2], workers=1, resumable=True)
         ran = []
-        real = batch.start_pool
+        real = sweep.run_batch
 
-        def counting(n, *a, **kw):
-            ran.append(n)
-            return real(n, *a, **kw)
+        def counting(base, items, job=None):   # one worker: the runs are made in this process
+            ran.extend(rid for rid, _ in items)
+            return real(base, items, job)
 
-        monkeypatch.setattr(batch, "start_pool", counting)
+        monkeypatch.setattr(sweep, "run_batch", counting)
         got = sweep.run_configs(base, cfgs, workers=1, resumable=True)
-    assert ran == [1] and k.resumed == 2   # one run made, two kept
+    assert ran == [sweep.run_id(cfgs[2])] and k.resumed == 2   # one run made, two kept
     for a, b in zip(first, got[:2], strict=True):
         assert pickle.dumps({x: a[x] for x in a if x != "wall_s"}) == \
             pickle.dumps({x: b[x] for x in b if x != "wall_s"})

@@ -784,7 +784,7 @@ def compare(config=None, *, kinds=None, seeds: int = 10, vary: str | None = "bui
         As ``--vary``: ``"builtin"`` (Coulomb level x0.5/1/2, current-loop bandwidth
         30/100/300 Hz), ``"KEY=v1,v2,..."``, or ``None`` / ``"none"`` for no grid.
     workers : int, optional
-        Parallel runs (default: all cores).
+        Parallel runs (default: all cores, or MILRIG_WORKERS from the environment).
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a Dask cluster instead of local processes.
 
@@ -937,7 +937,7 @@ def sweep(spec, config=None, *, out: str | Path | None = None, workers: int | No
         The results folder (results.parquet, spec.toml, base.toml, summary.md, sweep.png); a
         rerun resumes. Default: none (a temporary folder while it runs).
     workers : int, optional
-        Local processes (default: all cores).
+        Local processes (default: all cores, or MILRIG_WORKERS from the environment).
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a Dask cluster instead.
 
@@ -1114,7 +1114,7 @@ def reproduce(what: str = "all", config=None, *, seeds: int | None = None,
         The report's folder (report.md, report.html, results.json, the figures), written as
         the command writes it; default: none (a temporary folder, removed).
     workers : int, optional
-        Parallel runs (default: all cores).
+        Parallel runs (default: all cores, or MILRIG_WORKERS from the environment).
     scheduler : str, optional
         ``tcp://host:port`` of a Dask cluster to run on instead of local processes.
 

@@ -181,7 +181,6 @@ def flag(name: str, help: str) -> typer.models.OptionInfo:
 
 
 MAX_SEEDS = 100_000   # --seeds: more is no study a machine finishes (and would fill its memory)
-WORKERS_PER_CORE = 4   # --workers: more local processes than this per core is no speed-up
 
 
 STUDY_SEEDS = 10   # --seeds of a table of means and spreads (compare, faults, reproduce)
@@ -202,21 +201,21 @@ def seed_range(cfg, n: int) -> tuple[int, ...]:
 
 
 def _workers(value: int | None) -> int | None:
-    """--workers: at most :data:`WORKERS_PER_CORE` per core (each is a process of its own:
-    ``--workers 1000`` forked a thousand)."""
+    """--workers: at most :data:`milrig.sweeps.batch.WORKERS_PER_CORE` per core (each is a
+    process of its own: ``--workers 1000`` forked a thousand)."""
     if value is None:
         return None
-    from ..sweeps.batch import available_cores
+    from ..sweeps.batch import too_many_workers
 
-    most = WORKERS_PER_CORE * available_cores()
-    if value > most:
-        raise typer.BadParameter(f"{value} workers on {available_cores()} cores; at most {most}")
+    too_many = too_many_workers(value)
+    if too_many:
+        raise typer.BadParameter(too_many)
     return value
 
 
 WorkersOpt = Annotated[int | None, typer.Option(
     "--workers", min=1, metavar="N", callback=_workers,
-    help="Parallel runs (default: all cores).")]
+    help="Parallel runs (default: all cores, or MILRIG_WORKERS from the environment).")]
 SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", metavar="tcp://HOST:PORT",
     help="Run on this Dask cluster instead of local processes.")]

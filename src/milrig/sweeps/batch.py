@@ -1,10 +1,11 @@
 """Many runs at once: the one engine of every command that makes more than one run.
 
 ``run_many(items, fn)`` is ``[fn(item) for item in items]`` (default ``fn``: a config's metrics,
-:func:`metrics_of`), computed on ``workers`` local processes (default: all cores) or on the Dask
-cluster at ``scheduler``, in the order of ``items``. A run is a pure function of its config, so
-every result is identical to its single run and independent of the number and kind of workers
-(tested). ``milrig sweep`` and ``milrig compare`` drive the same pools with batches of runs
+:func:`metrics_of`), computed on ``workers`` local processes (default: :func:`default_workers`,
+every core unless ``MILRIG_WORKERS`` says otherwise; one worker runs them in this process) or
+on the Dask cluster at ``scheduler``, in the order of ``items``. A run is a pure function of its
+config, so every result is identical to its single run and independent of the number and kind
+of workers (tested). ``milrig sweep`` and ``milrig compare`` drive the same pools with batches of runs
 (:func:`drive`, :func:`start_pool`); ``reproduce``, ``faults``, ``calibrate`` and the report's
 figures go through :func:`run_many`. So ``--workers`` and ``--scheduler`` mean one thing on every
 command, and every command resumes: ``sweep`` from its part files, the others from the runs kept
@@ -62,6 +63,44 @@ def available_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+WORKERS_ENV = "MILRIG_WORKERS"
+WORKERS_PER_CORE = 4   # local processes per core at most: more is no speed-up (--workers too)
+
+
+def default_workers() -> int:
+    """The local workers of a command given no ``--workers``: ``MILRIG_WORKERS`` from the
+    environment (a whole number from 1 to :data:`WORKERS_PER_CORE` per core: on a machine
+    shared with other jobs, or under a test runner or batch system that already runs one
+    process per core), else every core."""
+    raw = os.environ.get(WORKERS_ENV, "").strip()
+    if not raw:
+        return available_cores()
+    try:
+        n = int(raw)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise PoolError(f"{WORKERS_ENV}={raw!r} in the environment: must be a whole number "
+                        "of workers >= 1")
+    too_many = too_many_workers(n)
+    if too_many:
+        raise PoolError(f"{WORKERS_ENV}={raw!r} in the environment: {too_many}")
+    return n
+
+
+def too_many_workers(n: int) -> str | None:
+    """What is wrong with ``n`` local workers (more than :data:`WORKERS_PER_CORE` per core),
+    or None."""
+    most = WORKERS_PER_CORE * available_cores()
+    return f"{n} workers on {available_cores()} cores; at most {most}" if n > most else None
+
+
+def local_slots(workers: int | None, items: int) -> int:
+    """How many local workers run ``items`` items: ``workers`` (default
+    :func:`default_workers`), never more than there are items."""
+    return max(1, min(workers or default_workers(), items))
 
 
 def metrics_of(cfg) -> dict:
@@ -198,11 +237,11 @@ def check_pool(workers: int | None, scheduler: str | None) -> None:
 
 def start_pool(items: int, workers: int | None, scheduler: str | None, warm: Warm = None):
     """The pool for ``items`` items: the Dask cluster at ``scheduler``, or ``workers`` local
-    processes (default: all cores; never more than there are items)."""
+    processes (:func:`local_slots`)."""
     check_pool(workers, scheduler)
     if scheduler is not None:
         return DaskPool(scheduler, warm)
-    return LocalPool(max(1, min(workers or available_cores(), items)), warm)
+    return LocalPool(local_slots(workers, items), warm)
 
 
 @contextlib.contextmanager
@@ -295,10 +334,11 @@ def apply_batch(fn: Callable, items: list) -> list:
 def run_many(items: Sequence, fn: Callable = metrics_of, workers: int | None = None,
              progress: Callable[[int, int], None] | None = None,
              scheduler: str | None = None, resumable: bool = False) -> list:
-    """``[fn(item) for item in items]``, on ``workers`` local processes (default: all cores) or
-    the Dask cluster at ``scheduler``. ``fn`` must be a module-level function (it is sent to
-    the workers by reference). An item whose ``fn`` raises raises that exception here, once
-    every other item is done; a worker lost twice on one item raises :class:`RuntimeError`.
+    """``[fn(item) for item in items]``, on ``workers`` local processes (default:
+    :func:`default_workers`) or the Dask cluster at ``scheduler``. ``fn`` must be a module-level
+    function (it is sent to the workers by reference). An item whose ``fn`` raises raises that
+    exception here, once every other item is done; a worker lost twice on one item raises
+    :class:`RuntimeError`.
 
     ``resumable``: ``fn`` is a pure function of its item, so inside
     :func:`milrig.sweeps.resume.kept` each result is kept as it comes and an item whose result
@@ -335,7 +375,7 @@ def run_many(items: Sequence, fn: Callable = metrics_of, workers: int | None = N
 
     if not todo:
         return results
-    if scheduler is None and max(1, min(workers or available_cores(), len(todo))) == 1:
+    if scheduler is None and local_slots(workers, len(todo)) == 1:
         for k, i in enumerate(todo):   # in this process: nothing to start
             sink([i], [fn(items[i])])
             counted(k + 1, len(todo))

@@ -544,8 +544,9 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
                 resumable: bool = False) -> list[dict]:
     """``[job(cfg) for cfg in cfgs]`` on the sweep's workers (local, or a Dask cluster): the
     engine for runs that are a list rather than a grid (``milrig compare``). Each config is sent
-    as its differences from ``base``; identical configs run once; nothing is written. A run that
-    fails raises :class:`RuntimeError` with its error once the others are done.
+    as its differences from ``base``; identical configs run once; nothing is written; one local
+    worker (:func:`milrig.sweeps.batch.local_slots`) runs them in this process. A run that fails
+    raises :class:`RuntimeError` with its error once the others are done.
 
     ``resumable``: ``job`` is a pure function of its config, so inside
     :func:`milrig.sweeps.resume.kept` each run's row is kept as it comes and a run whose row is
@@ -587,7 +588,11 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
         if progress is not None:
             progress(resumed + done, len(order))
 
-    if todo:
+    if todo and scheduler is None and batch.local_slots(workers, len(todo)) == 1:
+        for k, i in enumerate(todo):   # in this process, as run_many: nothing to start
+            sink(run_batch(base, [(order[i], values[order[i]])], job))
+            counted(k + 1, len(todo))
+    elif todo:
         with batch.pooled(len(todo), workers, scheduler, warm=(warm_up, (base,))) as pool:
             _drive(base, lambda i: (order[i], values[order[i]]), todo, pool, job, sink,
                    counted)
@@ -606,9 +611,9 @@ def sweep(spec: Spec | Mapping | str | Path, out: str | Path | None = None, *,
     ``spec``: a :class:`Spec`, a dict in the spec's structure, or a TOML file name. With ``out``
     the parts, ``results.parquet``, ``spec.toml``, ``base.toml``, ``summary.md`` and the figure
     go there and a rerun resumes; without, the parts live in a temporary folder. Runs go to
-    ``workers`` local processes (default: all cores) or, with ``scheduler``
-    (``tcp://host:port``), to that Dask cluster. ``job(cfg) -> dict`` is one run (module-level;
-    default: the metrics of ``milrig run --json``). ``progress(done, total)`` counts the runs
+    ``workers`` local processes (default: :func:`milrig.sweeps.batch.default_workers`) or, with
+    ``scheduler`` (``tcp://host:port``), to that Dask cluster. ``job(cfg) -> dict`` is one run
+    (module-level; default: the metrics of ``milrig run --json``). ``progress(done, total)`` counts the runs
     made now; ``on_plan(runs, resumed)`` is called once, after validation.
     """
     from ..io import outputs
