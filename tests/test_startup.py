@@ -19,6 +19,7 @@ import sys
 import textwrap
 from importlib import metadata
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -152,20 +153,40 @@ def test_version():
 HEAVY = ("scipy.linalg", "scipy.signal", "scipy.stats", "pyarrow", "matplotlib")
 
 
-@pytest.mark.skipif(not _jit.JIT_ENABLED, reason="numba's BLAS probe runs only with the JIT on")
-def test_run_json_imports_only_what_it_needs(tmp_path):
+def _heavy_imports(*argv: str) -> tuple[str, list[str]]:
+    """``milrig ARGV`` in a child: the first line it printed, and the modules of :data:`HEAVY`
+    (or under them) that it imported."""
     out = child(f"""
         import atexit, json, sys
         heavy = {HEAVY!r}
         atexit.register(lambda: print(json.dumps(sorted(
             m for m in sys.modules if m in heavy or m.split(".")[0] in heavy))))
         from milrig.__main__ import main
-        sys.argv = ["milrig", "run", "--json", "--set", "sim.duration=1.5"]
+        sys.argv = {["milrig", *argv]!r}
         main()
     """)
     lines = out.strip().splitlines()
-    assert "rms_e2" in json.loads(lines[0])
-    assert json.loads(lines[-1]) == []
+    return lines[0], json.loads(lines[-1])
+
+
+@pytest.mark.skipif(not _jit.JIT_ENABLED, reason="numba's BLAS probe runs only with the JIT on")
+def test_run_json_imports_only_what_it_needs(tmp_path):
+    first, heavy = _heavy_imports("run", "--json", "--set", "sim.duration=1.5")
+    assert "rms_e2" in json.loads(first)
+    assert heavy == []
+
+
+@pytest.mark.skipif(not _jit.JIT_ENABLED, reason="numba's BLAS probe runs only with the JIT on")
+def test_replay_json_of_a_csv_imports_only_its_reader(tmp_path):
+    """Without --out there is no figure to draw: no matplotlib (~0.5 s), nor scipy's signal,
+    stats or linalg."""
+    t = np.arange(3000) / 1000.0
+    np.savetxt(tmp_path / "log.csv", np.column_stack((t, 5 * np.sin(9 * t), 0.01 * np.cos(9 * t))),
+               delimiter=",", header="t,e2,position", comments="")
+    first, heavy = _heavy_imports("replay", str(tmp_path / "log.csv"),
+                                  "--set", "compensator.kind=complete", "--json")
+    assert json.loads(first)["samples"] == t.size
+    assert {m.split(".")[0] for m in heavy} == {"pyarrow"}
 
 
 @pytest.mark.skipif(not _jit.JIT_ENABLED, reason="numba's BLAS probe runs only with the JIT on")

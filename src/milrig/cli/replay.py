@@ -86,7 +86,7 @@ def replay(log: Annotated[Path, typer.Argument(
       milrig replay log.csv -s compensator.kind=complete -o out/r --window 120:122
     """
     from ..comparison.log_replay import fault_warnings, log_reversals, replay_log
-    from ..io import figures, logs, outputs, trace, views
+    from ..io import logs
     from ..io import window as window_mod
 
     span = window_mod.parse_window(window, out)
@@ -120,7 +120,9 @@ def replay(log: Annotated[Path, typer.Argument(
                                                     data.units)
     if cfg.compensator.kind == "none":
         warnings.append(NONE_WARNING)
-    if out is not None:
+    if out is not None:   # the figure and the view only here: matplotlib is ~0.5 s to import
+        from ..io import figures, outputs, trace, views
+
         cols = {**data.columns(), **result.columns}
         rev_t, rev_d, rev_source = log_reversals(cols, data.rate)
         with outputs.staged(out, "milrig replay") as stage:
