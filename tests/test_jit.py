@@ -316,35 +316,44 @@ STALE_OLD = """
 class Gone(NamedTuple):
     x: float
 """
+STALE_ALSO = """
+class Also(NamedTuple):
+    x: float
+"""
+# calls f with the classes named on its command line; prints the results, then the
+# signatures that were not found in the cache (compiled)
 STALE_CHILD = """
 import sys
 import stale, stale_types
-if len(sys.argv) > 1:
-    stale.f(stale_types.Gone(1.0))
-print(stale.f(stale_types.Now(2.0)))
+print(*(stale.f(getattr(stale_types, name)(2.0)) for name in sys.argv[1:]))
+print(sum(stale.f.stats.cache_misses.values()))
 """
 
 
-def test_a_cache_index_naming_a_class_that_is_gone_is_a_miss(tmp_path):
-    """A kernel compiled for a NamedTuple class that a later version of another module no
-    longer has (an upgrade over an old ``__pycache__``): numba's cache index of the unchanged
-    kernel names that class, and unpickling it would raise before numba compares the source
-    stamp. The next process compiles the kernel for its argument instead of failing."""
+def test_a_cache_index_naming_a_class_that_is_gone_reads_its_other_entries(tmp_path):
+    """A kernel compiled for a NamedTuple class that another process cannot import: a class a
+    later version of its module no longer has (an upgrade over an old ``__pycache__``), or the
+    params of a user's own kind. numba's cache index of the unchanged kernel names that class,
+    and unpickling it would raise before numba compares the source stamp. The next process reads
+    the index's other entries (no compile for them), compiles what it calls anew, and the
+    index it saves keeps the entries it could read."""
     if not _jit.JIT_ENABLED:
         pytest.skip("MILRIG_JIT=0: nothing is cached")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache"),
                PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
 
-    def child(*args):
-        return subprocess.run([sys.executable, "-c", STALE_CHILD, *args], env=env, cwd=tmp_path,
-                              capture_output=True, text=True, timeout=600)
+    def child(*names) -> list[str]:
+        proc = subprocess.run([sys.executable, "-c", STALE_CHILD, *names], env=env,
+                              cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return proc.stdout.split()
 
     (tmp_path / "stale.py").write_text(STALE_KERNEL)
     (tmp_path / "stale_types.py").write_text(STALE_TYPES.format(old=STALE_OLD))
-    first = child("both")
-    assert first.returncode == 0 and first.stdout.split() == ["3.0"], first.stderr[-2000:]
+    assert child("Gone", "Now") == ["3.0", "3.0", "2"]   # both compiled
     assert len(list((tmp_path / "numba_cache").rglob("*.nbi"))) == 1   # naming Gone and Now
-    (tmp_path / "stale_types.py").write_text(STALE_TYPES.format(old=""))
-    second = child()
-    assert second.returncode == 0, second.stderr[-2000:]
-    assert second.stdout.split() == ["3.0"]
+    (tmp_path / "stale_types.py").write_text(STALE_TYPES.format(old=STALE_ALSO))
+    assert child("Now") == ["3.0", "0"]           # read from the cache: Gone's entry a miss
+    assert child("Now", "Also") == ["3.0", "3.0", "1"]   # Also compiled and saved ...
+    assert child("Now", "Also") == ["3.0", "3.0", "0"]   # ... beside Now, kept
+

@@ -29,11 +29,15 @@ How it is compiled, and why (docs/performance.md has the measurements):
 
 A stale cache is a miss. numba's cache index of a kernel pickles the signatures it was compiled
 for, and reads them back before it checks that the source is unchanged; a signature holding a
-NamedTuple class that a later milrig no longer has (an upgrade over an installed copy leaves
-the old ``__pycache__/*.nbi`` behind) then raises while unpickling, and the first run of a
-kernel fails (numba issue #6018). When milrig loads numba, an index that cannot be read back is
-treated as empty, as numba treats one of another source: the kernel compiles and its index is
-written anew (:func:`_tolerant_cache_index`).
+NamedTuple class that this process cannot import then raises while unpickling, and the first
+run of a kernel fails (numba issue #6018). Such a class is one that a later milrig no longer
+has (an upgrade over an installed copy leaves the old ``__pycache__/*.nbi`` behind), or the
+params of a compensator kind defined in a user's own module (docs/compensator.md), which one
+process imported and replayed while another does not import it. When milrig loads numba, the
+entries of an index that name such a class are a miss and the others are read
+(:func:`_tolerant_cache_index`); an index that cannot be read at all (truncated) is empty, as
+numba treats one of another source. (Read as empty whole, an index naming one user kind made
+every other process compile every kind anew, and its next save dropped them all again.)
 
 numba is imported when a kernel is first used (:class:`Kernel`), not when milrig is: commands
 that compute nothing (``milrig --help``, ``milrig config``) do not pay its ~0.2 s of CPU.
@@ -52,6 +56,7 @@ from __future__ import annotations
 import functools
 import importlib
 import os
+import pickle
 from collections.abc import Callable
 
 JIT_ENABLED: bool = os.environ.get("MILRIG_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
@@ -103,8 +108,9 @@ def load_numba() -> None:
 
 
 def _tolerant_cache_index() -> None:
-    """numba's on-disk cache index, read back as empty (a miss) when it cannot be unpickled: a
-    class or module its signatures name is gone, or the file is truncated."""
+    """numba's on-disk cache index, read back without the entries whose signatures name a class
+    or module this process cannot import (:func:`_importable_entries`); as empty (a miss) when
+    it cannot be unpickled at all (a truncated file)."""
     import pickle
 
     from numba.core import caching
@@ -117,11 +123,72 @@ def _tolerant_cache_index() -> None:
     def _load_index(self):
         try:
             return load(self)
-        except (AttributeError, ImportError, EOFError, pickle.UnpicklingError):
+        except (AttributeError, ImportError):
+            return _importable_entries(self)
+        except (EOFError, pickle.UnpicklingError):
             return {}
 
     _load_index._milrig_tolerant = True
     index_file._load_index = _load_index
+
+
+class _Missing:
+    """What a global that this process cannot import unpickles to (:class:`_Unpickler`)."""
+
+
+class _Unpickler(pickle.Unpickler):
+    """Unpickles a global that cannot be imported as a subclass of :class:`_Missing`."""
+
+    def find_class(self, module, name):
+        try:
+            return super().find_class(module, name)
+        except (AttributeError, ImportError):
+            return type(name, (_Missing,), {"__module__": module})
+
+
+def _names_missing(obj) -> bool:
+    """Whether ``obj`` (a cache index key: signatures of numba types, which keep the classes
+    they type in their attributes) refers to a :class:`_Missing` class or instance."""
+    stack, seen = [obj], set()
+    while stack:
+        x = stack.pop()
+        if isinstance(x, type):
+            if issubclass(x, _Missing):
+                return True
+            continue
+        if isinstance(x, _Missing):
+            return True
+        if id(x) in seen or isinstance(x, str | bytes | int | float):
+            continue
+        seen.add(id(x))
+        if isinstance(x, tuple | list | set | frozenset):
+            stack.extend(x)
+        elif isinstance(x, dict):
+            stack.extend(x.keys())
+            stack.extend(x.values())
+        elif hasattr(x, "__dict__"):
+            stack.extend(vars(x).values())
+    return False
+
+
+def _importable_entries(index_file) -> dict:
+    """The entries of numba's cache index ``index_file`` (an ``IndexDataCacheFile``) whose keys
+    name only classes this process can import (numba's own checks of version and source
+    stamp kept); ``{}`` if it cannot be read."""
+    import io
+
+    try:
+        with open(index_file._index_path, "rb") as f:
+            version = pickle.load(f)
+            data = f.read()
+        if version != index_file._version:
+            return {}
+        stamp, overloads = _Unpickler(io.BytesIO(data)).load()
+    except Exception:  # noqa: BLE001 - an index we cannot read is a miss, as numba's own rule
+        return {}
+    if stamp != index_file._source_stamp:
+        return {}
+    return {key: name for key, name in overloads.items() if not _names_missing(key)}
 
 
 def _register_named_tuples(namespace: dict) -> None:
