@@ -357,3 +357,45 @@ def test_a_cache_index_naming_a_class_that_is_gone_reads_its_other_entries(tmp_p
     assert child("Now", "Also") == ["3.0", "3.0", "1"]   # Also compiled and saved ...
     assert child("Now", "Also") == ["3.0", "3.0", "0"]   # ... beside Now, kept
 
+
+# --- read-only arrays from outside compile nothing new (milrig._jit.kernel_array) ----------------
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, float)
+    a.flags.writeable = False
+    return a
+
+
+def test_kernel_array_is_contiguous_float_and_writable_copying_only_what_it_must():
+    w = np.arange(5.0)
+    assert _jit.kernel_array(w) is w
+    ro = _read_only(w)
+    got = _jit.kernel_array(ro)
+    assert got is not ro and got.flags.writeable and np.array_equal(got, w)
+    strided = _jit.kernel_array(np.arange(10)[::2])
+    assert strided.flags.c_contiguous and strided.dtype == np.float64
+    assert np.array_equal(strided, [0, 2, 4, 6, 8])
+
+
+@pytest.mark.skipif(not _jit.JIT_ENABLED, reason="MILRIG_JIT=0: nothing is compiled")
+def test_read_only_log_columns_replay_on_the_code_of_writable_ones(short_run):
+    """A Parquet column read without a copy is read-only; numba would compile the replay loop
+    and the identification's closed loop anew for each mix of read-only and writable arrays.
+    Given read-only columns, they run on the code the writable ones compiled, with the same
+    result."""
+    from milrig.control import streaming
+    from milrig.identification import prediction
+
+    inp = replay_inputs(short_run)
+    cols = [inp[k] for k in ("fe", "pos", "z", "x", "u")]
+    p = registry.from_table({"kind": "complete"}, 1000.0)
+    _, want = streaming.replay(p, cols[0], cols[1], z=cols[2], x=cols[3], u=cols[4])
+    loop = prediction.Loop(1000.0, 250.0, 2, 0.002, 0.02, 1.0)
+    want_loop = prediction.closed_loop(loop, p, cols[0], cols[1], z=cols[2], u=cols[4])
+    compiled = (len(streaming.run.overloads), len(prediction._closed_loop.overloads))
+    ro = [_read_only(a) for a in cols]
+    _, got = streaming.replay(p, ro[0], ro[1], z=ro[2], x=ro[3], u=ro[4])
+    got_loop = prediction.closed_loop(loop, p, ro[0], ro[1], z=ro[2], u=ro[4])
+    assert (len(streaming.run.overloads), len(prediction._closed_loop.overloads)) == compiled
+    for a, b in [*zip(want, got, strict=True), *zip(want_loop, got_loop, strict=True)]:
+        assert a.tobytes() == b.tobytes()

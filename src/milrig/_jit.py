@@ -234,6 +234,19 @@ class Kernel:
         return f"<milrig kernel {self.__module__}.{self.__qualname__}>"
 
 
+def kernel_array(values, dtype=float):
+    """``values`` as the one array type that milrig compiles its kernels for: contiguous, of
+    ``dtype``, writable (copied only if it is not). numba compiles a kernel anew for each
+    combination of read-only and writable arrays among its arguments (seconds each for the
+    loops), and arrays from outside are often read-only - a Parquet column pyarrow read without
+    a copy, a memory-mapped file - while those milrig makes are not: so arrays from a log or a
+    caller go to kernels through this, and a log's format does not decide what compiles."""
+    import numpy as np
+
+    a = np.ascontiguousarray(values, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
 def loop(k):
     """Mark kernel ``k`` as a loop that commands run (the rig's per-sample loop): whether its
     compiled code is in numba's on-disk cache says whether a first use compiles

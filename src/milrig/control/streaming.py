@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import entry_point, kernel, loop
+from .._jit import entry_point, kernel, kernel_array, loop
 from . import interface, registry
 from .interface import Observation, Output
 from .ring import borrowed, copied, rejoin
@@ -135,7 +135,7 @@ def _samples(values, name: str) -> np.ndarray:
     if sum(d > 1 for d in a.shape) > 1:
         raise ValueError(f"replay: {name} must be a vector (one sample per control period), got "
                          f"shape {a.shape}")
-    return np.ascontiguousarray(a, dtype=np.float64).ravel()
+    return kernel_array(np.ravel(a), np.float64)
 
 
 def _same_layout(a, b) -> bool:

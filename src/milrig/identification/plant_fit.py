@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage, optimize
 
+from .._jit import kernel_array
 from ..control import registry
 from . import identify as idf
 
@@ -75,7 +76,7 @@ def replay_params(cfg, ident: idf.Identification, table: dict | None = None):
 
     p = build.rig_params(cfg)
     m = ident.motion
-    z = np.ascontiguousarray(ident.signals["z"], dtype=np.float64)
+    z = kernel_array(ident.signals["z"])
     n = z.size
     comp = registry.from_table(table or {"kind": "none"}, cfg.sim.rate, origin="plant fit")
     motion = actuator.prescribed(m.p, m.v, cfg.sim.rate)

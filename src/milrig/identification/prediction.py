@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, kernel_array
 from ..control import interface, registry
 from ..control.interface import Observation
 
@@ -71,11 +71,11 @@ def _closed_loop(cp, cs, e2, z, pos, u, gain, alpha, delay, kp, ki, period, arme
 
 def closed_loop(loop: Loop, params, e2, position, z=None, u=None, armed_from: int = 0) -> Predicted:
     """The log's force error with the compensator of ``params`` in the identified loop."""
-    e2 = np.ascontiguousarray(e2, dtype=np.float64)
+    e2 = kernel_array(e2)
     n = e2.size
-    pos = np.ascontiguousarray(position, dtype=np.float64)
-    zz = e2 if z is None else np.ascontiguousarray(z, dtype=np.float64)
-    uu = np.zeros(n) if u is None else np.ascontiguousarray(u, dtype=np.float64)
+    pos = kernel_array(position)
+    zz = e2 if z is None else kernel_array(z)
+    uu = np.zeros(n) if u is None else kernel_array(u)
     alpha = math.exp(-1.0 / (loop.tau * loop.rate)) if loop.tau > 0 else 0.0
     out = Predicted(np.empty(n), np.empty(n), np.empty(n, np.int8))
     _closed_loop(params, registry.initial_state(params), e2, zz, pos, uu, float(loop.gain),
