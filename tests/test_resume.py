@@ -150,13 +150,13 @@ def test_run_configs_resumes_the_runs_it_finished(tmp_path, monkeypatch):
     with resume.kept(tmp_path) as k:
         first = sweep.run_configs(base, cfgs[:2], workers=1, resumable=True)
         ran = []
-        real = sweep.run_batch
+        real = sweep._row
 
-        def counting(base, items, job=None):   # one worker: the runs are made in this process
-            ran.extend(rid for rid, _ in items)
-            return real(base, items, job)
+        def counting(rid, job, make_cfg):   # one worker: the runs are made in this process
+            ran.append(rid)
+            return real(rid, job, make_cfg)
 
-        monkeypatch.setattr(sweep, "run_batch", counting)
+        monkeypatch.setattr(sweep, "_row", counting)
         got = sweep.run_configs(base, cfgs, workers=1, resumable=True)
     assert ran == [sweep.run_id(cfgs[2])] and k.resumed == 2   # one run made, two kept
     for a, b in zip(first, got[:2], strict=True):

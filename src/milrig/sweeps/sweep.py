@@ -487,23 +487,29 @@ def run_batch(base, items: list[tuple[str, dict]], job: Callable | None = None) 
 
     A run that raises gives a row with its error text and no metrics; the batch goes on.
     """
-    if job is None:
-        job = batch.metrics_of
     flat = config_mod.to_flat(base)
-    rows = []
-    for n, (rid, values) in enumerate(items):
-        try:
-            cfg = build(flat, values)
-            if n == 0 and run_id(cfg) != rid:  # once a batch: the worker's milrig is the driver's
-                raise RuntimeError("this worker builds another config from the same overrides "
-                                   "(a different milrig version?)")
-            metrics = job(cfg)
-            if not isinstance(metrics, Mapping):
-                raise TypeError(f"the job returned {type(metrics).__name__}, not a dict")
-            rows.append({"run_id": rid, **metrics, "error": None})
-        except Exception as exc:  # noqa: BLE001 - a run's failure is recorded, the sweep goes on
-            rows.append({"run_id": rid, "error": batch.one_line(exc)})
-    return rows
+
+    def built(n: int, rid: str, values: dict):
+        cfg = build(flat, values)
+        if n == 0 and run_id(cfg) != rid:  # once a batch: the worker's milrig is the driver's
+            raise RuntimeError("this worker builds another config from the same overrides "
+                               "(a different milrig version?)")
+        return cfg
+
+    return [_row(rid, job, lambda: built(n, rid, values))   # noqa: B023 - called at once
+            for n, (rid, values) in enumerate(items)]
+
+
+def _row(rid: str, job: Callable | None, make_cfg: Callable[[], Any]) -> dict:
+    """``{"run_id", **job(make_cfg()), "error"}``; a run that raises (its config or its job)
+    gives a row with its error text and no metrics."""
+    try:
+        metrics = (job or batch.metrics_of)(make_cfg())
+        if not isinstance(metrics, Mapping):
+            raise TypeError(f"the job returned {type(metrics).__name__}, not a dict")
+        return {"run_id": rid, **metrics, "error": None}
+    except Exception as exc:  # noqa: BLE001 - a run's failure is recorded, the sweep goes on
+        return {"run_id": rid, "error": batch.one_line(exc)}
 
 
 def warm_up(base) -> None:
@@ -545,7 +551,7 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
     """``[job(cfg) for cfg in cfgs]`` on the sweep's workers (local, or a Dask cluster): the
     engine for runs that are a list rather than a grid (``milrig compare``). Each config is sent
     as its differences from ``base``; identical configs run once; nothing is written; one local
-    worker (:func:`milrig.sweeps.batch.local_slots`) runs them in this process. A run that fails
+    worker (:func:`milrig.sweeps.batch.local_slots`) runs them, as given, in this process. A run that fails
     raises :class:`RuntimeError` with its error once the others are done.
 
     ``resumable``: ``job`` is a pure function of its config, so inside
@@ -589,8 +595,9 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
             progress(resumed + done, len(order))
 
     if todo and scheduler is None and batch.local_slots(workers, len(todo)) == 1:
-        for k, i in enumerate(todo):   # in this process, as run_many: nothing to start
-            sink(run_batch(base, [(order[i], values[order[i]])], job))
+        for k, i in enumerate(todo):   # in this process, as run_many: nothing to start, and
+            rid = order[i]             # each config as given (nothing to send and rebuild)
+            sink([_row(rid, job, lambda: cfgs[first[rid]])])   # noqa: B023 - called at once
             counted(k + 1, len(todo))
     elif todo:
         with batch.pooled(len(todo), workers, scheduler, warm=(warm_up, (base,))) as pool:
