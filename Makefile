@@ -19,10 +19,10 @@ demo: $(STAMP)
 	$(BIN)/milrig reproduce all --out out/
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
-# worker, long groups first (tests/conftest.py). Measured 2026-12-24 (evening) on 2 cores,
-# otherwise idle, numba's on-disk cache warm: 5190 tests in 10.3-11.2 minutes of wall over three
-# runs, 19.6-21.4 CPU-minutes (user + sys; 8.9 minutes that afternoon, in a faster phase).
-# A cold cache (a clean clone, as CI) compiles the kernels first: 13.0 minutes.
+# worker, long groups first (tests/conftest.py). Measured 2026-12-24 (late evening) on 2 cores,
+# otherwise idle, numba's on-disk cache warm: 5191 tests in 7.5-7.8 minutes of wall over three
+# runs, 14.2-14.6 CPU-minutes (user + sys); the machine has phases up to ~30 % slower (README).
+# A cold cache (a clean clone, as CI) compiles the kernels first.
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
 
 test: $(STAMP) browser
@@ -30,9 +30,9 @@ test: $(STAMP) browser
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
 
 # The inner loop: every test but those marked slow (the long identification, reproduce and sweep
-# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4565 of
-# 5190 tests; measured 2026-12-24 (evening, then 4564) on 2 cores, cache warm: 70 s wall, 134 CPU-s
-# (54 s that afternoon, in a faster phase of the machine). make test runs all.
+# modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4564 of
+# 5191 tests; measured 2026-12-24 (late evening) on 2 cores, cache warm: 48 s wall, 89 CPU-s.
+# make test runs all.
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL) -m "not slow"
