@@ -111,8 +111,6 @@ def _tolerant_cache_index() -> None:
     """numba's on-disk cache index, read back without the entries whose signatures name a class
     or module this process cannot import (:func:`_importable_entries`); as empty (a miss) when
     it cannot be unpickled at all (a truncated file)."""
-    import pickle
-
     from numba.core import caching
 
     index_file = caching.IndexDataCacheFile
@@ -149,6 +147,8 @@ class _Unpickler(pickle.Unpickler):
 def _names_missing(obj) -> bool:
     """Whether ``obj`` (a cache index key: signatures of numba types, which keep the classes
     they type in their attributes) refers to a :class:`_Missing` class or instance."""
+    from numba.core.types import Type as _numba_type
+
     stack, seen = [obj], set()
     while stack:
         x = stack.pop()
@@ -166,7 +166,7 @@ def _names_missing(obj) -> bool:
         elif isinstance(x, dict):
             stack.extend(x.keys())
             stack.extend(x.values())
-        elif hasattr(x, "__dict__"):
+        elif isinstance(x, _numba_type):   # not into what a type refers to (a dispatcher)
             stack.extend(vars(x).values())
     return False
 
