@@ -496,7 +496,7 @@ def run_batch(base, items: list[tuple[str, dict]], job: Callable | None = None) 
                                "(a different milrig version?)")
         return cfg
 
-    return [_row(rid, job, lambda: built(n, rid, values))   # noqa: B023 - called at once
+    return [_row(rid, job, functools.partial(built, n, rid, values))
             for n, (rid, values) in enumerate(items)]
 
 
@@ -597,7 +597,7 @@ def run_configs(base, cfgs: Sequence, job: Callable | None = None, *, workers: i
     if todo and scheduler is None and batch.local_slots(workers, len(todo)) == 1:
         for k, i in enumerate(todo):   # in this process, as run_many: nothing to start, and
             rid = order[i]             # each config as given (nothing to send and rebuild)
-            sink([_row(rid, job, lambda: cfgs[first[rid]])])   # noqa: B023 - called at once
+            sink([_row(rid, job, functools.partial(cfgs.__getitem__, first[rid]))])
             counted(k + 1, len(todo))
     elif todo:
         with batch.pooled(len(todo), workers, scheduler, warm=(warm_up, (base,))) as pool:
