@@ -20,8 +20,8 @@ demo: $(STAMP)
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
 # worker, long groups first (tests/conftest.py). Measured 2026-12-24 (late evening) on 2 cores,
-# otherwise idle, numba's on-disk cache warm: 5191 tests in 7.5-8.2 minutes of wall over four
-# runs, 14.2-15.4 CPU-minutes (user + sys); the machine has phases up to ~30 % slower (README).
+# otherwise idle, numba's on-disk cache warm: 5191 tests in 7.5-8.6 minutes of wall over five
+# runs, 14.2-15.9 CPU-minutes (user + sys); the machine has phases up to ~30 % slower (README).
 # A cold cache (a clean clone, as CI) compiles the kernels first.
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
 
