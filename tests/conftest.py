@@ -12,8 +12,19 @@ import pytest
 import typer.testing
 from hypothesis import settings
 
-from milrig import config
-from milrig.sim.run import simulate
+from milrig import _process
+
+# One BLAS thread in each test process, as the milrig command and its workers run
+# (milrig._process.limit_blas_threads; the environment is read when numpy loads, so this comes
+# before anything imports it, and the test workers and the commands they start inherit it): the
+# suite's parallelism is its xdist workers, one per core, and a BLAS pool per worker only spins
+# on the core the other worker is using (tests/test_identify.py and test_identify_levels.py on
+# 2 workers, 2026-12-24: 60.6-70.9 CPU-s with OpenBLAS's default of a thread per core, 53.6-54.3
+# with one). A user's own thread count is kept; the tests of the rule clear it themselves.
+_process.limit_blas_threads()
+
+from milrig import config  # noqa: E402 - numpy loads here, after the BLAS threads are set
+from milrig.sim.run import simulate  # noqa: E402
 
 # Property tests draw the same examples on every run (CI must not turn red on a new random draw);
 # run with HYPOTHESIS_PROFILE=explore to search afresh.

@@ -96,7 +96,12 @@ def test_a_cold_numba_cache_is_said_and_the_wait_counted(tmp_path):
     assert first.endswith((common.COMPILING, common.MAY_COMPILE)), first
     # at 1 s numba may not be loaded yet to look in its cache: then 'a first use compiles'
     assert before[0].endswith((": " + common.COMPILING, ": " + common.MAY_COMPILE)), before
-    assert all(ln.endswith(": " + common.COMPILING) for ln in before[1:]), before
+    # then compiling, until the loop's compiled code is in the cache; the lines after that and
+    # before the first run is done say starting, and none says compiling again (under load the
+    # save and the first run's end can be a progress interval apart)
+    said = [ln.split(" s: ", 1)[1] for ln in before[1:]]
+    compiled = next((i for i, w in enumerate(said) if w != common.COMPILING), len(said))
+    assert all(w == common.STARTING for w in said[compiled:]), before
     if len(before) > 1:   # the compile took longer than one interval: the time goes on
         secs = [int(ln.split(" runs, ")[1].split(" s:")[0]) for ln in before]
         assert secs == sorted(secs) and secs[-1] > secs[0]
