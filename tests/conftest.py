@@ -22,6 +22,8 @@ from milrig import _process
 # 2 workers, 2026-12-24: 60.6-70.9 CPU-s with OpenBLAS's default of a thread per core, 53.6-54.3
 # with one). A user's own thread count is kept; the tests of the rule clear it themselves.
 _process.limit_blas_threads()
+# and the command's collector thresholds (milrig._process.tune_gc), see pytest_collection_finish
+_process.tune_gc()
 
 from milrig import config  # noqa: E402 - numpy loads here, after the BLAS threads are set
 from milrig.sim.run import simulate  # noqa: E402
@@ -67,6 +69,20 @@ def _get_command_once(app):
 
 
 typer.testing._get_command = _get_command_once
+
+def pytest_collection_finish(session):
+    """The collected tests, the imported modules and the rest of what exists now live as long
+    as the process: moved to the collector's permanent generation (``gc.freeze``), so that a
+    full collection no longer traverses them (a test worker of `make test` ends with some
+    600 000 objects; its ~20 full collections took 8 s). With the command's thresholds
+    (above), the collector's time per worker of `make test` went from 9.6-9.8 s to 3.5-4.4 s
+    of the workers' ~240 CPU-s, and of `make test-fast` from 2.4-3.2 s to 1.3 s (timed with
+    ``gc.callbacks``, 2026-12-24)."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
 
 # 12 s covers one full 10 s road period after the 1 s warm-up and takes ~40 ms once compiled.
 SHORT_DURATION = 12.0

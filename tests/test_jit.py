@@ -339,8 +339,11 @@ def test_a_cache_index_naming_a_class_that_is_gone_reads_its_other_entries(tmp_p
     index it saves keeps the entries it could read."""
     if not _jit.JIT_ENABLED:
         pytest.skip("MILRIG_JIT=0: nothing is cached")
+    # no byte-code cache for the rewritten module: its two versions have one size and may be
+    # written within one second, which Python's .pyc check (source mtime and size) cannot tell
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache"),
-               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]),
+               PYTHONDONTWRITEBYTECODE="1")
 
     def child(*names) -> list[str]:
         proc = subprocess.run([sys.executable, "-c", STALE_CHILD, *names], env=env,
