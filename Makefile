@@ -19,11 +19,12 @@ demo: $(STAMP)
 	$(BIN)/milrig reproduce all --out out/
 
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
-# worker, long groups first (tests/conftest.py). Measured 2026-12-24 on 2 cores, otherwise idle,
-# numba's on-disk cache warm: 5192 tests in 7.2 minutes of wall (14.0 CPU-minutes, user + sys)
-# on the final code, 7.5-8.4 in three earlier runs, 9.1-9.4 in two when the hypervisor took
-# ~23 % of the machine (README). On a cold cache (a clean clone, as CI) the kernels most tests
-# use are compiled first, once (tests/warm.py).
+# worker, long groups first (tests/conftest.py; each test process with one BLAS thread, as the
+# command). Measured 2026-12-24 (late) on 2 cores, otherwise idle, numba's on-disk cache warm:
+# 5192 tests in 6.5-6.9 minutes of wall (12.6-13.2 CPU-minutes, user + sys) in four runs; 7.2
+# (14.0) at best before one BLAS thread, 9.1-9.4 in two runs when the hypervisor took ~23 % of
+# the machine (README). On a cold cache (a clean clone, as CI) the kernels most tests use are
+# compiled first, once (tests/warm.py).
 PYTEST_PARALLEL := -n logical --dist loadgroup --no-loadscope-reorder
 
 # The suite writes Python's byte-code caches (.pyc, beside numba's in the gitignored
@@ -38,7 +39,7 @@ test: $(STAMP) browser
 
 # The inner loop: every test but those marked slow (the long identification, reproduce and sweep
 # modules, the hostile environments, the single tests of seconds; tests/conftest.py), 4564 of
-# 5192 tests; measured 2026-12-24 (night) on 2 cores, cache warm: 43 s wall, 79 CPU-s.
+# 5192 tests; measured 2026-12-24 (late) on 2 cores, cache warm: 30-31 s wall, 56 CPU-s.
 # make test runs all.
 test-fast: $(STAMP)
 	$(BIN)/ruff check .

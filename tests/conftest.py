@@ -136,7 +136,7 @@ LONGEST_FIRST = ["test_identify_heldout.py", "test_identify.py", "test_identify_
 
 # `make test-fast`: the tests marked slow are left out - whole modules (those above, and modules
 # whose shared fixture alone takes seconds) and single tests (every parameter of the function)
-# that take more than about 2 s of CPU each; what is left is ~3900 tests in about a minute
+# that take more than about 2 s of CPU each; what is left is 4564 tests in about 30 s on 2 cores
 SLOW_MODULES = {*LONGEST_FIRST, "test_identify_levels.py", "test_improvements.py",
                 "test_robustness.py", "test_jit.py", "test_export.py", "test_startup.py",
                 "test_browser.py", "test_convergence.py", "test_notebook.py", "test_paper.py",
