@@ -21,7 +21,7 @@ demo: $(STAMP)
 # The suite on every core (pytest-xdist): tests sharing a module's expensive fixture run on one
 # worker, long groups first (tests/conftest.py; each test process with one BLAS thread, as the
 # command). Measured 2026-12-24 (late) on 2 cores, otherwise idle, numba's on-disk cache warm:
-# 5192 tests in 6.5-6.9 minutes of wall (12.6-13.2 CPU-minutes, user + sys) in four runs; 7.2
+# 5192 tests in 6.5-7.2 minutes of wall (12.6-13.7 CPU-minutes, user + sys) in five runs; 7.2
 # (14.0) at best before one BLAS thread, 9.1-9.4 in two runs when the hypervisor took ~23 % of
 # the machine (README). On a cold cache (a clean clone, as CI) the kernels most tests use are
 # compiled first, once (tests/warm.py).

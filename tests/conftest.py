@@ -70,6 +70,7 @@ def _get_command_once(app):
 
 typer.testing._get_command = _get_command_once
 
+
 def pytest_collection_finish(session):
     """The collected tests, the imported modules and the rest of what exists now live as long
     as the process: moved to the collector's permanent generation (``gc.freeze``), so that a
