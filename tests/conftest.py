@@ -75,7 +75,7 @@ def pytest_collection_finish(session):
     """The collected tests, the imported modules and the rest of what exists now live as long
     as the process: moved to the collector's permanent generation (``gc.freeze``), so that a
     full collection no longer traverses them (a test worker of `make test` ends with some
-    600 000 objects; its ~20 full collections took 8 s). With the command's thresholds
+    600 000-700 000 objects; its 21-22 full collections took 8 s). With the command's thresholds
     (above), the collector's time per worker of `make test` went from 9.6-9.8 s to 3.5-4.4 s
     of the workers' ~240 CPU-s, and of `make test-fast` from 2.4-3.2 s to 1.3 s (timed with
     ``gc.callbacks``, 2026-12-24)."""
